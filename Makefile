@@ -1,0 +1,31 @@
+# spinlin: `make report` and `make test` work on a fresh machine (they create .venv).
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.spinlin-installed
+
+.PHONY: install report report-full test test-all bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+report: $(STAMP)
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
+	MPLBACKEND=Agg $(PY) analyses/special_cases.py --out reports/special_cases
+
+test: $(STAMP)
+	MPLBACKEND=Agg $(PY) -m pytest -m "not slow" -q
+
+test-all: $(STAMP)
+	MPLBACKEND=Agg $(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) analyses/bench_pipeline.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,159 @@
+"""Rotation utilities (SPEC §1): Hamilton quaternions, scalar first, and passive rotations.
+
+All functions accept a leading batch shape ``(...)`` and, where noted, complex
+input (for complex-step differentiation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "skew",
+    "quat_mul",
+    "quat_conj",
+    "quat_to_rotmat",
+    "rotmat_to_quat",
+    "quat_from_axis_angle",
+    "Rx",
+    "Ry",
+    "Rz",
+    "euler_xyz_passive",
+    "rotmat_from_euler_xyz_passive",
+]
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[a x]`` so that ``skew(a) @ b = a x b`` (shape (..., 3, 3))."""
+    a = np.asarray(a)
+    z = np.zeros_like(a[..., 0])
+    return np.stack(
+        [
+            np.stack([z, -a[..., 2], a[..., 1]], axis=-1),
+            np.stack([a[..., 2], z, -a[..., 0]], axis=-1),
+            np.stack([-a[..., 1], a[..., 0], z], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p (x) q`` of scalar-first quaternions (shape (..., 4))."""
+    pw, px, py, pz = np.moveaxis(np.asarray(p), -1, 0)
+    qw, qx, qy, qz = np.moveaxis(np.asarray(q), -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate ``q*`` (shape (..., 4))."""
+    q = np.asarray(q)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix ``R^EB`` of ``q = q_B^E`` (rotates B components into E).
+
+    The quaternion need not be normalised (it is divided by its squared norm).
+    """
+    q = np.asarray(q)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    n2 = w * w + x * x + y * y + z * z
+    s = 2.0 / n2
+    return np.stack(
+        [
+            np.stack([1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)], axis=-1),
+            np.stack([s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)], axis=-1),
+            np.stack([s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def rotmat_to_quat(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (scalar first, ``w >= 0``) of a rotation matrix ``R^EB`` (Shepperd's method)."""
+    R = np.asarray(R, dtype=float)
+    batch = R.shape[:-2]
+    Rf = R.reshape(-1, 3, 3)
+    out = np.empty((Rf.shape[0], 4))
+    for i, M in enumerate(Rf):
+        tr = np.trace(M)
+        cands = np.array([tr, M[0, 0], M[1, 1], M[2, 2]])
+        k = int(np.argmax(cands))
+        if k == 0:
+            w = 0.5 * np.sqrt(1 + tr)
+            q = [w, (M[2, 1] - M[1, 2]) / (4 * w), (M[0, 2] - M[2, 0]) / (4 * w), (M[1, 0] - M[0, 1]) / (4 * w)]
+        elif k == 1:
+            x = 0.5 * np.sqrt(1 + 2 * M[0, 0] - tr)
+            q = [(M[2, 1] - M[1, 2]) / (4 * x), x, (M[0, 1] + M[1, 0]) / (4 * x), (M[0, 2] + M[2, 0]) / (4 * x)]
+        elif k == 2:
+            y = 0.5 * np.sqrt(1 + 2 * M[1, 1] - tr)
+            q = [(M[0, 2] - M[2, 0]) / (4 * y), (M[0, 1] + M[1, 0]) / (4 * y), y, (M[1, 2] + M[2, 1]) / (4 * y)]
+        else:
+            z = 0.5 * np.sqrt(1 + 2 * M[2, 2] - tr)
+            q = [(M[1, 0] - M[0, 1]) / (4 * z), (M[0, 2] + M[2, 0]) / (4 * z), (M[1, 2] + M[2, 1]) / (4 * z), z]
+        q = np.array(q)
+        out[i] = q if q[0] >= 0 else -q
+    return out.reshape(batch + (4,))
+
+
+def quat_from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Quaternion of an active rotation by ``angle`` [rad] about unit ``axis``."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    half = 0.5 * np.asarray(angle, dtype=float)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
+def _passive(c, s, i, j):
+    one = np.ones_like(c)
+    z = np.zeros_like(c)
+    M = [[one, z, z], [z, one, z], [z, z, one]]
+    M[i][i] = c
+    M[j][j] = c
+    M[i][j] = s
+    M[j][i] = -s
+    return np.stack([np.stack(row, axis=-1) for row in M], axis=-2)
+
+
+def Rx(phi):
+    """Passive rotation about x, Zhang2019 (18)."""
+    phi = np.asarray(phi)
+    return _passive(np.cos(phi), np.sin(phi), 1, 2)
+
+
+def Ry(theta):
+    """Passive rotation about y, Zhang2019 (19)."""
+    theta = np.asarray(theta)
+    return _passive(np.cos(theta), np.sin(theta), 2, 0)
+
+
+def Rz(psi):
+    """Passive rotation about z, Zhang2019 (20)."""
+    psi = np.asarray(psi)
+    return _passive(np.cos(psi), np.sin(psi), 0, 1)
+
+
+def rotmat_from_euler_xyz_passive(phi, theta, psi) -> np.ndarray:
+    """``R^CL = R_x(phi) R_y(theta) R_z(psi)``, Zhang2019 (17) (complex-safe)."""
+    return Rx(phi) @ Ry(theta) @ Rz(psi)
+
+
+def euler_xyz_passive(R: np.ndarray) -> np.ndarray:
+    """Angles ``(phi, theta, psi)`` [rad] with ``R = R_x(phi) R_y(theta) R_z(psi)`` (Zhang2019 (17)).
+
+    ``phi`` and ``theta`` use only the third column, i.e. gravity seen in C
+    (SPEC §1: ``e_z^E`` in C is ``(-sin th, sin phi cos th, cos phi cos th)``).
+    """
+    R = np.asarray(R, dtype=float)
+    theta = -np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
+    phi = np.arctan2(R[..., 1, 2], R[..., 2, 2])
+    psi = np.arctan2(R[..., 0, 1], R[..., 0, 0])
+    return np.stack([phi, theta, psi], axis=-1)

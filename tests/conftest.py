@@ -1,0 +1,44 @@
+"""Shared fixtures: headless matplotlib, catalogue vehicles and their hovers (computed once)."""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import numpy as np
+import pytest
+
+from spinlin.catalogue import bernardes2023, monospinner
+from spinlin.hover import solve_hover
+
+
+@pytest.fixture(scope="session")
+def mono():
+    return monospinner()
+
+
+@pytest.fixture(scope="session")
+def mono_hover(mono):
+    return solve_hover(mono)
+
+
+@pytest.fixture(scope="session")
+def bern():
+    return bernardes2023()
+
+
+@pytest.fixture(scope="session")
+def bern_hover(bern):
+    return solve_hover(bern)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261212)
+
+
+@pytest.fixture
+def mplcleanup():
+    import matplotlib.pyplot as plt
+
+    yield
+    plt.close("all")
