@@ -41,7 +41,6 @@ __all__ = [
     "thrust_direction",
     "body_angular_acceleration",
     "state_derivative",
-    "hover_state",
     "angular_momentum_E",
     "kinetic_energy",
 ]
@@ -264,23 +263,3 @@ def kinetic_energy(params: ModelParams, x: np.ndarray, u: np.ndarray) -> np.ndar
     I_tot, _ = _inertia_and_momentum(params, omega, f_cmd, a)
     v = x[..., 3:6]
     return 0.5 * _dot(omega, _mv(I_tot, omega)) + 0.5 * params.mass * _dot(v, v)
-
-
-def hover_state(hover, t: float = 0.0) -> np.ndarray:
-    """E-frame 14-state of a relaxed hover at time ``t`` [s] with the L-frame equal to E at t = 0.
-
-    Parameters
-    ----------
-    hover : HoverSolution
-        From :func:`spinlin.hover.solve_hover`.
-    t : float
-        Time [s]; the C-frame has turned by ``omega_bar t`` about ``z_E``.
-    """
-    from .rotations import Rz, rotmat_to_quat  # local: avoid a cycle at import time
-
-    R_EC = Rz(hover.omega_bar * t).T  # R^EL with L turning about z_E; C = L at hover
-    R_EB = R_EC @ hover.R_CB
-    s = R_EC @ hover.s_C
-    v = R_EC @ hover.v_C
-    q = rotmat_to_quat(R_EB)
-    return np.concatenate([s, v, q, hover.omega_B, [hover.thrust]])
