@@ -102,15 +102,16 @@ def state_index(names) -> list[int]:
     return [full.index(n) for n in names]
 
 
-def cl_vector_field(params: ModelParams, hover: HoverSolution, vehicle: Vehicle, x: np.ndarray, u: np.ndarray,
-                    motor: bool = False) -> np.ndarray:
+def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, motor: bool = False) -> np.ndarray:
     """Nonlinear dynamics in the C/L coordinates of Zhang2019 (32) as deviations from hover.
 
     Parameters
     ----------
     params : ModelParams
-    hover : HoverSolution
-    vehicle : Vehicle
+        Vehicle parameters (may carry a batch shape that broadcasts with ``x``).
+    hover : HoverSolution or HoverArrays
+        Equilibrium; its arrays (``R_CB``, ``s_C``, ``v_C``, ``omega_bar``, ``thrust``,
+        ``n_P_C``) may carry a batch shape that broadcasts with ``x[..., :]``.
     x : ndarray, shape (..., 12) or (..., 13) with ``motor``
         Deviation ``(delta s^C [m], delta v^C [m/s], delta phi, theta, psi [rad], delta p, q, r [rad/s]
         [, delta f_P [N]])``.
@@ -127,43 +128,45 @@ def cl_vector_field(params: ModelParams, hover: HoverSolution, vehicle: Vehicle,
     Notes
     -----
     (21) ``s' = v - w x s``; (23) ``v' = F^C/m + R^CL g^E - w x v`` (``R^LE g^E = g^E``);
-    (31) Euler rates ``= W(phi, theta) (w - R^CL (0, 0, omega_bar))``; (2) for ``w' ``.
+    (31) Euler rates ``= W(phi, theta) (w - R^CL (0, 0, omega_bar))``; (2) for ``w'``.
     """
-    R_CB = hover.R_CB
+    R_CB = np.asarray(hover.R_CB)
+    wbar = np.asarray(hover.omega_bar, dtype=float)
+    fbar = np.asarray(hover.thrust, dtype=float)
     s = x[..., 0:3] + hover.s_C
     v = x[..., 3:6] + hover.v_C
     phi, th, psi = x[..., 6], x[..., 7], x[..., 8]
-    w_C = x[..., 9:12] + np.array([0.0, 0.0, hover.omega_bar])
+    w_C = x[..., 9:12] + wbar[..., None] * np.array([0.0, 0.0, 1.0])
     R_CL = rotmat_from_euler_xyz_passive(phi, th, psi)
-    w_B = np.einsum("ji,...j->...i", R_CB, w_C)
-    if vehicle.kind == "fixed-axis":
+    w_B = np.einsum("...ji,...j->...i", R_CB, w_C)
+    if params.kind == "fixed-axis":
         if motor:
-            f = x[..., 12] + hover.thrust
-            f_com = u[..., 0] + hover.thrust
+            f = x[..., 12] + fbar
+            f_com = u[..., 0] + fbar
         else:
-            f = u[..., 0] + hover.thrust
-        a_B = np.broadcast_to(vehicle.n_P, w_B.shape)
+            f = u[..., 0] + fbar
+        a_B = np.broadcast_to(params.n_P, w_B.shape)
     else:
         if motor:
             raise ValueError("motor-augmented model is defined for fixed-axis vehicles only")
-        F_C = u + hover.thrust * hover.n_P_C
-        F_B = np.einsum("ji,...j->...i", R_CB, F_C)
+        F_C = u + fbar[..., None] * hover.n_P_C
+        F_B = np.einsum("...ji,...j->...i", R_CB, F_C)
         f = np.sqrt(np.sum(F_B * F_B, axis=-1))
         a_B = F_B / f[..., None]
     wdot_B = body_angular_acceleration(params, w_B, f, a_B)
-    wdot_C = np.einsum("ij,...j->...i", R_CB, wdot_B)
-    F_C_act = np.einsum("ij,...j->...i", R_CB, f[..., None] * a_B)
+    wdot_C = np.einsum("...ij,...j->...i", R_CB, wdot_B)
+    F_C_act = np.einsum("...ij,...j->...i", R_CB, f[..., None] * a_B)
     sdot = v - np.cross(w_C, s)
     g_C = np.einsum("...ij,j->...i", R_CL, G_E)
-    vdot = F_C_act / vehicle.mass + g_C - np.cross(w_C, v)
-    w_CL = w_C - hover.omega_bar * R_CL[..., :, 2]
+    vdot = F_C_act / params.mass[..., None] + g_C - np.cross(w_C, v)
+    w_CL = w_C - wbar[..., None] * R_CL[..., :, 2]
     sp, cp, tt, ct = np.sin(phi), np.cos(phi), np.tan(th), np.cos(th)
     phidot = w_CL[..., 0] + sp * tt * w_CL[..., 1] + cp * tt * w_CL[..., 2]
     thdot = cp * w_CL[..., 1] - sp * w_CL[..., 2]
     psidot = (sp * w_CL[..., 1] + cp * w_CL[..., 2]) / ct
     parts = [sdot, vdot, np.stack([phidot, thdot, psidot], axis=-1), wdot_C]
     if motor:
-        parts.append(((f_com - f) / vehicle.tau_mot)[..., None])
+        parts.append(((f_com - f) / params.tau_mot)[..., None])
     return np.concatenate(parts, axis=-1)
 
 
@@ -211,7 +214,7 @@ def linearize(
     E = np.eye(n + m) * (1j * h)
     x = E[:, :n]
     u = E[:, n:]
-    d = cl_vector_field(params, hover, vehicle, x, u, motor=motor)  # (n+m, n)
+    d = cl_vector_field(params, hover, x, u, motor=motor)  # (n+m, n)
     J = d.imag.T / h
     A, B = J[:, :n], J[:, n:]
     names = FULL_STATES + (("f_P",) if motor else ())
