@@ -328,8 +328,10 @@ def get_vehicle(name_or_path: str | Path) -> Vehicle:
         return CATALOGUE[key]()
     p = Path(key)
     if p.suffix == ".toml" or p.exists():
-        if not p.is_file():
+        if not p.exists():
             raise UnknownVehicleError(f"vehicle file {key!r} does not exist")
+        if not p.is_file():
+            raise UnknownVehicleError(f"vehicle path {key!r} is not a file")
         return load_toml(p)
     raise UnknownVehicleError(
         f"unknown vehicle {key!r}: not a catalogue name ({', '.join(CATALOGUE)}) nor a TOML file"

@@ -184,7 +184,7 @@ def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e
             lam = complex(lam.real, 0.0)
         s = _sigma_min(lam, Ab, Bb) / nAB
         stable = abs(lam) < 1 - stab_tol if discrete else lam.real < -stab_tol * nA
-        modes.append(Mode(lam, mult, s, s > tol, stable))
+        modes.append(Mode(lam, mult, float(s), bool(s > tol), bool(stable)))
     modes.sort(key=lambda m: (m.eigenvalue.real, m.eigenvalue.imag))
     unc = tuple(m.eigenvalue for m in modes if not m.controllable)
     off = tuple(m.eigenvalue for m in modes if not m.controllable and not m.stable)

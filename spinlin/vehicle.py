@@ -369,7 +369,11 @@ def load_toml(path: str | Path) -> Vehicle:
     """
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise VehicleValidationError("<toml>", str(p), f"is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise VehicleValidationError("<toml>", str(p), f"is not valid TOML ({exc})") from None
     return vehicle_from_dict(data)
