@@ -175,7 +175,8 @@ def _inertia_and_momentum(p: ModelParams, omega, f, a):
     return I_tot, h
 
 
-def body_angular_acceleration(params: ModelParams, omega: np.ndarray, f: np.ndarray, a: np.ndarray) -> np.ndarray:
+def body_angular_acceleration(params: ModelParams, omega: np.ndarray, f: np.ndarray, a: np.ndarray,
+                              tau_ext: np.ndarray | None = None) -> np.ndarray:
     """Angular acceleration ``d omega^B/dt`` [rad/s^2], Zhang2019 (2) / Bernardes2023 (44).
 
     Parameters
@@ -188,6 +189,8 @@ def body_angular_acceleration(params: ModelParams, omega: np.ndarray, f: np.ndar
         Thrust magnitude ``f_P`` [N] (>= 0).
     a : ndarray, shape (..., 3)
         Unit thrust direction in B [-].
+    tau_ext : ndarray, shape (..., 3), optional
+        External (disturbance) torque about the CoM in B [N m].
     """
     I_tot, h = _inertia_and_momentum(params, omega, f, a)
     p = params
@@ -200,6 +203,8 @@ def body_angular_acceleration(params: ModelParams, omega: np.ndarray, f: np.ndar
         zero = np.zeros_like(r)
         tau_d = np.stack([zero, zero, -p.K_d[..., 2] * r * np.sqrt(r * r)], axis=-1)
     tau = _cross(p.r_P, F) + (p.spin_sign * p.kappa)[..., None] * F + tau_d - _cross(omega, h)
+    if tau_ext is not None:
+        tau = tau + tau_ext
     return np.linalg.solve(I_tot, tau[..., None])[..., 0]
 
 
@@ -211,7 +216,9 @@ def _applied_thrust(params: ModelParams, f_state, f_cmd):
     return f, fdot
 
 
-def state_derivative(params: ModelParams, x: np.ndarray, u: np.ndarray, g_E: np.ndarray = G_E) -> np.ndarray:
+def state_derivative(params: ModelParams, x: np.ndarray, u: np.ndarray, g_E: np.ndarray = G_E,
+                     tau_ext: np.ndarray | None = None, force_ext: np.ndarray | None = None,
+                     gravity_mirror: bool = False) -> np.ndarray:
     """Time derivative of the 14-state E-frame model (same code for one state or a batch).
 
     Parameters
@@ -224,6 +231,13 @@ def state_derivative(params: ModelParams, x: np.ndarray, u: np.ndarray, g_E: np.
         Thrust command [N] (fixed-axis) or commanded thrust vector in B [N].
     g_E : ndarray, shape (3,)
         Gravity in E [m/s^2] (default ``(0, 0, -9.81)``).
+    tau_ext : ndarray, shape (..., 3), optional
+        Disturbance torque about the CoM in B [N m].
+    force_ext : ndarray, shape (..., 3), optional
+        Disturbance force in E [N].
+    gravity_mirror : bool
+        Reproduce SPEC §7 item 2 (gravity in B computed as ``R g^E`` instead of
+        ``R^T g^E``); for cross-validation with the reference code only.
 
     Returns
     -------
@@ -241,10 +255,15 @@ def state_derivative(params: ModelParams, x: np.ndarray, u: np.ndarray, g_E: np.
     f_cmd, a = thrust_direction(params, u)
     f, fdot = _applied_thrust(params, x[..., 13], f_cmd)
     R = quat_to_rotmat(q)
-    acc = _mv(R, f[..., None] * a) / params.mass[..., None] + g_E
+    if gravity_mirror:
+        acc = _mv(R, f[..., None] * a / params.mass[..., None] + _mv(R, np.broadcast_to(g_E, a.shape)))
+    else:
+        acc = _mv(R, f[..., None] * a) / params.mass[..., None] + g_E
+    if force_ext is not None:
+        acc = acc + force_ext / params.mass[..., None]
     zero = np.zeros_like(omega[..., :1])
     qdot = 0.5 * quat_mul(q, np.concatenate([zero, omega], axis=-1))
-    wdot = body_angular_acceleration(params, omega, f, a)
+    wdot = body_angular_acceleration(params, omega, f, a, tau_ext)
     return np.concatenate([x[..., 3:6], acc, qdot, wdot, fdot[..., None]], axis=-1)
 
 

@@ -1,0 +1,122 @@
+"""Reduced-attitude tools of Bernardes2023 Sec. 6.1 / BernardesThesis Ch. 8-9.
+
+Middle normal vector ``m`` (54), spin quaternion (56), decomposition (57), ZYZ
+angles (89)/(91), the spin-angle error model (9.21)-(9.22) and the spin-drift
+observer (9.36).  All functions broadcast over leading axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import quat_mul
+
+__all__ = [
+    "middle_normal_vector",
+    "spin_quaternion",
+    "tilt_angle",
+    "zyz_angles",
+    "goal_mnv",
+    "spin_error_quaternion",
+    "spin_drift_estimate",
+]
+
+_EZ = np.array([0.0, 0.0, 1.0])
+
+
+def middle_normal_vector(q: np.ndarray) -> np.ndarray:
+    """``m = (n_E + e_z)/|n_E + e_z|`` of ``q = q_B^E`` (Bernardes2023 (54)), shape (..., 3).
+
+    Singular only at ``n_E = -e_z`` (upside down), where the result is NaN.
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    n = np.sqrt(w * w + z * z)
+    n = np.sqrt((w * w + x * x + y * y + z * z)) * n
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.stack([x * z + w * y, y * z - w * x, w * w + z * z], axis=-1) / n[..., None]
+
+
+def spin_quaternion(q: np.ndarray) -> np.ndarray:
+    """Spin part ``q_s = (q_r, 0, 0, q_z)/sqrt(q_r^2 + q_z^2)`` (Bernardes2023 (56))."""
+    q = np.asarray(q, dtype=float)
+    w, z = q[..., 0], q[..., 3]
+    n = np.sqrt(w * w + z * z)
+    zero = np.zeros_like(w)
+    return np.stack([w, zero, zero, z], axis=-1) / n[..., None]
+
+
+def tilt_angle(q: np.ndarray) -> np.ndarray:
+    """Angle between body ``z`` and ``z_E`` [rad]: the nutation ``theta_2`` of (89)."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    c = (w * w + z * z - x * x - y * y) / (w * w + x * x + y * y + z * z)
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def zyz_angles(q: np.ndarray) -> np.ndarray:
+    """``(theta_1, theta_2, theta_s)`` [rad]: precession, nutation and spin (Bernardes2023 (89), (91)).
+
+    ``theta_s = theta_1 + theta_3 = 2 atan2(q_z, q_r)`` (wrapped to (-pi, pi]).
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    a = np.arctan2(z, w)
+    b = np.arctan2(-x, y)
+    th1 = np.angle(np.exp(1j * (a - b)))
+    th2 = tilt_angle(q)
+    ths = np.angle(np.exp(2j * a))
+    return np.stack([th1, th2, ths], axis=-1)
+
+
+def goal_mnv(theta1: float | np.ndarray, theta2: float | np.ndarray) -> np.ndarray:
+    """Goal middle normal vector from precession/nutation (Bernardes2023 (93)-(94)), shape (..., 3)."""
+    t1 = np.asarray(theta1, dtype=float)
+    t2 = np.asarray(theta2, dtype=float)
+    return np.stack([np.cos(t1) * np.sin(t2 / 2), np.sin(t1) * np.sin(t2 / 2), np.cos(t2 / 2) + 0 * t1], axis=-1)
+
+
+def spin_error_quaternion(psi: np.ndarray) -> np.ndarray:
+    """``q_psi = (cos(psi/2), 0, 0, sin(psi/2))`` of a spin-angle measurement error [rad] (BernardesThesis (9.22))."""
+    psi = np.asarray(psi, dtype=float)
+    zero = np.zeros_like(psi)
+    return np.stack([np.cos(psi / 2), zero, zero, np.sin(psi / 2)], axis=-1)
+
+
+def apply_spin_error(q: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    """Measured attitude ``q' = q (x) q_psi`` (BernardesThesis (9.21))."""
+    return quat_mul(q, spin_error_quaternion(psi))
+
+
+def spin_drift_estimate(t: np.ndarray, m: np.ndarray, m_bar: np.ndarray, r_min: float = 1e-5) -> np.ndarray:
+    """Spin-angle error estimated from the measured ``m`` trajectory (BernardesThesis (9.36)).
+
+    ``psi = atan2(e_z . (dm x dm'), (dm . e_z)(dm' . e_z) - dm . dm')`` with
+    ``dm = m - m_bar`` and ``dm'`` from central differences of ``m`` in time.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+        Times [s].
+    m : ndarray, shape (..., T, 3)
+        Middle normal vector.
+    m_bar : ndarray, shape (3,) or (..., T, 3)
+        Goal.
+    r_min : float
+        Where ``r = |dm_xy| < r_min`` the estimate is undefined (thesis Fig. 9.14, red
+        region) and NaN is returned.
+
+    Returns
+    -------
+    ndarray, shape (..., T)
+        Estimated ``psi`` [rad].
+    """
+    t = np.asarray(t, dtype=float)
+    m = np.asarray(m, dtype=float)
+    dm = m - m_bar
+    dmdot = np.gradient(m, t, axis=-2)
+    cross_z = dm[..., 0] * dmdot[..., 1] - dm[..., 1] * dmdot[..., 0]
+    cos_part = dm[..., 2] * dmdot[..., 2] - np.sum(dm * dmdot, axis=-1)
+    psi = np.arctan2(cross_z, cos_part)
+    r = np.hypot(dm[..., 0], dm[..., 1])
+    return np.where(r >= r_min, psi, np.nan)
