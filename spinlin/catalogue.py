@@ -69,6 +69,9 @@ def monospinner() -> Vehicle:
             "handedness": f"{_Z} (3): left-handed",
             "thrust_speed": f"{_Z} (5): speed relative to E",
             "gyro": "SPEC §2 (physically complete model)",
+            "alpha_max": "not used (fixed-axis vehicle); default",
+            "rotor_speed_band": "not used (fixed-axis vehicle); default",
+            "body_origin_z": "single rigid body: B origin at the CoM",
         },
     )
 
@@ -208,6 +211,25 @@ def _positive(name: str, value: float) -> float:
 
 
 def _case_vehicle(name, inertia, r_P, K_d, drag_model, kappa, mass, sources) -> Vehicle:
+    case = sources["inertia"]
+    common = {
+        "name": case,
+        "kind": "Zhang2019 Sec. 3.2.3 (fixed propeller axis)",
+        "n_P": "Zhang2019 Sec. 2.1: n_P^B = (0, 0, 1)",
+        "I_Pd": "Zhang2019 Sec. 3.2.3: propeller inertia negligible (40)",
+        "I_Pz": "Zhang2019 Sec. 3.2.3: propeller inertia negligible (40)",
+        "k_f": "placeholder (unused: no propeller inertia, thrust is the input)",
+        "tau_mot": "Zhang2019 Sec. 3.2.3: thrust is the input (no motor lag)",
+        "f_min": "default (no limit)",
+        "f_max": "default (no limit)",
+        "handedness": "Zhang2019 (3): left-handed",
+        "thrust_speed": "Zhang2019 Sec. 3.2.3: f_P independent of body rates",
+        "gyro": "irrelevant (I_P = 0)",
+        "alpha_max": "not used (fixed-axis vehicle); default",
+        "rotor_speed_band": "not used (fixed-axis vehicle); default",
+        "body_origin_z": "single rigid body: B origin at the CoM",
+    }
+    sources = {**common, **sources}
     return Vehicle(
         name=name, kind="fixed-axis", mass=mass, inertia=inertia, r_P=r_P, n_P=[0.0, 0.0, 1.0],
         I_Pd=0.0, I_Pz=0.0, k_f=1e-5, kappa=kappa, K_d=K_d, drag_model=drag_model,

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 import scipy.linalg
 import scipy.optimize
@@ -166,6 +165,7 @@ def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e
     -------
     ControllabilityReport
     """
+    import control  # deferred: python-control imports matplotlib at import time
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:

@@ -139,13 +139,16 @@ def _mv(M, v):
 def thrust_direction(params: ModelParams, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Commanded thrust magnitude [N] and unit direction in B from the input ``u``.
 
-    Fixed-axis: ``(u[0], n_P)``; swashplateless: ``(|u|, u/|u|)`` (complex-safe norm).
+    Fixed-axis: ``(u[0], n_P)``; swashplateless: ``(|u|, u/|u|)`` (complex-safe norm; the
+    direction of a zero thrust vector is taken as ``n_P``).
     """
     u = np.asarray(u)
     if params.kind == "fixed-axis":
         return u[..., 0], np.broadcast_to(params.n_P, u.shape[:-1] + (3,))
     f = np.sqrt(_dot(u, u))
-    return f, u / f[..., None]
+    pos = np.real(f) > 0
+    a = np.where(pos[..., None], u / np.where(pos, f, 1.0)[..., None], params.n_P)  # zero thrust: direction n_P
+    return f, a
 
 
 def _inertia_and_momentum(p: ModelParams, omega, f, a):

@@ -164,6 +164,56 @@ def _newton(params, n_P, mass, w0, maxiter=60, tol=1e-13):
     return w, res_norm
 
 
+def _physical(w, res, n_P, tol, w_scale):
+    """Converged, ``n_P . omega > 0`` and not the spurious ``omega -> 0`` limit.
+
+    Near ``omega = 0`` every torque term scales like ``|omega|^2``, so an absolute
+    residual test alone accepts a vanishing spin; the residual is also required to
+    be small relative to ``|omega|^2`` [rad/s^2].
+    """
+    wn2 = np.sum(w * w, axis=-1)
+    return (np.isfinite(res) & (res <= tol) & (w @ n_P > 0) & (wn2 > (1e-6 * w_scale) ** 2)
+            & (res <= 1e-10 * np.maximum(wn2, 1e-300)))
+
+
+def _rate_scales(vehicle: Vehicle) -> tuple[float, list[float]]:
+    """Spin-rate scales [rad/s] for the Newton starts.
+
+    ``sqrt(kappa m g / K_zz)`` balances propeller torque and yaw drag about ``n_P``
+    (the fast-path scale); ``sqrt((|r_P x n_P| + kappa) m g / min K_d)`` covers spins far
+    from ``n_P`` where the thrust offset torque dominates (e.g. Zhang2019 case 2).
+    """
+    n_P = vehicle.n_P
+    mg = vehicle.weight
+    kz = float(n_P @ (vehicle.K_d * n_P))
+    kpos = vehicle.K_d[vehicle.K_d > 0]
+    first = np.sqrt(vehicle.kappa * mg / kz) if kz > 0 and vehicle.kappa > 0 else 10.0
+    scales = [first]
+    if kpos.size:
+        arm = float(np.linalg.norm(np.cross(vehicle.r_P, n_P))) + vehicle.kappa
+        if arm > 0:
+            second = float(np.sqrt(arm * mg / kpos.min()))
+            if abs(np.log(second / first)) > np.log(2.0):
+                scales.append(second)
+    return float(first), scales
+
+
+def _equator_ring(axis: np.ndarray, n_az: int = 8, heights=(0.03, 0.01, 0.003)) -> np.ndarray:
+    """Start directions close to perpendicular to ``axis`` (spins almost across n_P)."""
+    e1 = np.cross(axis, [1.0, 0.0, 0.0])
+    if np.linalg.norm(e1) < 1e-6:
+        e1 = np.cross(axis, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    out = []
+    for h in heights:
+        r = np.sqrt(1 - h * h)
+        for k in range(n_az):
+            a = 2 * np.pi * (k + 0.5 * (h == heights[1])) / n_az
+            out.append(h * axis + r * (np.cos(a) * e1 + np.sin(a) * e2))
+    return np.array(out)
+
+
 def _fibonacci_hemisphere(n: int, axis: np.ndarray) -> np.ndarray:
     i = np.arange(n) + 0.5
     z = 1 - i / n * 0.95  # cos of polar angle from 1 to 0.05
@@ -240,31 +290,27 @@ def solve_hover(
     params = ModelParams.from_vehicle(vehicle)
     n_P = vehicle.n_P
     mass = np.asarray(vehicle.mass)
-    kz = float(n_P @ (vehicle.K_d * n_P))
-    spin_torque = vehicle.kappa * vehicle.weight
-    if kz > 0 and spin_torque > 0:
-        w_scale = np.sqrt(spin_torque / kz)
-    else:
-        w_scale = 10.0
+    w_scale, w_scales = _rate_scales(vehicle)
     if guess is not None:
         g = np.asarray(guess, dtype=float).reshape(1, 3)
         w, res = _newton(params, n_P, mass, g)
-        if np.isfinite(res[0]) and res[0] <= tol and n_P @ w[0] > 0 and not all_solutions:
+        if _physical(w, res, n_P, tol, w_scale)[0] and not all_solutions:
             return _build(vehicle, params, w[0], res[0])
     if not all_solutions:
         # fast path: continue from a spin about the thrust axis at three rate scales
         w, res = _newton(params, n_P, mass, np.outer([1.0, 2.0, 0.5], n_P) * w_scale)
-        ok = np.flatnonzero(np.isfinite(res) & (res <= tol) & (w @ n_P > 0))
+        ok = np.flatnonzero(_physical(w, res, n_P, tol, w_scale))
         if ok.size:
             return _build(vehicle, params, w[ok[0]], res[ok[0]])
-    dirs = np.vstack([n_P[None, :], _fibonacci_hemisphere(n_starts - 1, n_P)]) if n_starts > 1 else n_P[None, :]
-    starts = np.vstack([dirs * w_scale, dirs * 2.0 * w_scale, dirs * 0.5 * w_scale])
+    dirs = np.vstack([n_P[None, :], _fibonacci_hemisphere(n_starts - 1, n_P), _equator_ring(n_P)])
+    starts = np.vstack([dirs * (c * ws) for ws in w_scales for c in (1.0, 2.0, 0.5, 4.0, 8.0)])
     w, res = _newton(params, n_P, mass, starts)
-    ok = np.isfinite(res) & (res <= tol) & (w @ n_P > 0)
+    ok = _physical(w, res, n_P, tol, w_scale)
     if not ok.any():
         best = np.nanmin(np.where(np.isfinite(res), res, np.nan)) if np.isfinite(res).any() else np.inf
         raise NoHoverSolution(
-            f"{vehicle.name}: none of {len(starts)} Newton starts (|omega| ~ {w_scale:.3g} rad/s on the "
+            f"{vehicle.name}: none of {len(starts)} Newton starts (|omega| = 0.5-8 x "
+            f"{', '.join(f'{ws:.3g}' for ws in w_scales)} rad/s on the "
             f"hemisphere n_P.omega > 0) reached |d omega/dt| <= {tol:g} rad/s^2 (best {best:.3g})"
         )
     cand = w[ok]

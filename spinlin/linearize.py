@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import control
 import numpy as np
 
 from .dynamics import G_E, ModelParams, body_angular_acceleration
@@ -243,6 +242,7 @@ def discretize(model: LinearModel, dt: float) -> LinearModel:
     dt : float
         Sample time [s] (> 0).
     """
+    import control  # deferred: python-control imports matplotlib at import time
     if not (dt > 0):
         raise ValueError(f"discretize: dt = {dt!r} must be > 0 s")
     if model.dt is not None:

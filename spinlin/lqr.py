@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from .controllability import pbh
@@ -97,6 +96,7 @@ def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | 
     NotStabilizableError
         If the pair has uncontrollable modes with Re >= 0 (|z| >= 1 when discrete).
     """
+    import control  # deferred: python-control imports matplotlib at import time
     if Q is None or R is None:
         Q0, R0 = zhang_costs(model)
         Q = Q0 if Q is None else Q

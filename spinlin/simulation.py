@@ -12,6 +12,7 @@ each member ends with an :class:`ExitStatus`, never an exception.
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from .attitude import apply_spin_error, middle_normal_vector, tilt_angle, zyz_angles
 from .dynamics import ModelParams, state_derivative
+from .kernels import HAVE_NUMBA, KernelParams, advance
 from .rotations import quat_mul, quat_to_rotmat
 from .vehicle import GRAVITY, Vehicle
 
@@ -285,6 +287,7 @@ def simulate(
     disturbances: Disturbances = Disturbances(),
     options: SimOptions = SimOptions(),
     progress: bool = False,
+    backend: str = "auto",
 ) -> SimResult:
     """Simulate ``N`` vehicles in closed loop with ``controller``.
 
@@ -304,6 +307,9 @@ def simulate(
         Models (defaults: ideal sensor and actuator with limits, no disturbance, RK4 at 1 ms).
     progress : bool
         Show a tqdm progress bar (if tqdm is installed).
+    backend : {'auto', 'numpy'}
+        'auto' uses the compiled kernel (:mod:`spinlin.kernels`) when numba is
+        available; 'numpy' forces the reference numpy integrator.
 
     Returns
     -------
@@ -372,25 +378,46 @@ def simulate(
     n_ctrl = 0
     impulses = [(float(t0), np.asarray(tq, dtype=float), float(d)) for t0, tq, d in disturbances.impulses]
 
+    chunk = math.gcd(every, rec_every)
+    use_kernel = HAVE_NUMBA and backend != "numpy"
+    kp = KernelParams(params, N) if use_kernel else None
+
     def deriv(xx, uu, tau, force):
         return state_derivative(params, xx, uu, tau_ext=tau, force_ext=force, gravity_mirror=options.gravity_mirror)
 
-    it = range(n_steps + 1)
+    def disturbance_block(k0, n):
+        """Torques (n, N, 3) [N m] and forces (n, N, 3) [N] for plant steps k0 .. k0+n-1."""
+        if not disturbances.active:
+            return None, None
+        tau = np.zeros((n, N, 3))
+        if disturbances.torque_max > 0:
+            tau += rng.uniform(-disturbances.torque_max, disturbances.torque_max, (n, N, 3))
+        if disturbances.torque_sigma > 0:
+            tau += disturbances.torque_sigma * rng.standard_normal((n, N, 3))
+        if impulses:
+            tt = (k0 + np.arange(n)) * dt
+            for t0, tq, d in impulses:
+                on = (tt >= t0 - 1e-12) & (tt < t0 + d - 1e-12)
+                tau[on] += tq
+        force = disturbances.force_sigma * rng.standard_normal((n, N, 3)) if disturbances.force_sigma > 0 else None
+        return tau, force
+
+    ks = range(0, n_steps + 1, chunk)
     if progress:
         try:
             from tqdm import tqdm
 
-            it = tqdm(it, desc="simulate", unit="step", mininterval=0.5)
+            ks = tqdm(ks, desc="simulate", unit="chunk", mininterval=0.5)
         except ImportError:  # pragma: no cover
             pass
     with np.errstate(all="ignore"):
-        for k in it:
+        for k in ks:
             t = k * dt
             if k % every == 0:
                 y = sensor.measure(x, t, rng)
                 cmd, cstate = controller.command(t, y, cstate)
                 cmd = np.asarray(cmd, dtype=float).reshape(N, nc)
-                noise = rng.standard_normal((N, nc if kind == "fixed-axis" else 3)) * actuator.sigma if actuator.sigma > 0 else None
+                noise = rng.standard_normal((N, 1 if kind == "fixed-axis" else 3)) * actuator.sigma if actuator.sigma > 0 else None
                 if kind == "fixed-axis":
                     f = cmd[:, 0] + (noise[:, 0] if noise is not None else 0.0)
                     if actuator.saturate:
@@ -416,19 +443,15 @@ def simulate(
                 APP[:, j] = applied
             if k == n_steps:
                 break
-            tau = force = None
-            if disturbances.active:
-                tau = np.zeros((N, 3))
-                if disturbances.torque_max > 0:
-                    tau += rng.uniform(-disturbances.torque_max, disturbances.torque_max, (N, 3))
-                if disturbances.torque_sigma > 0:
-                    tau += disturbances.torque_sigma * rng.standard_normal((N, 3))
-                for t0, tq, d in impulses:
-                    if t0 <= t < t0 + d:
-                        tau += tq
-                if disturbances.force_sigma > 0:
-                    force = disturbances.force_sigma * rng.standard_normal((N, 3))
-            x_new = _step(deriv, x, u, tau, force, dt, options.integrator, params, options.gravity_mirror)
+            n_sub = min(chunk, n_steps - k)
+            tau, force = disturbance_block(k, n_sub)
+            if use_kernel:
+                x_new = advance(kp, x.copy(), u, tau, force, active, n_sub, dt, options.integrator, options.gravity_mirror)
+            else:
+                x_new = x
+                for j in range(n_sub):
+                    x_new = _step(deriv, x_new, u, None if tau is None else tau[j], None if force is None else force[j],
+                                  dt, options.integrator, params, options.gravity_mirror)
             # exit checks (members stop; their last valid state is kept)
             finite = np.all(np.isfinite(x_new), axis=1)
             far = np.linalg.norm(np.where(finite[:, None], x_new[:, 0:3], 0.0), axis=1) > options.exit_radius
@@ -437,7 +460,7 @@ def simulate(
                 hit = mask & active
                 if hit.any():
                     status[hit] = code
-                    t_end[hit] = t + dt
+                    t_end[hit] = t + n_sub * dt
                     active &= ~hit
             x = np.where(active[:, None], x_new, x)
     return SimResult(t=np.arange(n_rec) * rec_every * dt, x=X, y=Y, cmd=CMD, applied=APP,

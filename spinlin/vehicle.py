@@ -92,6 +92,8 @@ FIELD_DOCS: dict[str, str] = {
 def _as_array(field_name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Convert ``value`` to a float array of ``shape`` or raise naming the field."""
     try:
+        if np.iscomplexobj(np.asarray(value)):
+            raise TypeError("complex")
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise VehicleValidationError(field_name, value, f"must be numeric with shape {shape}") from None
@@ -243,7 +245,10 @@ class Vehicle:
         if np.any(K_d < 0):
             raise VehicleValidationError("K_d", K_d.tolist(), "entries must be >= 0")
         set_("K_d", K_d)
-        band = np.array(self.rotor_speed_band, dtype=float) if not isinstance(self.rotor_speed_band, str) else None
+        try:
+            band = None if isinstance(self.rotor_speed_band, str) else np.array(self.rotor_speed_band, dtype=float)
+        except (TypeError, ValueError):
+            band = None
         if band is None or band.shape != (2,) or np.isnan(band).any() or not (0 <= band[0] < 1 < band[1]):
             raise VehicleValidationError(
                 "rotor_speed_band", self.rotor_speed_band, "must be [lo, hi] with 0 <= lo < 1 < hi"

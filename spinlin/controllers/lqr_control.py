@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-import control
 import numpy as np
 
 from ..hover import HoverSolution
@@ -131,6 +130,7 @@ def kalman_gain(model_d: LinearModel, meas_sigma: np.ndarray, act_sigma: float |
     P : ndarray
         A-priori error covariance.
     """
+    import control  # deferred: python-control imports matplotlib at import time
     idx = [model_d.index(s) for s in meas_states]
     C = np.eye(model_d.n_states)[idx]
     RN = np.diag(np.asarray(meas_sigma, dtype=float) ** 2)
