@@ -143,7 +143,7 @@ def _sigma_min(lam: complex, A: np.ndarray, B: np.ndarray) -> float:
 
 
 def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e-9,
-        cluster_tol: float = 1e-6, discrete: bool = False) -> ControllabilityReport:
+        cluster_tol: float = 1e-4, discrete: bool = False) -> ControllabilityReport:
     """PBH test of every eigenvalue of ``A`` (Zhang2019 Sec. 3.2.1, Corollary 12.6.19 of its [33]).
 
     Parameters
@@ -157,7 +157,8 @@ def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e
     stab_tol : float
         A mode is stable if ``Re(lambda) < -stab_tol |A|_2`` [-].
     cluster_tol : float
-        Eigenvalues closer than ``cluster_tol |A|_2`` are one repeated eigenvalue [-].
+        Eigenvalues closer than ``cluster_tol |A|_2`` are one repeated eigenvalue [-]
+        (a defective k-fold eigenvalue splits by ~eps^(1/k) |A|, 6e-6 for k = 3).
     discrete : bool
         Discrete-time pair: a mode is stable if ``|lambda| < 1 - stab_tol``.
 
