@@ -175,7 +175,10 @@ class SimOptions:
     max_rate : float
         A member with ``|omega| >`` this stops with ``OVER_SPIN`` [rad/s].
     record_every : int, optional
-        Record every this many plant steps (default: one control period).
+        Record every this many plant steps (default: one control period).  Memory is
+        ``N x T x 14`` floats per recorded array: use a coarser record for big batches.
+    record_measured : bool
+        Also record the measured states ``y`` (doubles the memory).
     """
 
     dt: float = 1e-3
@@ -184,8 +187,11 @@ class SimOptions:
     exit_radius: float = np.inf
     max_rate: float = np.inf
     record_every: int | None = None
+    record_measured: bool = True
 
     def __post_init__(self):
+        if self.record_every is not None and not (isinstance(self.record_every, (int, np.integer)) and self.record_every >= 1):
+            raise ValueError(f"SimOptions.record_every = {self.record_every!r} must be an integer >= 1")
         if not (self.dt > 0 and np.isfinite(self.dt)):
             raise ValueError(f"SimOptions.dt = {self.dt!r} must be > 0 s")
         if self.integrator not in ("rk4", "euler", "euler-body"):
@@ -201,7 +207,7 @@ class SimResult:
     t : ndarray (T,)
         Record times [s].
     x, y : ndarray (N, T, 14)
-        True and measured states.
+        True and measured states (``y`` is None unless ``SimOptions.record_measured``).
     cmd : ndarray (N, T, nc)
         Controller commands (``f_com`` or ``alpha, beta, Omega``).
     applied : ndarray (N, T, nc)
@@ -250,9 +256,12 @@ class SimResult:
 
     def as_arrays(self) -> dict:
         """Dict of arrays for ``np.savez``."""
-        return {"t": self.t, "x": self.x, "y": self.y, "cmd": self.cmd, "applied": self.applied,
+        out = {"t": self.t, "x": self.x, "cmd": self.cmd, "applied": self.applied,
                 "status": self.status.astype(int), "t_end": self.t_end, "saturation_count": self.saturation_count,
                 "n_control_steps": np.array(self.n_control_steps)}
+        if self.y is not None:
+            out["y"] = self.y
+        return out
 
 
 def _swash_thrust(params: ModelParams, band_lo, band_hi, alpha_max, cmd, prev_dir, act: ActuatorModel, noise):
@@ -364,7 +373,7 @@ def simulate(
         alpha_max = np.array([v.alpha_max for v in vlist])
 
     X = np.full((N, n_rec, 14), np.nan)
-    Y = np.full((N, n_rec, 14), np.nan)
+    Y = np.full((N, n_rec, 14), np.nan) if options.record_measured else None
     CMD = np.full((N, n_rec, nc), np.nan)
     APP = np.full((N, n_rec, nc), np.nan)
     status = np.full(N, ExitStatus.COMPLETED, dtype=object)
@@ -438,7 +447,8 @@ def simulate(
             if k % rec_every == 0:
                 j = k // rec_every
                 X[:, j] = x
-                Y[:, j] = y
+                if Y is not None:
+                    Y[:, j] = y
                 CMD[:, j] = cmd
                 APP[:, j] = applied
             if k == n_steps:

@@ -1,0 +1,80 @@
+"""Benchmark: closed-loop simulation throughput (vehicle-steps per second).
+
+Monospinner under the continuous LQR at 1 kHz, RK4 plant at 1 ms, noise on, for
+batches N = 1, 200, 2000 (default 10 s), with the compiled kernel
+(:mod:`spinlin.kernels`) and, for comparison, a per-vehicle Python loop over the
+numpy backend of the same model (measured on a few vehicles over a shorter run and
+reported per vehicle-step).  Prints the ratios measured in this run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from spinlin.catalogue import monospinner
+from spinlin.controllers import LQRController
+from spinlin.frames import hover_state
+from spinlin.hover import solve_hover
+from spinlin.lqr import lqr_for_vehicle
+from spinlin.simulation import ActuatorModel, SensorModel, SimOptions, simulate
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--batches", type=int, nargs="+", default=[1, 200, 2000], help="batch sizes N")
+    p.add_argument("--duration", type=float, default=10.0, help="simulated time per run [s]")
+    p.add_argument("--loop-vehicles", type=int, default=3, help="vehicles in the per-vehicle numpy loop")
+    p.add_argument("--loop-duration", type=float, default=1.0, help="simulated time of the loop runs [s]")
+    p.add_argument("--seed", type=int, default=7)
+    return p.parse_args(argv)
+
+
+def _setup(seed: int, n: int):
+    v = monospinner()
+    h = solve_hover(v)
+    ctrl = LQRController(lqr_for_vehicle(v, hover=h))
+    rng = np.random.default_rng(seed)
+    x0 = np.tile(hover_state(h, 0.0), (n, 1))
+    x0[:, 10:13] *= 1 + 0.05 * rng.standard_normal((n, 1))
+    sensor = SensorModel(sigma_position=1e-3, sigma_attitude=np.radians(0.5), sigma_rates=0.02, sigma_motor=0.01)
+    return v, ctrl, x0, sensor
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    v, ctrl, x0, sensor = _setup(args.seed, 1)
+    simulate(v, ctrl, x0, 0.01, rng=0, sensor=sensor)  # compile the kernel
+    steps = int(round(args.duration / 1e-3))
+    rows = []
+    for n in args.batches:
+        v, ctrl, x0, sensor = _setup(args.seed, n)
+        opts = SimOptions(record_every=100, record_measured=False)
+        t0 = time.perf_counter()
+        r = simulate(v, ctrl, x0, args.duration, rng=args.seed, sensor=sensor,
+                     actuator=ActuatorModel(sigma=0.1), options=opts)
+        dt = time.perf_counter() - t0
+        rows.append((n, n * steps / dt, dt, int(np.sum(r.status == 0))))
+    # per-vehicle Python loop over the numpy backend
+    v, ctrl, x0, sensor = _setup(args.seed, args.loop_vehicles)
+    t0 = time.perf_counter()
+    for i in range(args.loop_vehicles):
+        simulate(v, ctrl, x0[i], args.loop_duration, rng=args.seed + i, sensor=sensor,
+                 actuator=ActuatorModel(sigma=0.1), options=SimOptions(record_every=100, record_measured=False),
+                 backend="numpy")
+    loop_rate = args.loop_vehicles * int(round(args.loop_duration / 1e-3)) / (time.perf_counter() - t0)
+    print(f"simulation throughput (monospinner LQR, RK4 1 ms, 1 kHz control, {args.duration:g} s, noise on)")
+    print(f"{'N':>6} {'vehicle-steps/s':>16} {'wall [s]':>9} {'completed':>9} {'ratio to loop':>14}")
+    for n, rate, dt, ok in rows:
+        print(f"{n:>6} {rate:>16.3e} {dt:>9.2f} {ok:>9} {rate / loop_rate:>14.1f}")
+    print(f"per-vehicle numpy loop: {loop_rate:.3e} vehicle-steps/s ({args.loop_vehicles} vehicles x {args.loop_duration:g} s)")
+    target = 2e6
+    big = [r for r in rows if r[0] == max(args.batches)][0]
+    print(f"target >= {target:.0e} vehicle-steps/s at N = {big[0]}: {'met' if big[1] >= target else 'NOT met'} ({big[1]:.3e})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
