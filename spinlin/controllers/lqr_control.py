@@ -14,6 +14,7 @@ import numpy as np
 
 from ..hover import HoverSolution
 from ..linearize import LinearModel
+from ..estimation import kalman_gain, measured_states
 from ..lqr import LQRDesign
 from ..rotations import quat_to_rotmat
 from .base import thrust_vector_to_actuator
@@ -114,33 +115,6 @@ class LQRController:
         return _to_command(self.design.model, self.hover, u), state
 
 
-def kalman_gain(model_d: LinearModel, meas_sigma: np.ndarray, act_sigma: float | np.ndarray,
-                meas_states: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Steady-state current-estimate Kalman gain ``K_f`` of Zhang2019 (49).
-
-    Process noise is the actuator noise entering through ``B_d`` ((51): ``G = B_d``);
-    ``control.dlqe`` gives the a-priori covariance ``P`` and the predictor gain
-    ``L = A_d K_f``; the filter (49) uses ``K_f = P C^T (C P C^T + R)^-1``.
-
-    Returns
-    -------
-    K_f : ndarray, shape (n, p)
-    C : ndarray, shape (p, n)
-        Measurement matrix (48) (rows of the identity for ``meas_states``).
-    P : ndarray
-        A-priori error covariance.
-    """
-    import control  # deferred: python-control imports matplotlib at import time
-    idx = [model_d.index(s) for s in meas_states]
-    C = np.eye(model_d.n_states)[idx]
-    RN = np.diag(np.asarray(meas_sigma, dtype=float) ** 2)
-    QN = np.atleast_2d(np.diag(np.broadcast_to(np.asarray(act_sigma, dtype=float) ** 2, (model_d.B.shape[1],))))
-    _, P, _ = control.dlqe(model_d.A, model_d.B, C, QN, RN)
-    P = np.asarray(P)
-    K_f = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)
-    return K_f, C, P
-
-
 @dataclass
 class DiscreteLQRKalman:
     """Discrete LQR with a steady-state Kalman filter (Zhang2019 (46)-(50)).
@@ -171,13 +145,11 @@ class DiscreteLQRKalman:
         self.kind = model.vehicle.kind
         self.hover = model.hover
         self._idx = _select(model)
-        self.meas_states = tuple(s for s in model.states if not s.startswith("v_"))
+        self.meas_states = measured_states(model)
         missing = [s for s in self.meas_states if s not in self.meas_sigma]
         if missing:
             raise ValueError(f"DiscreteLQRKalman: meas_sigma lacks {missing}")
         sig = np.array([self.meas_sigma[s] for s in self.meas_states], dtype=float)
-        if np.any(sig <= 0):
-            raise ValueError("DiscreteLQRKalman: measurement sigmas must be > 0")
         self.K_f, self.C, self.P = kalman_gain(model, sig, self.act_sigma, self.meas_states)
         self._meas_idx = [model.index(s) for s in self.meas_states]
 
