@@ -59,7 +59,7 @@ class KernelParams:
         self.K_d = b(params.K_d, (n, 3))
         self.tau_mot = b(params.tau_mot, (n,))
         self.spin = b(params.spin_sign, (n,))
-        self.scratch = np.empty((n, 5, 14))
+        self.scratch = np.empty((n, 6, 14))
 
 
 @_njit
@@ -163,14 +163,19 @@ def _deriv_one(x, u, tau, force, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, ka
 
 
 def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa,
-                    K_d, tau_mot, spin, swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, tau_per_step):
+                  K_d, tau_mot, spin, swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, tau_per_step,
+                  exit_radius2, max_rate2, status, steps_done):
     N = x.shape[0]
     for i in _prange(N):  # noqa: B007 (numba prange)
         if not active[i]:
             continue
         k1 = scratch[i, 0]; k2 = scratch[i, 1]; k3 = scratch[i, 2]; k4 = scratch[i, 3]; tmp = scratch[i, 4]
+        prev = scratch[i, 5]
         xi = x[i]
+        steps_done[i] = n_sub
         for j in range(n_sub):
+            for c in range(14):
+                prev[c] = xi[c]
             ti = tau[j, i] if tau_per_step else tau[0, i]
             fi = force[j, i] if tau_per_step else force[0, i]
             if integ == 0:
@@ -228,11 +233,20 @@ def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, ine
             qn = np.sqrt(xi[6] ** 2 + xi[7] ** 2 + xi[8] ** 2 + xi[9] ** 2)
             for c in range(6, 10):
                 xi[c] /= qn
-            ok = True
+            code = 0
             for c in range(14):
                 if not np.isfinite(xi[c]):
-                    ok = False
-            if not ok:
+                    code = 1
+            if code == 0 and xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2] > exit_radius2:
+                code = 2
+            if code == 0 and xi[10] * xi[10] + xi[11] * xi[11] + xi[12] * xi[12] > max_rate2:
+                code = 3
+            if code != 0:
+                # the member stops; its last valid state (before this step) is kept
+                for c in range(14):
+                    xi[c] = prev[c]
+                status[i] = code
+                steps_done[i] = j + 1
                 break
 
 
@@ -244,14 +258,14 @@ PARALLEL_MIN_BATCH = 256
 
 def advance(kp: KernelParams, x: np.ndarray, u: np.ndarray, tau: np.ndarray | None, force: np.ndarray | None,
             active: np.ndarray, n_sub: int, dt: float, integrator: str = "rk4", gravity_mirror: bool = False,
-            g_E: np.ndarray = G_E) -> np.ndarray:
-    """Advance the members ``x`` (N, 14) in place by ``n_sub`` plant steps of ``dt`` [s].
+            g_E: np.ndarray = G_E, exit_radius: float = np.inf, max_rate: float = np.inf):
+    """Advance the active members of ``x`` (N, 14) in place by ``n_sub`` plant steps of ``dt`` [s].
 
     Parameters
     ----------
     kp : KernelParams
     x : ndarray (N, 14)
-        States (modified in place and returned).
+        States (modified in place).
     u : ndarray (N, 1) or (N, 3)
         Held input (thrust command or thrust vector in B) [N].
     tau, force : ndarray (n_sub, N, 3) or None
@@ -262,6 +276,16 @@ def advance(kp: KernelParams, x: np.ndarray, u: np.ndarray, tau: np.ndarray | No
     dt : float
     integrator : {'rk4', 'euler', 'euler-body'}
     gravity_mirror : bool
+    exit_radius, max_rate : float
+        A member whose position norm [m] or rate norm [rad/s] exceeds these, or whose
+        state becomes non-finite, stops; its state before the offending step is kept.
+
+    Returns
+    -------
+    status : ndarray (N,) of int
+        0 running, 1 non-finite, 2 left radius, 3 over-spin (:class:`spinlin.simulation.ExitStatus`).
+    steps_done : ndarray (N,) of int
+        Plant steps taken including the offending one.
     """
     N = x.shape[0]
     per_step = tau is not None or force is not None
@@ -270,9 +294,12 @@ def advance(kp: KernelParams, x: np.ndarray, u: np.ndarray, tau: np.ndarray | No
     if force is None:
         force = np.zeros((n_sub if per_step else 1, N, 3))
     uu = np.ascontiguousarray(u, dtype=float)
+    status = np.zeros(N, dtype=np.int64)
+    steps = np.zeros(N, dtype=np.int64)
     kern = _advance_parallel if N >= PARALLEL_MIN_BATCH else _advance_serial
     kern(x, uu, np.ascontiguousarray(tau), np.ascontiguousarray(force), active, int(n_sub), float(dt),
-                    INTEGRATORS[integrator], kp.scratch, kp.mass, kp.inertia, kp.r_P, kp.n_P, kp.I_Pd, kp.I_Pz, kp.k_f, kp.kappa,
-                    kp.K_d, kp.tau_mot, kp.spin, kp.swash, kp.gyro, kp.inertial, kp.axial_drag, bool(gravity_mirror),
-                    float(g_E[0]), float(g_E[1]), float(g_E[2]), per_step)
-    return x
+         INTEGRATORS[integrator], kp.scratch, kp.mass, kp.inertia, kp.r_P, kp.n_P, kp.I_Pd, kp.I_Pz, kp.k_f, kp.kappa,
+         kp.K_d, kp.tau_mot, kp.spin, kp.swash, kp.gyro, kp.inertial, kp.axial_drag, bool(gravity_mirror),
+         float(g_E[0]), float(g_E[1]), float(g_E[2]), per_step, float(exit_radius) ** 2, float(max_rate) ** 2,
+         status, steps)
+    return status, steps

@@ -214,7 +214,7 @@ class SimResult:
         Commands after noise and limits (what the plant received).
     status : ndarray (N,) of ExitStatus
     t_end : ndarray (N,)
-        Time at which each member stopped [s].
+        Time at which each member stopped [s]; its records after ``t_end`` are NaN.
     saturation_count : ndarray (N,)
         Control periods in which a limit was active.
     n_control_steps : int
@@ -456,24 +456,38 @@ def simulate(
             n_sub = min(chunk, n_steps - k)
             tau, force = disturbance_block(k, n_sub)
             if use_kernel:
-                x_new = advance(kp, x.copy(), u, tau, force, active, n_sub, dt, options.integrator, options.gravity_mirror)
+                code, steps = advance(kp, x, u, tau, force, active, n_sub, dt, options.integrator,
+                                      options.gravity_mirror, exit_radius=options.exit_radius,
+                                      max_rate=options.max_rate)
             else:
-                x_new = x
+                code = np.zeros(N, dtype=np.int64)
+                steps = np.full(N, n_sub)
                 for j in range(n_sub):
-                    x_new = _step(deriv, x_new, u, None if tau is None else tau[j], None if force is None else force[j],
+                    run = active & (code == 0)
+                    if not run.any():
+                        break
+                    x_new = _step(deriv, x, u, None if tau is None else tau[j], None if force is None else force[j],
                                   dt, options.integrator, params, options.gravity_mirror)
-            # exit checks (members stop; their last valid state is kept)
-            finite = np.all(np.isfinite(x_new), axis=1)
-            far = np.linalg.norm(np.where(finite[:, None], x_new[:, 0:3], 0.0), axis=1) > options.exit_radius
-            spin = np.linalg.norm(np.where(finite[:, None], x_new[:, 10:13], 0.0), axis=1) > options.max_rate
-            for code, mask in ((ExitStatus.DIVERGED, ~finite), (ExitStatus.LEFT_RADIUS, far), (ExitStatus.OVER_SPIN, spin)):
-                hit = mask & active
-                if hit.any():
-                    status[hit] = code
-                    t_end[hit] = t + n_sub * dt
-                    active &= ~hit
-            x = np.where(active[:, None], x_new, x)
-    return SimResult(t=np.arange(n_rec) * rec_every * dt, x=X, y=Y, cmd=CMD, applied=APP,
+                    finite = np.all(np.isfinite(x_new), axis=1)
+                    xs = np.where(finite[:, None], x_new, 0.0)
+                    c = np.where(~finite, 1, np.where(np.sum(xs[:, 0:3] ** 2, axis=1) > options.exit_radius ** 2, 2,
+                                 np.where(np.sum(xs[:, 10:13] ** 2, axis=1) > options.max_rate ** 2, 3, 0)))
+                    hit = run & (c != 0)
+                    code[hit] = c[hit]
+                    steps[hit] = j + 1
+                    ok = run & (c == 0)
+                    x = np.where(ok[:, None], x_new, x)  # stopped members keep their last valid state
+            hit = active & (code != 0)
+            if hit.any():
+                status[hit] = np.array([ExitStatus(int(cc)) for cc in code[hit]], dtype=object)
+                t_end[hit] = t + steps[hit] * dt
+                active &= ~hit
+    t_rec = np.arange(n_rec) * rec_every * dt
+    after = t_rec[None, :] > t_end[:, None] + 0.5 * dt  # records after a member stopped are NaN
+    for arr in (X, Y, CMD, APP):
+        if arr is not None:
+            arr[after] = np.nan
+    return SimResult(t=t_rec, x=X, y=Y, cmd=CMD, applied=APP,
                      status=np.array([ExitStatus(int(s)) for s in status]), t_end=t_end,
                      saturation_count=sat_count, n_control_steps=n_ctrl, kind=kind)
 
