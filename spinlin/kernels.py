@@ -63,9 +63,8 @@ class KernelParams:
 
 
 @_njit
-def _deriv_one(x, u, tau, force, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa, K_d, tau_mot, spin,
-               swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, out):
-    # thrust command and direction
+def _member_setup(u, i, inertia, n_P, I_Pd, I_Pz, swash, gyro):
+    """Per-member quantities constant while the input is held: thrust command, direction, inertia and its inverse."""
     if swash:
         fc = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
         if fc > 0:
@@ -75,6 +74,30 @@ def _deriv_one(x, u, tau, force, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, ka
     else:
         fc = u[0]
         ax, ay, az = n_P[i, 0], n_P[i, 1], n_P[i, 2]
+    ipz = 0.0 if gyro == 1 else I_Pz[i]
+    ipd = I_Pd[i]
+    Ixx = inertia[i, 0, 0] + ipd * (1.0 - ax * ax) + ipz * ax * ax
+    Iyy = inertia[i, 1, 1] + ipd * (1.0 - ay * ay) + ipz * ay * ay
+    Izz = inertia[i, 2, 2] + ipd * (1.0 - az * az) + ipz * az * az
+    Ixy = inertia[i, 0, 1] + (ipz - ipd) * ax * ay
+    Ixz = inertia[i, 0, 2] + (ipz - ipd) * ax * az
+    Iyz = inertia[i, 1, 2] + (ipz - ipd) * ay * az
+    # cofactor inverse of the symmetric 3x3 inertia (I_B symmetric by validation)
+    c00 = Iyy * Izz - Iyz * Iyz
+    c01 = Ixz * Iyz - Ixy * Izz
+    c02 = Ixy * Iyz - Ixz * Iyy
+    c11 = Ixx * Izz - Ixz * Ixz
+    c12 = Ixz * Ixy - Ixx * Iyz
+    c22 = Ixx * Iyy - Ixy * Ixy
+    det = Ixx * c00 + Ixy * c01 + Ixz * c02
+    return (fc, ax, ay, az, Ixx, Iyy, Izz, Ixy, Ixz, Iyz,
+            c00 / det, c01 / det, c02 / det, c11 / det, c12 / det, c22 / det)
+
+
+@_njit
+def _deriv_one(x, cst, tau, force, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
+               gyro, inertial, axial_drag, mirror, gx, gy, gz, out):
+    fc, ax, ay, az, Ixx, Iyy, Izz, Ixy, Ixz, Iyz, j00, j01, j02, j11, j12, j22 = cst
     if tau_mot[i] > 0:
         f = x[13]
         out[13] = (fc - f) / tau_mot[i]
@@ -111,15 +134,6 @@ def _deriv_one(x, u, tau, force, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, ka
     out[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
     out[8] = 0.5 * (qw * wy - qx * wz + qz * wx)
     out[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
-    # inertia I_B + I_P(a)
-    ipz = 0.0 if gyro == 1 else I_Pz[i]
-    ipd = I_Pd[i]
-    Ixx = inertia[i, 0, 0] + ipd * (1.0 - ax * ax) + ipz * ax * ax
-    Iyy = inertia[i, 1, 1] + ipd * (1.0 - ay * ay) + ipz * ay * ay
-    Izz = inertia[i, 2, 2] + ipd * (1.0 - az * az) + ipz * az * az
-    Ixy = inertia[i, 0, 1] + (ipz - ipd) * ax * ay
-    Ixz = inertia[i, 0, 2] + (ipz - ipd) * ax * az
-    Iyz = inertia[i, 1, 2] + (ipz - ipd) * ay * az
     hx = Ixx * wx + Ixy * wy + Ixz * wz
     hy = Ixy * wx + Iyy * wy + Iyz * wz
     hz = Ixz * wx + Iyz * wy + Izz * wz
@@ -149,17 +163,9 @@ def _deriv_one(x, u, tau, force, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, ka
     tx = ry * Fz - rz * Fy + k * Fx + tdx - (wy * hz - wz * hy) + tau[0]
     ty = rz * Fx - rx * Fz + k * Fy + tdy - (wz * hx - wx * hz) + tau[1]
     tz = rx * Fy - ry * Fx + k * Fz + tdz - (wx * hy - wy * hx) + tau[2]
-    # solve I wdot = t (cofactor inverse of the symmetric 3x3 inertia; I_B symmetric by validation)
-    c00 = Iyy * Izz - Iyz * Iyz
-    c01 = Ixz * Iyz - Ixy * Izz
-    c02 = Ixy * Iyz - Ixz * Iyy
-    c11 = Ixx * Izz - Ixz * Ixz
-    c12 = Ixz * Ixy - Ixx * Iyz
-    c22 = Ixx * Iyy - Ixy * Ixy
-    det = Ixx * c00 + Ixy * c01 + Ixz * c02
-    out[10] = (c00 * tx + c01 * ty + c02 * tz) / det
-    out[11] = (c01 * tx + c11 * ty + c12 * tz) / det
-    out[12] = (c02 * tx + c12 * ty + c22 * tz) / det
+    out[10] = j00 * tx + j01 * ty + j02 * tz
+    out[11] = j01 * tx + j11 * ty + j12 * tz
+    out[12] = j02 * tx + j12 * ty + j22 * tz
 
 
 def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa,
@@ -173,31 +179,32 @@ def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, ine
         prev = scratch[i, 5]
         xi = x[i]
         steps_done[i] = n_sub
+        cst = _member_setup(u[i], i, inertia, n_P, I_Pd, I_Pz, swash, gyro)
         for j in range(n_sub):
             for c in range(14):
                 prev[c] = xi[c]
             ti = tau[j, i] if tau_per_step else tau[0, i]
             fi = force[j, i] if tau_per_step else force[0, i]
             if integ == 0:
-                _deriv_one(xi, u[i], ti, fi, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa, K_d, tau_mot, spin,
-                           swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, k1)
+                _deriv_one(xi, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
+                           gyro, inertial, axial_drag, mirror, gx, gy, gz, k1)
                 for c in range(14):
                     tmp[c] = xi[c] + 0.5 * dt * k1[c]
-                _deriv_one(tmp, u[i], ti, fi, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa, K_d, tau_mot, spin,
-                           swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, k2)
+                _deriv_one(tmp, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
+                           gyro, inertial, axial_drag, mirror, gx, gy, gz, k2)
                 for c in range(14):
                     tmp[c] = xi[c] + 0.5 * dt * k2[c]
-                _deriv_one(tmp, u[i], ti, fi, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa, K_d, tau_mot, spin,
-                           swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, k3)
+                _deriv_one(tmp, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
+                           gyro, inertial, axial_drag, mirror, gx, gy, gz, k3)
                 for c in range(14):
                     tmp[c] = xi[c] + dt * k3[c]
-                _deriv_one(tmp, u[i], ti, fi, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa, K_d, tau_mot, spin,
-                           swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, k4)
+                _deriv_one(tmp, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
+                           gyro, inertial, axial_drag, mirror, gx, gy, gz, k4)
                 for c in range(14):
                     xi[c] = xi[c] + dt / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
             else:
-                _deriv_one(xi, u[i], ti, fi, i, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa, K_d, tau_mot, spin,
-                           swash, gyro, inertial, axial_drag, mirror, gx, gy, gz, k1)
+                _deriv_one(xi, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
+                           gyro, inertial, axial_drag, mirror, gx, gy, gz, k1)
                 if integ == 1:
                     for c in range(14):
                         xi[c] = xi[c] + dt * k1[c]

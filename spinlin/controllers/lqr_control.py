@@ -24,6 +24,60 @@ __all__ = ["measured_deviation", "LQRController", "DiscreteLQRKalman", "attitude
 _ALL = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "p", "q", "r", "f_P")
 
 
+def _deviation_numpy(R_CB, s_C_bar, v_C_bar, omega_bar, f_bar, y, s_ref):
+    R_EB = quat_to_rotmat(y[..., 6:10])
+    R_CE = np.einsum("ij,...kj->...ik", R_CB, R_EB)  # R^CB (R^EB)^T
+    ds = y[..., 0:3] - s_ref
+    s_C = np.einsum("...ij,...j->...i", R_CE, ds) - s_C_bar
+    v_C = np.einsum("...ij,...j->...i", R_CE, y[..., 3:6]) - v_C_bar
+    ez = R_CE[..., :, 2]  # e_z^E in C
+    theta = -np.arcsin(np.clip(ez[..., 0], -1.0, 1.0))
+    phi = np.arctan2(ez[..., 1], ez[..., 2])
+    w_C = np.einsum("ij,...j->...i", R_CB, y[..., 10:13])
+    w_C[..., 2] -= omega_bar
+    df = y[..., 13] - f_bar
+    return np.concatenate([s_C, v_C, phi[..., None], theta[..., None], w_C, df[..., None]], axis=-1)
+
+
+def _deviation_rows(R_CB, s_C_bar, v_C_bar, omega_bar, f_bar, y, s_ref, out):  # pragma: no cover - compiled
+    # Same formulas as _deviation_numpy, one member per row (compiled with numba when available).
+    for n in range(y.shape[0]):
+        qw, qx, qy, qz = y[n, 6], y[n, 7], y[n, 8], y[n, 9]
+        sc = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
+        E00 = 1 - sc * (qy * qy + qz * qz); E01 = sc * (qx * qy - qw * qz); E02 = sc * (qx * qz + qw * qy)
+        E10 = sc * (qx * qy + qw * qz); E11 = 1 - sc * (qx * qx + qz * qz); E12 = sc * (qy * qz - qw * qx)
+        E20 = sc * (qx * qz - qw * qy); E21 = sc * (qy * qz + qw * qx); E22 = 1 - sc * (qx * qx + qy * qy)
+        d0 = y[n, 0] - s_ref[0]; d1 = y[n, 1] - s_ref[1]; d2 = y[n, 2] - s_ref[2]
+        # R^BE = (R^EB)^T: b = R^BE a has b_j = sum_k E_kj a_k
+        sb0 = E00 * d0 + E10 * d1 + E20 * d2
+        sb1 = E01 * d0 + E11 * d1 + E21 * d2
+        sb2 = E02 * d0 + E12 * d1 + E22 * d2
+        vb0 = E00 * y[n, 3] + E10 * y[n, 4] + E20 * y[n, 5]
+        vb1 = E01 * y[n, 3] + E11 * y[n, 4] + E21 * y[n, 5]
+        vb2 = E02 * y[n, 3] + E12 * y[n, 4] + E22 * y[n, 5]
+        zb0, zb1, zb2 = E20, E21, E22  # e_z^E in B
+        for i in range(3):
+            out[n, i] = R_CB[i, 0] * sb0 + R_CB[i, 1] * sb1 + R_CB[i, 2] * sb2 - s_C_bar[i]
+            out[n, 3 + i] = R_CB[i, 0] * vb0 + R_CB[i, 1] * vb1 + R_CB[i, 2] * vb2 - v_C_bar[i]
+            out[n, 8 + i] = R_CB[i, 0] * y[n, 10] + R_CB[i, 1] * y[n, 11] + R_CB[i, 2] * y[n, 12]
+        ez0 = R_CB[0, 0] * zb0 + R_CB[0, 1] * zb1 + R_CB[0, 2] * zb2
+        ez1 = R_CB[1, 0] * zb0 + R_CB[1, 1] * zb1 + R_CB[1, 2] * zb2
+        ez2 = R_CB[2, 0] * zb0 + R_CB[2, 1] * zb1 + R_CB[2, 2] * zb2
+        out[n, 6] = np.arctan2(ez1, ez2)
+        out[n, 7] = -np.arcsin(min(1.0, max(-1.0, ez0)))
+        out[n, 10] -= omega_bar
+        out[n, 11] = y[n, 13] - f_bar
+
+
+try:  # compiled row loop; numpy fallback otherwise
+    import numba
+
+    _deviation_rows = numba.njit(cache=True)(_deviation_rows)
+    _HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    _HAVE_NUMBA = False
+
+
 def measured_deviation(hover: HoverSolution, y: np.ndarray, s_ref: np.ndarray | None = None) -> np.ndarray:
     """C-frame deviation ``(ds^C, dv^C, dphi, dtheta, dp, dq, dr, df_P)`` (12) from a measured E-frame state.
 
@@ -33,7 +87,7 @@ def measured_deviation(hover: HoverSolution, y: np.ndarray, s_ref: np.ndarray | 
         Equilibrium of the (nominal) vehicle.
     y : ndarray, shape (..., 14)
         Measured ``(s^E, v^E, q_B^E, omega^B, f_P)``.
-    s_ref : ndarray, shape (3,) or (..., 3), optional
+    s_ref : ndarray, shape (3,), optional
         Reference position (centre of the hover circle) in E [m]; default 0.
 
     Returns
@@ -42,18 +96,14 @@ def measured_deviation(hover: HoverSolution, y: np.ndarray, s_ref: np.ndarray | 
         In the state order of Zhang2019 (58) (yaw omitted).
     """
     y = np.asarray(y, dtype=float)
-    R_EB = quat_to_rotmat(y[..., 6:10])
-    R_CE = np.einsum("ij,...kj->...ik", hover.R_CB, R_EB)  # R^CB (R^EB)^T
-    ds = y[..., 0:3] if s_ref is None else y[..., 0:3] - s_ref
-    s_C = np.einsum("...ij,...j->...i", R_CE, ds) - hover.s_C
-    v_C = np.einsum("...ij,...j->...i", R_CE, y[..., 3:6]) - hover.v_C
-    ez = R_CE[..., :, 2]  # e_z^E in C
-    theta = -np.arcsin(np.clip(ez[..., 0], -1.0, 1.0))
-    phi = np.arctan2(ez[..., 1], ez[..., 2])
-    w_C = np.einsum("ij,...j->...i", hover.R_CB, y[..., 10:13])
-    w_C[..., 2] -= hover.omega_bar
-    df = y[..., 13] - hover.thrust
-    return np.concatenate([s_C, v_C, phi[..., None], theta[..., None], w_C, df[..., None]], axis=-1)
+    s_ref = np.zeros(3) if s_ref is None else np.asarray(s_ref, dtype=float)
+    args = (np.ascontiguousarray(hover.R_CB), np.asarray(hover.s_C, float), np.asarray(hover.v_C, float),
+            float(hover.omega_bar), float(hover.thrust))
+    if _HAVE_NUMBA and y.ndim == 2 and s_ref.shape == (3,):
+        out = np.empty((y.shape[0], 12))
+        _deviation_rows(*args, np.ascontiguousarray(y), s_ref, out)
+        return out
+    return _deviation_numpy(*args, y, s_ref)
 
 
 def _select(model: LinearModel) -> np.ndarray:
