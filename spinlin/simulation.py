@@ -85,17 +85,20 @@ class SensorModel:
         """Measured 14-state of the true states ``x`` (n, 14)."""
         y = x.copy()
         n = x.shape[0]
-        if self.noisy:
-            z = rng.standard_normal((n, 13))
-            y[:, 0:3] += self.sigma_position * z[:, 0:3]
-            y[:, 3:6] += self.sigma_velocity * z[:, 3:6]
-            if self.sigma_attitude > 0:
-                d = 0.5 * self.sigma_attitude * z[:, 6:9]
-                dq = np.concatenate([np.ones((n, 1)), d], axis=1)
-                dq /= np.linalg.norm(dq, axis=1, keepdims=True)
-                y[:, 6:10] = quat_mul(y[:, 6:10], dq)
-            y[:, 10:13] += self.sigma_rates * z[:, 9:12]
-            y[:, 13] += self.sigma_motor * z[:, 12]
+        if self.sigma_position > 0:
+            y[:, 0:3] += self.sigma_position * rng.standard_normal((n, 3))
+        if self.sigma_velocity > 0:
+            y[:, 3:6] += self.sigma_velocity * rng.standard_normal((n, 3))
+        if self.sigma_attitude > 0:
+            dq = np.empty((n, 4))
+            dq[:, 0] = 1.0
+            dq[:, 1:] = (0.5 * self.sigma_attitude) * rng.standard_normal((n, 3))
+            dq /= np.sqrt(np.sum(dq * dq, axis=1))[:, None]
+            y[:, 6:10] = quat_mul(y[:, 6:10], dq)
+        if self.sigma_rates > 0:
+            y[:, 10:13] += self.sigma_rates * rng.standard_normal((n, 3))
+        if self.sigma_motor > 0:
+            y[:, 13] += self.sigma_motor * rng.standard_normal(n)
         psi = self.psi(t)
         if psi != 0.0:
             y[:, 6:10] = apply_spin_error(y[:, 6:10], np.full(n, psi))
