@@ -31,7 +31,7 @@ import numpy as np
 from .controllability import pbh as _pbh
 from .dynamics import ModelParams
 from .errors import NoHoverSolution
-from .hover import HoverSolution, _fibonacci_hemisphere, _jacobian
+from .hover import HoverSolution, _fibonacci_hemisphere, _newton
 from .linearize import FULL_STATES, cl_vector_field
 from .vehicle import GRAVITY, Vehicle
 
@@ -216,49 +216,20 @@ class HoverArrays:
 
 
 def _newton_batch(params: ModelParams, w0: np.ndarray, scale2: np.ndarray, maxiter: int = 60, tol: float = 1e-13):
-    """Batched damped Newton on Zhang2019 (12) with one start per member.
+    """Batched damped Newton on Zhang2019 (12), one start per member with its own parameters.
 
-    Same iteration as :func:`spinlin.hover._newton` (complex-step Jacobian, step limited to half
-    the current rate magnitude, reflection into ``n_P . omega > 0``), but every member has its own
-    parameters and its own convergence scale ``scale2`` [(rad/s)^2]; only unconverged members are
-    iterated.  Returns ``(omega (N, 3) [rad/s], residual norm (N,) [rad/s^2])``.
+    :func:`spinlin.hover._newton` with per-member parameters and convergence scale ``scale2``
+    [(rad/s)^2].  Returns ``(omega (N, 3) [rad/s], residual norm (N,) [rad/s^2])``.
     """
-    w = np.array(w0, dtype=float)
-    N = w.shape[0]
-    res_norm = np.full(N, np.inf)
-    active = np.ones(N, dtype=bool)
+    N = np.shape(w0)[0]
     n_P_all = np.asarray(params.n_P)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        for it in range(maxiter + 1):
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
-                break
-            sub = params if idx.size == N else _take_params(params, idx)
-            n_P = n_P_all[idx]
-            J, r = _jacobian(_expand_params(sub), n_P[:, None, :], w[idx], sub.mass)
-            rn = np.linalg.norm(r, axis=-1)
-            res_norm[idx] = rn
-            done = ~np.isfinite(rn) | (rn <= tol * scale2[idx])
-            active[idx[done]] = False
-            keep = ~done
-            idx, J, r, n_P = idx[keep], J[keep], r[keep], n_P[keep]
-            if idx.size == 0 or it == maxiter:
-                break
-            det = np.linalg.det(J)
-            okd = np.isfinite(det) & (np.abs(det) > 0)
-            active[idx[~okd]] = False
-            idx, J, r, n_P = idx[okd], J[okd], r[okd], n_P[okd]
-            step = np.linalg.solve(J, r[..., None])[..., 0]
-            wa = w[idx]
-            lim = 0.5 * np.linalg.norm(wa, axis=-1, keepdims=True)
-            sn = np.linalg.norm(step, axis=-1, keepdims=True)
-            wa = wa - step * np.minimum(1.0, lim / np.maximum(sn, 1e-300))
-            dn = _dot(wa, n_P)
-            bad = dn <= 0
-            if bad.any():
-                wa[bad] = wa[bad] - 2 * dn[bad, None] * n_P[bad] + 1e-3 * np.sqrt(scale2[idx][bad, None]) * n_P[bad]
-            w[idx] = wa
-    return w, res_norm
+
+    def take(idx):
+        sub = params if idx.size == N else _take_params(params, idx)
+        n_P = n_P_all[idx]
+        return _expand_params(sub), n_P[:, None, :], sub.mass, n_P
+
+    return _newton(params, None, None, w0, maxiter=maxiter, tol=tol, scale2=scale2, take=take)
 
 
 def _c_frame_batch(n_a: np.ndarray, n_P: np.ndarray, tol: float = 1e-9):

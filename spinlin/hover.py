@@ -122,45 +122,55 @@ def _jacobian(params, n_P, omega, mass, h=1e-30):
     return np.swapaxes(r.imag / h, -1, -2), r.real[..., 0, :]
 
 
-def _newton(params, n_P, mass, w0, maxiter=60, tol=1e-13):
+def _newton(params, n_P, mass, w0, maxiter=60, tol=1e-13, scale2=None, take=None):
     """Batched damped Newton on (12) from starts ``w0`` (S, 3); returns (omega, residual_norm).
 
-    Only unconverged members are iterated; a member stops when
-    ``|r| <= tol |omega_start|^2`` or after ``maxiter`` steps.
+    Only unconverged members are iterated; a member stops when ``|r| <= tol scale2``
+    (default ``scale2 = max |omega_start|^2``) or after ``maxiter`` steps.  Steps are
+    limited to half the current rate magnitude and candidates leaving ``n_P . omega > 0``
+    are reflected back.  ``take(idx) -> (params, n_P, mass, n_P_rows)`` supplies per-member
+    parameters for a batch of different vehicles (:mod:`spinlin.batch`); by default all
+    starts share ``params``, ``n_P`` and ``mass``.
     """
     w = np.array(w0, dtype=float)
-    scale2 = float(np.max(np.sum(w * w, axis=-1))) + 1e-300
-    res_norm = np.full(w.shape[0], np.inf)
-    active = np.ones(w.shape[0], dtype=bool)
-    for _ in range(maxiter + 1):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        J, r = _jacobian(params, n_P, w[idx], mass)
-        rn = np.linalg.norm(r, axis=-1)
-        res_norm[idx] = rn
-        done = ~np.isfinite(rn) | (rn <= tol * scale2)
-        active[idx[done]] = False
-        keep = ~done
-        idx, J, r = idx[keep], J[keep], r[keep]
-        if idx.size == 0 or _ == maxiter:
-            break
-        det = np.linalg.det(J)
-        ok = np.isfinite(det) & (np.abs(det) > 0)
-        active[idx[~ok]] = False
-        idx, J, r = idx[ok], J[ok], r[ok]
-        step = np.linalg.solve(J, r[..., None])[..., 0]
-        # damping: limit the step to half the current rate magnitude
-        wa = w[idx]
-        lim = 0.5 * np.linalg.norm(wa, axis=-1, keepdims=True)
-        sn = np.linalg.norm(step, axis=-1, keepdims=True)
-        wa = wa - step * np.minimum(1.0, lim / np.maximum(sn, 1e-300))
-        # candidates leaving the physical half space n_P . omega > 0 are reflected back
-        dn = wa @ n_P
-        bad = dn <= 0
-        if bad.any():
-            wa[bad] = wa[bad] - 2 * np.outer(dn[bad], n_P) + 1e-3 * np.sqrt(scale2) * n_P
-        w[idx] = wa
+    S = w.shape[0]
+    if scale2 is None:
+        scale2 = np.full(S, float(np.max(np.sum(w * w, axis=-1))) + 1e-300)
+    scale2 = np.broadcast_to(np.asarray(scale2, dtype=float), (S,))
+    res_norm = np.full(S, np.inf)
+    active = np.ones(S, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for it in range(maxiter + 1):
+            idx = np.flatnonzero(active)
+            if idx.size == 0:
+                break
+            if take is None:
+                p_, nP_, m_, rows = params, n_P, mass, np.broadcast_to(n_P, (idx.size, 3))
+            else:
+                p_, nP_, m_, rows = take(idx)
+            J, r = _jacobian(p_, nP_, w[idx], m_)
+            rn = np.linalg.norm(r, axis=-1)
+            res_norm[idx] = rn
+            done = ~np.isfinite(rn) | (rn <= tol * scale2[idx])
+            active[idx[done]] = False
+            keep = ~done
+            idx, J, r, rows = idx[keep], J[keep], r[keep], rows[keep]
+            if idx.size == 0 or it == maxiter:
+                break
+            det = np.linalg.det(J)
+            ok = np.isfinite(det) & (np.abs(det) > 0)
+            active[idx[~ok]] = False
+            idx, J, r, rows = idx[ok], J[ok], r[ok], rows[ok]
+            step = np.linalg.solve(J, r[..., None])[..., 0]
+            wa = w[idx]
+            lim = 0.5 * np.linalg.norm(wa, axis=-1, keepdims=True)
+            sn = np.linalg.norm(step, axis=-1, keepdims=True)
+            wa = wa - step * np.minimum(1.0, lim / np.maximum(sn, 1e-300))
+            dn = np.sum(wa * rows, axis=-1)
+            bad = dn <= 0
+            if bad.any():
+                wa[bad] = wa[bad] - 2 * dn[bad, None] * rows[bad] + 1e-3 * np.sqrt(scale2[idx][bad, None]) * rows[bad]
+            w[idx] = wa
     return w, res_norm
 
 
