@@ -219,7 +219,8 @@ class SimResult:
     t_end : ndarray (N,)
         Time at which each member stopped [s]; its records after ``t_end`` are NaN.
     saturation_count : ndarray (N,)
-        Control periods in which a limit was active.
+        Control periods in which a limit was active (actuator limits, or the
+        controller's own clamps when it reports them via ``saturation_flags``).
     n_control_steps : int
     """
 
@@ -444,6 +445,9 @@ def simulate(
                     u, applied, sat, new_dir = _swash_thrust(params, band_lo, band_hi, alpha_max, cmd, prev_dir,
                                                              actuator, noise)
                     prev_dir = new_dir
+                flags = getattr(controller, "saturation_flags", None)
+                if flags is not None:
+                    sat = sat | np.asarray(flags(cstate), dtype=bool)
                 if k < n_steps:
                     sat_count += sat & active
                     n_ctrl += 1

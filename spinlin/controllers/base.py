@@ -29,6 +29,9 @@ class Controller(Protocol):
     def command(self, t: float, y: np.ndarray, state: Any) -> tuple[np.ndarray, Any]:
         """Command from the measured state ``y`` (n, 14) at time ``t`` [s]."""
 
+    # Optional: ``saturation_flags(state) -> (n,) bool`` for controllers that clamp their
+    # own commands (the MNV law); the simulator counts them as saturated control periods.
+
 
 def thrust_vector_to_actuator(F_B: np.ndarray, k_f: float) -> np.ndarray:
     """Swashplate command ``(alpha, beta, Omega)`` realising the thrust vector ``F_B`` [N].

@@ -99,7 +99,16 @@ class MNVController:
         return mb / np.linalg.norm(mb)
 
     def initial_state(self, n: int):
-        return {"prev_dw": np.full((n, 3), np.nan), "int_dw": np.zeros((n, 3))}
+        return {"prev_dw": np.full((n, 3), np.nan), "int_dw": np.zeros((n, 3)), "saturated": np.zeros(n, dtype=bool)}
+
+    @staticmethod
+    def saturation_flags(state) -> np.ndarray:
+        """Members whose last command hit the controller's own limits (alpha_max, Lambda / rotor band).
+
+        The MNV law clamps its commands itself ((9.6), SPEC §7 item 4), so the actuator
+        model never sees a violation; the simulator counts these flags instead.
+        """
+        return state["saturated"]
 
     def desired_rates(self, q: np.ndarray, m_bar: np.ndarray) -> np.ndarray:
         """``omega_r`` of (8.30) with ``omega_s`` dropped (8.38) [rad/s], shape (n, 3)."""
@@ -120,10 +129,13 @@ class MNVController:
             tau = dw @ self._gains[0].T
             f = np.cross(tau, _EZ) / self.h_P + v.mass * GRAVITY * _EZ
             fn = np.linalg.norm(f, axis=-1)
-            rotor = np.clip(np.sqrt(fn / v.k_f), v.rotor_speed_band[0] * self.Omega_h, v.rotor_speed_band[1] * self.Omega_h)
-            alpha = np.clip(np.arccos(np.clip(f[..., 2] / fn, -1.0, 1.0)), 0.0, np.radians(30.0))
+            rotor_raw = np.sqrt(fn / v.k_f)
+            rotor = np.clip(rotor_raw, v.rotor_speed_band[0] * self.Omega_h, v.rotor_speed_band[1] * self.Omega_h)
+            alpha_raw = np.arccos(np.clip(f[..., 2] / fn, -1.0, 1.0))
+            alpha = np.clip(alpha_raw, 0.0, np.radians(30.0))
             beta = np.arctan2(f[..., 1], f[..., 0])
-            return np.stack([alpha, beta, rotor], axis=-1), state
+            sat = (rotor != rotor_raw) | (alpha != alpha_raw)
+            return np.stack([alpha, beta, rotor], axis=-1), {**state, "saturated": sat}
         prev = state["prev_dw"]
         ddw = np.where(np.isnan(prev), 0.0, (dw - np.nan_to_num(prev)) / self.period)
         integ = state["int_dw"] + dw * self.period
@@ -131,7 +143,10 @@ class MNVController:
         f_c = np.cross(tau_over_h, _EZ)  # (8.35)
         f0 = v.k_f * self.Omega**2
         f = f_c + f0 * _EZ  # (8.36)
-        alpha = np.minimum(np.arctan(np.linalg.norm(f_c, axis=-1) / f0), v.alpha_max)  # (9.6)
+        alpha_raw = np.arctan(np.linalg.norm(f_c, axis=-1) / f0)
+        alpha = np.minimum(alpha_raw, v.alpha_max)  # (9.6)
         beta = np.arctan2(f[..., 1], f[..., 0])
-        rotor = self.Omega * np.minimum(1.0 / np.sqrt(np.cos(alpha)), self.Lambda)
-        return np.stack([alpha, beta, rotor], axis=-1), {"prev_dw": dw, "int_dw": integ}
+        ratio = 1.0 / np.sqrt(np.cos(alpha))
+        rotor = self.Omega * np.minimum(ratio, self.Lambda)
+        sat = (alpha_raw > v.alpha_max) | (ratio > self.Lambda)
+        return np.stack([alpha, beta, rotor], axis=-1), {"prev_dw": dw, "int_dw": integ, "saturated": sat}
