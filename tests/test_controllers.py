@@ -387,3 +387,23 @@ def test_spin_error_beyond_90_deg_does_not_converge(bern, psi_deg):
     tilt = np.degrees(r.tilt()[0])
     late = r.t >= 2.0
     assert tilt[late].min() > 120.0, tilt[late].min()
+
+
+def test_grouped_discrete_lqr_kalman_equals_separate_controllers():
+    """A design sweep flies G designs in one batch (Zhang2019 Sec. 5.2.2, (46)-(50)): the grouped
+    controller gives exactly (0 difference) the trajectories of G separate DiscreteLQRKalman runs."""
+    from spinlin.controllers import GroupedDiscreteLQRKalman
+    from spinlin.design import design_vehicle
+    from spinlin.simulation import simulate
+
+    vs = [design_vehicle(-0.32, -0.03), design_vehicle(-0.25, 0.0)]
+    ds = [lqr_for_vehicle(v, dt=1e-3) for v in vs]
+    g = GroupedDiscreteLQRKalman(ds, 3, MEAS_SIGMA, 0.1)
+    x0 = np.vstack([np.tile(hover_state(d.model.hover, 0.0), (3, 1)) for d in ds])
+    x0[:, 10:13] *= 1.02
+    r = simulate([vs[0]] * 3 + [vs[1]] * 3, g, x0, 0.5)
+    for i, (v, d) in enumerate(zip(vs, ds)):
+        ri = simulate(v, DiscreteLQRKalman(d, MEAS_SIGMA, 0.1), x0[3 * i:3 * i + 3], 0.5)
+        np.testing.assert_array_equal(r.x[3 * i:3 * i + 3], ri.x)
+    with pytest.raises(ValueError, match="expected 2 x 3"):
+        g.initial_state(5)

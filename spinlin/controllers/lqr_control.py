@@ -19,7 +19,8 @@ from ..lqr import LQRDesign
 from ..rotations import quat_to_rotmat
 from .base import thrust_vector_to_actuator
 
-__all__ = ["measured_deviation", "LQRController", "DiscreteLQRKalman", "attitude_only_model", "kalman_gain"]
+__all__ = ["measured_deviation", "grouped_deviation", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman",
+           "attitude_only_model", "kalman_gain"]
 
 _ALL = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "p", "q", "r", "f_P")
 
@@ -39,9 +40,16 @@ def _deviation_numpy(R_CB, s_C_bar, v_C_bar, omega_bar, f_bar, y, s_ref):
     return np.concatenate([s_C, v_C, phi[..., None], theta[..., None], w_C, df[..., None]], axis=-1)
 
 
-def _deviation_rows(R_CB, s_C_bar, v_C_bar, omega_bar, f_bar, y, s_ref, out):  # pragma: no cover - compiled
+def _deviation_rows(R_CBs, s_C_bars, v_C_bars, omega_bars, f_bars, per, y, s_ref, out):  # pragma: no cover
     # Same formulas as _deviation_numpy, one member per row (compiled with numba when available).
+    # Hover arrays have a leading group axis G; member n uses group n // per.
     for n in range(y.shape[0]):
+        gi = n // per
+        R_CB = R_CBs[gi]
+        s_C_bar = s_C_bars[gi]
+        v_C_bar = v_C_bars[gi]
+        omega_bar = omega_bars[gi]
+        f_bar = f_bars[gi]
         qw, qx, qy, qz = y[n, 6], y[n, 7], y[n, 8], y[n, 9]
         sc = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
         E00 = 1 - sc * (qy * qy + qz * qz); E01 = sc * (qx * qy - qw * qz); E02 = sc * (qx * qz + qw * qy)
@@ -97,13 +105,37 @@ def measured_deviation(hover: HoverSolution, y: np.ndarray, s_ref: np.ndarray | 
     """
     y = np.asarray(y, dtype=float)
     s_ref = np.zeros(3) if s_ref is None else np.asarray(s_ref, dtype=float)
-    args = (np.ascontiguousarray(hover.R_CB), np.asarray(hover.s_C, float), np.asarray(hover.v_C, float),
-            float(hover.omega_bar), float(hover.thrust))
     if _HAVE_NUMBA and y.ndim == 2 and s_ref.shape == (3,):
-        out = np.empty((y.shape[0], 12))
-        _deviation_rows(*args, np.ascontiguousarray(y), s_ref, out)
+        return grouped_deviation(hover.R_CB[None], np.asarray(hover.s_C, float)[None],
+                                 np.asarray(hover.v_C, float)[None], np.array([hover.omega_bar], float),
+                                 np.array([hover.thrust], float), y.shape[0], y, s_ref)
+    return _deviation_numpy(np.asarray(hover.R_CB), np.asarray(hover.s_C, float), np.asarray(hover.v_C, float),
+                            float(hover.omega_bar), float(hover.thrust), y, s_ref)
+
+
+def grouped_deviation(R_CB, s_C, v_C, omega_bar, thrust, per: int, y: np.ndarray, s_ref: np.ndarray) -> np.ndarray:
+    """:func:`measured_deviation` for ``G`` hovers, each used by a block of ``per`` consecutive rows of ``y``.
+
+    Parameters
+    ----------
+    R_CB : ndarray (G, 3, 3); s_C, v_C : ndarray (G, 3) [m], [m/s]; omega_bar, thrust : ndarray (G,)
+    per : int
+        Rows per group (``y.shape[0] = G per``).
+    y : ndarray (N, 14)
+    s_ref : ndarray (3,) [m]
+    """
+    y = np.ascontiguousarray(y, dtype=float)
+    out = np.empty((y.shape[0], 12))
+    args = (np.ascontiguousarray(R_CB, dtype=float), np.ascontiguousarray(s_C, dtype=float),
+            np.ascontiguousarray(v_C, dtype=float), np.ascontiguousarray(omega_bar, dtype=float),
+            np.ascontiguousarray(thrust, dtype=float))
+    if _HAVE_NUMBA:
+        _deviation_rows(*args, int(per), y, np.asarray(s_ref, dtype=float), out)
         return out
-    return _deviation_numpy(*args, y, s_ref)
+    for gi in range(args[0].shape[0]):  # pragma: no cover - numpy fallback
+        sl = slice(gi * per, (gi + 1) * per)
+        out[sl] = _deviation_numpy(args[0][gi], args[1][gi], args[2][gi], args[3][gi], args[4][gi], y[sl], s_ref)
+    return out
 
 
 def _select(model: LinearModel) -> np.ndarray:
@@ -165,9 +197,101 @@ class LQRController:
         return _to_command(self.design.model, self.hover, u), state
 
 
-@dataclass
-class DiscreteLQRKalman:
-    """Discrete LQR with a steady-state Kalman filter (Zhang2019 (46)-(50)).
+class GroupedDiscreteLQRKalman:
+    """``G`` discrete LQR + steady-state Kalman designs (Zhang2019 (46)-(50)) flown at once.
+
+    Design ``g`` drives the rows ``g per ... (g + 1) per - 1`` of the batch (a design sweep:
+    Zhang2019 Sec. 5.2.2 flies 200 perturbed vehicles with each position's nominal
+    controller), so that every design point advances in one simulation.
+
+    Parameters
+    ----------
+    designs : sequence of LQRDesign
+        Discrete designs with the same states, inputs and sample time.
+    per : int or None
+        Vehicles per design; None (one design only) accepts any batch size.
+    meas_sigma : dict
+        Measurement noise standard deviations by state name (units of the state);
+        the measured states are all except the velocities (48).
+    act_sigma : float
+        Actuator noise standard deviation [N] (50), the filter's process noise.
+    s_ref : array_like (3,), optional
+        Reference position in E [m].
+    """
+
+    def __init__(self, designs, per: int | None, meas_sigma: dict, act_sigma: float, s_ref=None):
+        designs = list(designs)
+        if not designs:
+            raise ValueError("GroupedDiscreteLQRKalman: need at least one design")
+        m0 = designs[0].model
+        if m0.dt is None:
+            raise ValueError("DiscreteLQRKalman needs a discrete design (model.dt set)")
+        for d in designs:
+            if d.model.dt != m0.dt or d.model.states != m0.states or d.model.vehicle.kind != m0.vehicle.kind:
+                raise ValueError("GroupedDiscreteLQRKalman: designs differ in dt, states or vehicle kind")
+        if per is None and len(designs) != 1:
+            raise ValueError("GroupedDiscreteLQRKalman: per=None needs exactly one design")
+        if per is not None and not (isinstance(per, (int, np.integer)) and per >= 1):
+            raise ValueError(f"GroupedDiscreteLQRKalman: per = {per!r} must be an integer >= 1")
+        self.designs = designs
+        self.per = per
+        self.meas_sigma = dict(meas_sigma)
+        self.act_sigma = float(act_sigma)
+        self.s_ref = np.zeros(3) if s_ref is None else np.asarray(s_ref, dtype=float)
+        self.period = m0.dt
+        self.kind = m0.vehicle.kind
+        self._idx = _select(m0)
+        self.meas_states = measured_states(m0)
+        missing = [s for s in self.meas_states if s not in self.meas_sigma]
+        if missing:
+            raise ValueError(f"DiscreteLQRKalman: meas_sigma lacks {missing}")
+        sig = np.array([self.meas_sigma[s] for s in self.meas_states], dtype=float)
+        gains = [kalman_gain(d.model, sig, self.act_sigma, self.meas_states) for d in designs]
+        self.K_fs = np.array([g[0] for g in gains])  # (G, n, p)
+        self.C = gains[0][1]
+        self.Ps = np.array([g[2] for g in gains])
+        self.A = np.array([d.model.A for d in designs])
+        self.B = np.array([d.model.B for d in designs])
+        self.K = np.array([d.K for d in designs])
+        self._meas_idx = [m0.index(s) for s in self.meas_states]
+        hs = [d.model.hover for d in designs]
+        self._hover = tuple(np.array([getattr(h, k) for h in hs], dtype=float)
+                            for k in ("R_CB", "s_C", "v_C", "omega_bar", "thrust", "n_P_C"))
+        self._k_f = m0.vehicle.k_f
+
+    def _groups(self, n: int) -> tuple[int, int]:
+        G = len(self.designs)
+        per = n if self.per is None else self.per
+        if G * per != n:
+            raise ValueError(f"GroupedDiscreteLQRKalman: batch of {n} vehicles, expected {G} x {per}")
+        return G, per
+
+    def initial_state(self, n: int):
+        self._groups(n)
+        return {"xhat": np.zeros((n, self.A.shape[1])), "u": np.zeros((n, self.B.shape[2]))}
+
+    def command(self, t: float, y: np.ndarray, state):
+        G, per = self._groups(y.shape[0])
+        R_CB, s_C, v_C, wbar, fbar, nPC = self._hover
+        dev = grouped_deviation(R_CB, s_C, v_C, wbar, fbar, per, y, self.s_ref)[:, self._idx]
+        z = dev[:, self._meas_idx].reshape(G, per, -1)
+        n, m = self.A.shape[1], self.B.shape[2]
+        xh0 = np.asarray(state["xhat"]).reshape(G, per, n)
+        u0 = np.asarray(state["u"]).reshape(G, per, m)
+        pred = xh0 @ np.swapaxes(self.A, 1, 2) + u0 @ np.swapaxes(self.B, 1, 2)
+        xhat = pred + (z - pred @ self.C.T) @ np.swapaxes(self.K_fs, 1, 2)  # (49)
+        u = -xhat @ np.swapaxes(self.K, 1, 2)  # (50) without w_act (added by the actuator model)
+        if self.kind == "fixed-axis":
+            cmd = (fbar[:, None, None] + u).reshape(-1, 1)  # (45)
+        else:
+            F_C = fbar[:, None, None] * nPC[:, None, :] + u
+            F_B = np.einsum("gji,gnj->gni", R_CB, F_C)
+            cmd = thrust_vector_to_actuator(F_B.reshape(-1, 3), self._k_f)
+        return cmd, {"xhat": xhat.reshape(-1, n), "u": u.reshape(-1, m)}
+
+
+class DiscreteLQRKalman(GroupedDiscreteLQRKalman):
+    """Discrete LQR with a steady-state Kalman filter (Zhang2019 (46)-(50)) for any batch size.
 
     Parameters
     ----------
@@ -178,39 +302,12 @@ class DiscreteLQRKalman:
         the measured states are all except the velocities (48).
     act_sigma : float
         Actuator noise standard deviation [N] (50).
-    s_ref : ndarray, shape (3,)
+    s_ref : array_like (3,), optional
         Reference position in E [m].
     """
 
-    design: LQRDesign
-    meas_sigma: dict
-    act_sigma: float
-    s_ref: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-    def __post_init__(self):
-        model = self.design.model
-        if model.dt is None:
-            raise ValueError("DiscreteLQRKalman needs a discrete design (model.dt set)")
-        self.period = model.dt
-        self.kind = model.vehicle.kind
-        self.hover = model.hover
-        self._idx = _select(model)
-        self.meas_states = measured_states(model)
-        missing = [s for s in self.meas_states if s not in self.meas_sigma]
-        if missing:
-            raise ValueError(f"DiscreteLQRKalman: meas_sigma lacks {missing}")
-        sig = np.array([self.meas_sigma[s] for s in self.meas_states], dtype=float)
-        self.K_f, self.C, self.P = kalman_gain(model, sig, self.act_sigma, self.meas_states)
-        self._meas_idx = [model.index(s) for s in self.meas_states]
-
-    def initial_state(self, n: int):
-        m = self.design.model
-        return {"xhat": np.zeros((n, m.n_states)), "u": np.zeros((n, m.B.shape[1]))}
-
-    def command(self, t: float, y: np.ndarray, state):
-        m = self.design.model
-        z = measured_deviation(self.hover, y, self.s_ref)[..., self._idx][..., self._meas_idx]
-        pred = state["xhat"] @ m.A.T + state["u"] @ m.B.T
-        xhat = pred + (z - pred @ self.C.T) @ self.K_f.T  # (49)
-        u = -xhat @ self.design.K.T  # (50) without the actuator noise (added by the actuator model)
-        return _to_command(m, self.hover, u), {"xhat": xhat, "u": u}
+    def __init__(self, design: LQRDesign, meas_sigma: dict, act_sigma: float, s_ref=None):
+        super().__init__([design], None, meas_sigma, act_sigma, s_ref)
+        self.design = design
+        self.hover = design.model.hover
+        self.K_f, self.P = self.K_fs[0], self.Ps[0]
