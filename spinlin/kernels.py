@@ -18,6 +18,7 @@ try:  # pragma: no cover - exercised when numba is installed
     import numba
 
     _njit = numba.njit(cache=True, fastmath=False)
+    _njit_inline = numba.njit(cache=True, fastmath=False, inline="always")
     _njit_par = numba.njit(cache=True, fastmath=False, parallel=True)
     _prange = numba.prange
     HAVE_NUMBA = True
@@ -27,6 +28,7 @@ except ImportError:  # pragma: no cover
     def _njit(f):
         return f
 
+    _njit_inline = _njit
     _njit_par = _njit
     _prange = range
 
@@ -94,7 +96,7 @@ def _member_setup(u, i, inertia, n_P, I_Pd, I_Pz, swash, gyro):
             c00 / det, c01 / det, c02 / det, c11 / det, c12 / det, c22 / det)
 
 
-@_njit
+@_njit_inline
 def _deriv_one(x, cst, tau, force, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
                gyro, inertial, axial_drag, mirror, gx, gy, gz, out):
     fc, ax, ay, az, Ixx, Iyy, Izz, Ixy, Ixz, Iyz, j00, j01, j02, j11, j12, j22 = cst
