@@ -24,7 +24,8 @@ from .kernels import HAVE_NUMBA, KernelParams, advance
 from .rotations import quat_mul, quat_to_rotmat
 from .vehicle import GRAVITY, Vehicle
 
-__all__ = ["ExitStatus", "SensorModel", "ActuatorModel", "Disturbances", "SimOptions", "SimResult", "simulate"]
+__all__ = ["ExitStatus", "SensorModel", "ActuatorModel", "Disturbances", "SimOptions", "SimResult", "BlockRNG",
+           "simulate"]
 
 
 class ExitStatus(enum.IntEnum):
@@ -268,6 +269,39 @@ class SimResult:
         return out
 
 
+class BlockRNG:
+    """Independent random streams for contiguous blocks of batch members.
+
+    ``BlockRNG(generators, n)``: member block ``b`` (``n / len(generators)`` members) draws
+    from ``generators[b]`` only, so a block's trajectories do not depend on which other
+    blocks share the batch (design sweeps group several points in one simulation while
+    every point keeps its own seed).  Draws have the member axis first (``(n, ...)``) or
+    second (``(steps, n, ...)``).
+    """
+
+    def __init__(self, generators, n: int):
+        self.gens = list(generators)
+        if not self.gens or n % len(self.gens):
+            raise ValueError(f"BlockRNG: {n} members cannot be split into {len(self.gens)} equal blocks")
+        self.n = n
+        self.per = n // len(self.gens)
+
+    def _draw(self, method, shape, *args):
+        axis = 0 if shape[0] == self.n else 1
+        if shape[axis] != self.n:
+            raise ValueError(f"BlockRNG: shape {shape} has no member axis of length {self.n}")
+        sub = list(shape)
+        sub[axis] = self.per
+        return np.concatenate([getattr(g, method)(*args, size=tuple(sub)) for g in self.gens], axis=axis)
+
+    def standard_normal(self, shape):
+        shape = (shape,) if np.isscalar(shape) else tuple(shape)
+        return self._draw("standard_normal", shape)
+
+    def uniform(self, low, high, shape):
+        return self._draw("uniform", tuple(shape), low, high)
+
+
 def _swash_thrust(params: ModelParams, band_lo, band_hi, alpha_max, cmd, prev_dir, act: ActuatorModel, noise):
     alpha, beta, rotor = cmd[:, 0], cmd[:, 1], cmd[:, 2]
     sat = np.zeros(cmd.shape[0], dtype=bool)
@@ -314,7 +348,9 @@ def simulate(
         ``(s^E [m], v^E [m/s], q_B^E, omega^B [rad/s], f_P [N])``.
     duration : float
         [s].
-    rng : numpy.random.Generator or int
+    rng : numpy.random.Generator, int, or sequence of Generators
+        Source of every random draw; a sequence of ``G`` generators gives each contiguous
+        block of ``N / G`` members its own stream (:class:`BlockRNG`).
         Source of every random draw (required when any noise or disturbance is on).
     sensor, actuator, disturbances, options
         Models (defaults: ideal sensor and actuator with limits, no disturbance, RK4 at 1 ms).
@@ -355,6 +391,8 @@ def simulate(
     needs_rng = sensor.noisy or actuator.sigma > 0 or disturbances.active
     if isinstance(rng, (int, np.integer)):
         rng = np.random.default_rng(int(rng))
+    elif isinstance(rng, (list, tuple)):
+        rng = BlockRNG(rng, N)
     if rng is None:
         if needs_rng:
             raise ValueError("simulate: noise or disturbances are on; pass rng= (a seeded numpy Generator or an int seed)")

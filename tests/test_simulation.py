@@ -540,3 +540,20 @@ def test_saturation_counting(mono, mono_hover, mono_lqr):
     assert np.nanmax(r0.applied) > mono.f_max
     rq = simulate(mono, mono_lqr, x0, 2.0)  # noise-free hover never saturates
     assert np.all(rq.saturation_count == 0)
+
+
+def test_block_rng_members_independent_of_batch_composition(mono, mono_hover, mono_lqr):
+    """A sequence of generators gives each contiguous block its own stream (design sweeps, issue
+    'every point has its own seed'): block 2 of a 3-block batch equals that block simulated alone
+    (exactly, 0 difference), with sensor, actuator and disturbance noise on."""
+    from spinlin.simulation import BlockRNG
+
+    sens = SensorModel(sigma_position=1e-3, sigma_attitude=0.01, sigma_rates=0.02, sigma_motor=0.01)
+    kw = dict(sensor=sens, actuator=ActuatorModel(sigma=0.1), disturbances=Disturbances(torque_sigma=1e-3))
+    x0 = np.tile(hover_state(mono_hover, 0.0), (6, 1))
+    r = simulate(mono, mono_lqr, x0, 0.3, rng=[np.random.default_rng(s) for s in (1, 2, 3)], **kw)
+    r2 = simulate(mono, mono_lqr, x0[2:4], 0.3, rng=[np.random.default_rng(2)], **kw)
+    np.testing.assert_array_equal(r.x[2:4], r2.x)
+    assert np.abs(r.x[0] - r.x[2]).max() > 0  # different seeds, different noise
+    with pytest.raises(ValueError, match="equal blocks"):
+        BlockRNG([np.random.default_rng(0)] * 4, 6)
