@@ -145,7 +145,11 @@ def log_quadform_tail_2d(lam1: float, lam2: float, t: float) -> float:
         y = (t - lam2 * z2 * z2) / (2 * lam1)
         return np.exp(-0.5 * z2 * z2 * (1 - lam2 / lam1)) * scipy.special.erfcx(np.sqrt(max(y, 0.0))) / np.sqrt(2 * np.pi)
 
-    inner, _ = scipy.integrate.quad(g, -zmax, zmax, epsabs=0.0, epsrel=1e-11, limit=200)
+    # the integrand is a Gaussian of width 1/sqrt(1 - lam2/lam1) in z2 (times a slowly varying
+    # erfcx): integrate over at most 40 widths so that quad cannot miss the peak at 0
+    width = 1.0 / np.sqrt(max(1.0 - lam2 / lam1, 1e-300))
+    zlim = min(zmax, 40.0 * width)
+    inner, _ = scipy.integrate.quad(g, -zlim, zlim, points=[0.0], epsabs=0.0, epsrel=1e-11, limit=200)
     log_inner = np.log(inner) - t / (2 * lam1)
     # |z2| > zmax: P = erfc(zmax / sqrt 2)
     x = zmax / np.sqrt(2)
