@@ -18,6 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .actuation import thrust_vector_to_actuator
 from .attitude import apply_spin_error, middle_normal_vector, tilt_angle, zyz_angles
 from .dynamics import ModelParams, state_derivative
 from .kernels import HAVE_NUMBA, KernelParams, advance
@@ -114,7 +115,8 @@ class ActuatorModel:
     ----------
     sigma : float
         Additive white actuator noise [N] on the thrust (fixed-axis, Zhang2019 (50)) or on
-        each thrust-vector component in B (swashplateless), drawn once per control period.
+        each thrust-vector component in B (swashplateless), drawn once per control period and
+        added before the limits (the true input saturates, as in the covariance analysis).
     saturate : bool
         Apply thrust limits ``[f_min, f_max]`` (fixed-axis) or ``alpha <= alpha_max`` and
         the rotor-speed band (swashplateless).
@@ -303,7 +305,13 @@ class BlockRNG:
 
 
 def _swash_thrust(params: ModelParams, band_lo, band_hi, alpha_max, cmd, prev_dir, act: ActuatorModel, noise):
+    """Swashplate actuator: noise on the commanded thrust vector, then the limits (as Zhang2019 (50):
+    the true input is command + noise, and it is the true input that saturates)."""
     alpha, beta, rotor = cmd[:, 0], cmd[:, 1], cmd[:, 2]
+    if noise is not None:
+        r0 = np.stack([np.sin(alpha) * np.cos(beta), np.sin(alpha) * np.sin(beta), np.cos(alpha)], axis=-1)
+        F_true = (params.k_f * rotor**2)[..., None] * r0 + noise
+        alpha, beta, rotor = np.moveaxis(thrust_vector_to_actuator(F_true, params.k_f), -1, 0)
     sat = np.zeros(cmd.shape[0], dtype=bool)
     if act.saturate:
         a_c = np.clip(alpha, 0.0, alpha_max)
@@ -316,8 +324,6 @@ def _swash_thrust(params: ModelParams, band_lo, band_hi, alpha_max, cmd, prev_di
         use_a, use_b = alpha, beta
     r = np.stack([np.sin(use_a) * np.cos(use_b), np.sin(use_a) * np.sin(use_b), np.cos(use_a)], axis=-1)
     F = (params.k_f * rotor**2)[..., None] * r
-    if noise is not None:
-        F = F + noise
     applied = np.stack([use_a, use_b, rotor], axis=-1)
     return F, applied, sat, np.stack([alpha, beta], axis=-1)
 
