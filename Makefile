@@ -17,6 +17,8 @@ install: $(STAMP)
 report: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
 	MPLBACKEND=Agg $(PY) analyses/special_cases.py --out reports/special_cases
+	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --out reports/bernardes2023_simulations
+	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --out reports/reference_code_defects
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -m "not slow" -q

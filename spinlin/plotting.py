@@ -22,6 +22,9 @@ __all__ = [
     "plot_matrix_comparison",
     "plot_eigenvalues",
     "plot_margins",
+    "plot_time_panels",
+    "break_wraps",
+    "plot_top_views",
 ]
 
 _DPI = 130
@@ -314,4 +317,163 @@ def plot_margins(margins: Mapping[str, Mapping[str, Sequence[float]]], path, *, 
     ax.legend(fontsize=8, loc="best")
     if title:
         ax.set_title(title)
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- time series (simulations)
+def _series_items(series: Mapping[str, Any], t_default):
+    for label, val in series.items():
+        if isinstance(val, tuple) and len(val) == 2:
+            tt, yy = val
+        else:
+            tt, yy = t_default, val
+        yield label, np.asarray(tt, dtype=float), np.asarray(yy, dtype=float)
+
+
+def break_wraps(y, period: float) -> np.ndarray:
+    """Copy of ``y`` (T,) with NaN where consecutive samples jump by more than half a ``period``."""
+    y = np.asarray(y, dtype=float).copy()
+    if y.size > 1:
+        jump = np.abs(np.diff(y)) > 0.5 * period
+        y[1:][jump] = np.nan
+    return y
+
+
+def plot_time_panels(t, panels: Sequence[Mapping[str, Any]], path, *, ncols: int = 1, title: str | None = None,
+                     vlines: Sequence[float] = (), panel_size: tuple[float, float] = (6.4, 2.3),
+                     xlabel: str = "t  [s]", sharex: bool = True) -> Path:
+    """Stacked time-series panels (row-major grid of ``ncols`` columns), one legend per panel.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Default time axis [s].
+    panels : sequence of mapping
+        Each panel: ``series`` (mapping label -> ``y`` of shape (T,) or ``(t_i, y_i)`` pair),
+        ``ylabel`` (with unit), and optionally ``title``, ``ylim``, ``logy`` (bool),
+        ``styles`` (mapping label -> matplotlib line kwargs), ``hlines`` (sequence of
+        ``(y, label)``), ``legend`` (False to hide), ``legend_loc``, ``wrap`` (period of
+        wrapped angles, e.g. 360: no vertical line is drawn across a wrap).
+    path : path-like
+        PNG file.
+    ncols : int
+        Number of columns of the grid.
+    vlines : sequence of float
+        Times [s] marked by thin dotted lines in every panel (e.g. goal changes).
+    panel_size : (float, float)
+        Width and height of one panel [in].
+    """
+    n = len(panels)
+    nrows = max(1, math.ceil(n / ncols))
+    fig = Figure(figsize=(panel_size[0] * ncols, panel_size[1] * nrows + 0.4), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=sharex)
+    for k in range(nrows * ncols):
+        ax = axes[k // ncols][k % ncols]
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        pan = panels[k]
+        styles = pan.get("styles", {})
+        wrap = pan.get("wrap")
+        for i, (label, tt, yy) in enumerate(_series_items(pan["series"], t)):
+            if wrap:
+                yy = break_wraps(yy, wrap)
+            kw = {"lw": 1.1, "color": _COLORS[i % len(_COLORS)]}
+            kw.update(styles.get(label, {}))
+            ax.plot(tt, yy, label=label, **kw)
+        for y, lab in pan.get("hlines", ()):
+            ax.axhline(y, color="0.3", ls="--", lw=0.8, label=lab)
+        for tv in vlines:
+            ax.axvline(tv, color="0.6", ls=":", lw=0.8)
+        if pan.get("logy"):
+            ax.set_yscale("log")
+        if pan.get("ylim") is not None:
+            ax.set_ylim(*pan["ylim"])
+        ax.set_ylabel(pan.get("ylabel", ""), fontsize=9)
+        if pan.get("title"):
+            ax.set_title(pan["title"], fontsize=10)
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=8)
+        if pan.get("legend", True):
+            ax.legend(fontsize=7.5, loc=pan.get("legend_loc", "best"), ncol=pan.get("legend_ncol", 1),
+                      framealpha=0.85)
+        if k // ncols == nrows - 1 or (k + ncols >= n):
+            ax.set_xlabel(xlabel, fontsize=9)
+            ax.tick_params(labelbottom=True)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
+def plot_top_views(panels: Mapping[str, Mapping[str, Any]], path, *, circles: Sequence[tuple[float, str, str]] = (),
+                   arrows_at: float | None = None, goal: Sequence[float] | None = (0.0, 0.0), ncols: int | None = None,
+                   lim: float = 1.05, title: str | None = None, panel_size: float = 4.6,
+                   jump: float | None = 0.3) -> Path:
+    """Top views ``(m_x, m_y)`` of the middle normal vector (BernardesThesis Figs. 9.3, 9.6-9.8).
+
+    Parameters
+    ----------
+    panels : mapping title -> mapping label -> (t (T,), xy (T, 2))
+        One panel per key; one curve per label.
+    path : path-like
+        PNG file.
+    circles : sequence of (radius, colour, label)
+        Dashed reference circles (e.g. radius 1 for ``theta_2 = pi``, ``sin(pi/4)`` for
+        ``theta_2 = pi/2``).
+    arrows_at : float, optional
+        Time [s] at which an arrow shows the direction of motion of every curve.
+    goal : (float, float) or None
+        Goal ``(m_x, m_y)``, drawn as a black star.
+    lim : float
+        Axis half-width [-].
+    jump : float, optional
+        Consecutive points farther apart than this are not joined (m jumps across the
+        circle when the body passes upside down).
+    """
+    n = len(panels)
+    ncols = ncols or n
+    nrows = math.ceil(n / ncols)
+    fig = Figure(figsize=(panel_size * ncols, panel_size * nrows + 0.3), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    th = np.linspace(0.0, 2.0 * np.pi, 361)
+    for k in range(nrows * ncols):
+        ax = axes[k // ncols][k % ncols]
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        ptitle = list(panels)[k]
+        curves = panels[ptitle]
+        for rad, col, lab in circles:
+            ax.plot(rad * np.cos(th), rad * np.sin(th), ls="--", color=col, lw=0.9, label=lab)
+        cmap_n = max(len(curves), 1)
+        for i, (label, (tt, xy)) in enumerate(curves.items()):
+            tt = np.asarray(tt, dtype=float)
+            xy = np.array(xy, dtype=float)
+            if len(xy) > 1 and jump is not None:  # do not draw a chord across a jump of m (upside down)
+                far = np.hypot(*np.diff(xy, axis=0).T) > jump
+                xy[1:][far] = np.nan
+            color = _COLORS[i % len(_COLORS)] if cmap_n <= len(_COLORS) else None
+            line, = ax.plot(xy[:, 0], xy[:, 1], lw=1.0, color=color, label=label)
+            ax.plot(xy[0, 0], xy[0, 1], "o", ms=4, color=line.get_color())
+            if arrows_at is not None and tt[0] <= arrows_at < tt[-1]:
+                j = int(np.searchsorted(tt, arrows_at))
+                j2 = min(j + max(1, len(tt) // 400), len(tt) - 1)
+                d = xy[j2] - xy[j]
+                if np.all(np.isfinite(d)) and np.hypot(*d) > 0:
+                    d = 0.06 * d / np.hypot(*d)
+                    ax.annotate("", xy=(xy[j, 0] + d[0], xy[j, 1] + d[1]), xytext=(xy[j, 0], xy[j, 1]),
+                                arrowprops=dict(arrowstyle="-|>", color=line.get_color(), lw=1.2, mutation_scale=14))
+        if goal is not None:
+            ax.plot([goal[0]], [goal[1]], marker="*", ms=11, color="k", ls="none", label="goal")
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel(r"$m_x$  [-]", fontsize=9)
+        ax.set_ylabel(r"$m_y$  [-]", fontsize=9)
+        ax.set_title(ptitle, fontsize=10)
+        ax.tick_params(labelsize=8)
+        ax.legend(fontsize=7, loc="upper right", framealpha=0.85, ncol=2 if len(curves) > 6 else 1)
+    if title:
+        fig.suptitle(title, fontsize=11)
     return _save(fig, path)

@@ -187,18 +187,41 @@ def test_only_plotting_imports_matplotlib():
     """Static check: no spinlin module except plotting imports matplotlib itself.
 
     (A runtime check is not possible: python-control, used by linearize/controllability/lqr,
-    imports matplotlib on its own.)
+    imports matplotlib on its own.)  One exception: the user-facing ``cli.py`` may import
+    ``spinlin.plotting`` lazily *inside a function* (``spinlin simulate --figure``); a
+    module-level import there is still an offence, so ``import spinlin.cli`` stays free of it.
     """
     import ast
+
+    def is_plot_import(node):
+        names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                 else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+        return any(n == "matplotlib" or n.startswith("matplotlib.") or n.endswith(".plotting") or n == "plotting"
+                   for n in names)
+
+    def module_level(tree):
+        """Nodes outside function bodies."""
+        stack = list(ast.iter_child_nodes(tree))
+        while stack:
+            node = stack.pop()
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                continue
+            yield node
+            stack.extend(ast.iter_child_nodes(node))
 
     offenders = []
     for path in sorted((ROOT / "spinlin").glob("*.py")):
         if path.name == "plotting.py":
             continue
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-            if any(n == "matplotlib" or n.startswith("matplotlib.") or n.endswith(".plotting") or n == "plotting"
-                   for n in names):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        nodes = module_level(tree) if path.name == "cli.py" else ast.walk(tree)
+        for node in nodes:
+            if is_plot_import(node):
                 offenders.append(f"{path.name}:{node.lineno}")
+        if path.name == "cli.py":  # lazy plotting imports allowed there, matplotlib itself never
+            for node in ast.walk(tree):
+                if isinstance(node, (ast.Import, ast.ImportFrom)) and any(
+                        n.startswith("matplotlib") for n in
+                        ([a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""])):
+                    offenders.append(f"{path.name}:{node.lineno}")
     assert not offenders, f"matplotlib/plotting imported outside spinlin/plotting.py: {offenders}"

@@ -1,0 +1,196 @@
+"""The simulation report scripts run end to end, write their files, are deterministic, and hold their key numbers.
+
+``analyses/bernardes2023_simulations.py`` and ``analyses/reference_code_defects.py`` are loaded from
+their paths and their ``main(argv)`` is run with ``--smoke`` (smallest sizes) into temporary
+directories, twice each.  The paper-size runs (``--quick``, what ``make report`` runs) are marked slow.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"_analysis_{name}", ROOT / "analyses" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses and pickling look the module up by name
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _strict_json(path: Path) -> dict:
+    def bad(c):
+        raise ValueError(f"non-standard JSON constant {c} in {path}")
+
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=bad)
+
+
+def _check_files(out: Path, n_min: int) -> None:
+    md = (out / "report.md").read_text(encoding="utf-8")
+    figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
+    assert len(figs) >= n_min, f"report.md references {len(figs)} figures"
+    for f in figs:
+        p = out / f
+        assert p.is_file() and p.stat().st_size > 10_000, f"figure {f} missing or empty"
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "data.json").is_file()
+
+
+def _runs(tmp_path_factory, name, argv):
+    mod = _load(name)
+    outs = [tmp_path_factory.mktemp(f"{name}{i}") for i in range(2)]
+    for o in outs:
+        assert mod.main(["--out", str(o)] + argv) == 0
+    return outs
+
+
+@pytest.fixture(scope="module")
+def defects_runs(tmp_path_factory):
+    return _runs(tmp_path_factory, "reference_code_defects", ["--smoke"])
+
+
+@pytest.fixture(scope="module")
+def sims_runs(tmp_path_factory):
+    return _runs(tmp_path_factory, "bernardes2023_simulations", ["--smoke"])
+
+
+# ------------------------------------------------------------------ reference-code defects
+def test_defects_files_and_determinism(defects_runs, mplcleanup):
+    a, b = defects_runs
+    _check_files(a, 5)
+    assert (a / "data.json").read_bytes() == (b / "data.json").read_bytes()
+    assert (a / "report.md").read_bytes() == (b / "report.md").read_bytes()
+
+
+def test_defects_key_numbers(defects_runs, mplcleanup):
+    d = _strict_json(defects_runs[0] / "data.json")
+    assert d["meta"]["mode"] == "smoke"
+    csv = d["csv"]
+    if csv is not None:  # SPEC §7: the reference-code configuration reproduces the CSV to its print precision
+        assert csv["max_err_m"] < 1e-9
+        assert csv["max_err_w"] < 1e-6
+        assert csv["max_err_alpha"] < 1e-8
+        assert csv["max_err_rotor_previous_step"] < 1e-4 < csv["max_err_rotor_same_step"]
+    # SPEC §7: nutation pairs of the reduced C-frame model
+    pairs = {g: complex(*z) for g, z in d["gyro"]["nutation_pair"].items()}
+    assert pairs["full"] == pytest.approx(complex(-2.13, 42.24), abs=0.01)
+    assert pairs["off"] == pytest.approx(complex(-2.13, 15.43), abs=0.01)
+    assert pairs["wrong-sign"] == pytest.approx(complex(-2.13, 12.44), abs=0.01)
+    assert abs(pairs["reference-code"].imag - 14.87) < 0.01
+    # defect 2: the mirror changes translation only
+    gm = d["gravity_mirror"]
+    assert gm["rk4_attitude_diff"] == 0.0
+    assert gm["gravity_E_mirrored_t0"] == pytest.approx([-9.81, 0.0, 0.0], abs=1e-9)
+    # defect 3: |v_B| grows by |1 + i w dt| per step with the body-frame Euler step, not otherwise
+    wbar = d["euler"]["omega_bar"]
+    hv = d["euler"]["hover"]
+    for lab, r in hv.items():
+        if r["integrator"] == "euler-body":
+            assert r["growth_per_step"] == pytest.approx(math.hypot(1.0, wbar * r["dt"]), rel=1e-15)
+            n = round(d["meta"]["sizes"]["euler_duration"] / r["dt"])
+            assert r["speed_end"] == pytest.approx(r["growth_per_step"] ** n, rel=1e-6)
+        else:
+            assert r["speed_end"] == pytest.approx(1.0, abs=1e-9)
+    tf = d["euler"]["torque_free"]
+    assert tf["rk4 1 ms"]["dL_end"] < 1e-7 and tf["rk4 1 ms"]["dE_end"] < 1e-7
+    assert tf["euler-body 1 ms"]["dE_end"] > 1e-3
+
+
+def test_defects_parse_args():
+    mod = _load("reference_code_defects")
+    a = mod.parse_args([])
+    assert (str(a.out), a.mode) == ("reports/reference_code_defects", "quick")
+    assert mod.parse_args(["--full"]).mode == "full"
+    with pytest.raises(SystemExit):
+        mod.parse_args(["--full", "--smoke"])
+
+
+# ------------------------------------------------------------------ Bernardes2023 simulations
+def test_sims_files_and_determinism(sims_runs, mplcleanup):
+    a, b = sims_runs
+    _check_files(a, 10)
+    assert (a / "data.json").read_bytes() == (b / "data.json").read_bytes()
+    assert (a / "report.md").read_bytes() == (b / "report.md").read_bytes()
+    md = (a / "report.md").read_text(encoding="utf-8")
+    assert "Ambiguity of κ, P and Ω" in md and "P_code" in md
+
+
+def test_sims_structure(sims_runs, mplcleanup):
+    d = _strict_json(sims_runs[0] / "data.json")
+    assert d["meta"]["mode"] == "smoke"
+    assert len(d["sim1"]["metrics"]["complete/code"]) == 5  # Table 3 waypoints
+    assert set(d["sim1"]["variants"]) >= {"code", "table2_k1", "table2_k0"}
+    assert all(s == "completed" for s in d["sim1"]["status"].values())
+    assert d["sim2"]["impulses"] and all(abs(i["magnitude"]) <= 26.0 for i in d["sim2"]["impulses"])
+    psi = d["sim3"]["psi_deg"]
+    assert 0.0 in psi and 85.0 in psi and 95.0 in psi
+    assert set(d["sim4"]["metrics"]) == {"complete", "ref_gyro"}
+
+
+def test_spin_error_wrapper_matches_sensor_model():
+    """The per-member spin-error wrapper equals SensorModel(spin_error=psi) for one member."""
+    mod = _load("bernardes2023_simulations")
+    from spinlin.catalogue import bernardes2023
+    from spinlin.controllers import MNVController
+    from spinlin.simulation import SensorModel, simulate
+
+    v = bernardes2023()
+    x0 = mod._state(np.array([math.cos(0.4), 0.0, math.sin(0.4), 0.0]), np.array([0.0, 0.0, 5.0]), v)
+    psi = np.radians([30.0, 70.0])
+    wrapped = simulate(v, mod.SpinErrorController(MNVController(v, reference_code=True), psi, 0.2),
+                       np.tile(x0, (2, 1)), 0.2)
+    for i in range(2):
+        ref = simulate(v, MNVController(v, reference_code=True), x0, 0.2,
+                       sensor=SensorModel(spin_error=psi[i], spin_drift=0.2))
+        np.testing.assert_array_equal(wrapped.x[i], ref.x[0])
+
+
+def test_stacked_controller_matches_separate_runs():
+    mod = _load("bernardes2023_simulations")
+    from spinlin.catalogue import bernardes2023
+    from spinlin.controllers import MNVController
+    from spinlin.simulation import simulate
+
+    v = bernardes2023()
+    x0 = mod._state(np.array([math.cos(0.3), math.sin(0.3), 0.0, 0.0]), np.zeros(3), v)
+    ca, cb = MNVController(v, reference_code=True), MNVController(v, kappa=1, P=v.weight, K_p=6.0)
+    both = simulate(v, mod.StackedController([(ca, 1), (cb, 1)]), np.tile(x0, (2, 1)), 0.2)
+    for i, c in enumerate((ca, cb)):
+        np.testing.assert_array_equal(both.x[i], simulate(v, c, x0, 0.2).x[0])
+
+
+def test_sims_parse_args():
+    mod = _load("bernardes2023_simulations")
+    a = mod.parse_args([])
+    assert (str(a.out), a.mode, a.seed) == ("reports/bernardes2023_simulations", "quick", 2023)
+    with pytest.raises(SystemExit):
+        mod.parse_args(["--quick", "--full"])
+
+
+@pytest.mark.slow
+def test_sims_quick_key_numbers(tmp_path, mplcleanup):
+    """``make report`` sizes: Sim 1 settles, Sim 3 reproduces (9.30) and the 90° stability limit."""
+    mod = _load("bernardes2023_simulations")
+    assert mod.main(["--out", str(tmp_path)]) == 0
+    d = _strict_json(tmp_path / "data.json")
+    for wp in d["sim1"]["metrics"]["complete/code"][1:]:
+        assert wp["settle_5deg"] is not None and wp["settle_5deg"] < 1.6
+    for key in ("complete", "ref_gyro"):
+        rows = {r["psi_deg"]: r for r in d["sim3"]["metrics"][key]}
+        for p in (-60.0, -30.0, 0.0, 30.0, 60.0):
+            assert rows[p]["converges"]
+            assert rows[p]["fit"]["atan2_b_a_deg"] == pytest.approx(p, abs=3.0)  # thesis (9.30)
+        for p in (120.0, 150.0, 180.0):
+            assert not rows[p]["converges"]
+        assert d["sim3"]["bounds"][key]["all_converge_up_to_abs_psi"] == 85.0
+    assert d["sim4"]["metrics"]["ref_gyro"]["median_abs_error_safe_deg"] < 3.0
