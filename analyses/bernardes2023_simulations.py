@@ -484,8 +484,8 @@ def inclination_angles(x) -> np.ndarray:
 
     theta_1 = atan2(n_y, n_x) is the direction in which the body axis n_E is inclined (NaN where the
     tilt is below 2°, where it is undefined), theta_2 the tilt, theta_s = 2 atan2(q_z, q_r) the spin.
-    (The theta_1 of (89) -- ``SimResult.zyz()[..., 0]`` -- is the first rotation of the extrinsic
-    sequence (88), a spin-like angle, not this direction; see the report's notes.)
+    (``SimResult.zyz()[..., 0]`` is the same direction, defined everywhere; (89) as printed gives the
+    body-side rotation instead, see the report's notes.)
     """
     n = body_axis_E(x)
     th2 = np.degrees(np.arccos(np.clip(n[..., 2], -1.0, 1.0)))
@@ -902,8 +902,8 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
         "ZYZ angles: Bernardes2023 (89) (= thesis (9.15)) gives θ₁ = atan2(q_z, q_r) − atan2(−q_x, q_y), which for the "
         "extrinsic sequence (88) R = R_z(θ₃) R_y(θ₂) R_z(θ₁) is the *first* rotation about the body axis, not the direction "
         "of inclination that the Fig. 8 caption and (93) call θ₁ (that one is θ₃ of (88), = atan2(q_z, q_r) + "
-        "atan2(−q_x, q_y)). `spinlin.attitude.zyz_angles` / `SimResult.zyz()` follow (89) literally; the figures "
-        "here plot θ₁ = atan2(n_y, n_x) of the body axis instead. θ₂ and θ_s = θ₁ + θ₃ are unaffected.",
+        "atan2(−q_x, q_y)). `spinlin.attitude.zyz_angles` / `SimResult.zyz()` return the latter (erratum recorded "
+        "there); the figures plot θ₁ = atan2(n_y, n_x) of the body axis, the same angle. θ₂ and θ_s = θ₁ + θ₃ are unaffected.",
         "Saturation frequencies are `SimResult.saturation_frequency`: the fraction of control periods in which a limit "
         "was active, including the MNV controller's own clamps of α and γ̇ (reported through `saturation_flags`).",
         "The MNV controller has no position loop: positions drift in every scenario (not shown).",

@@ -57,13 +57,20 @@ def tilt_angle(q: np.ndarray) -> np.ndarray:
 def zyz_angles(q: np.ndarray) -> np.ndarray:
     """``(theta_1, theta_2, theta_s)`` [rad]: precession, nutation and spin (Bernardes2023 (89), (91)).
 
-    ``theta_s = theta_1 + theta_3 = 2 atan2(q_z, q_r)`` (wrapped to (-pi, pi]).
+    ``theta_1`` is the azimuth of the body z-axis in E, i.e. ``n_E = (cos th1 sin th2,
+    sin th1 sin th2, cos th2)`` as in (93) and the caption of Fig. 8:
+    ``theta_1 = atan2(q_z, q_r) + atan2(-q_x, q_y)``; ``theta_s = 2 atan2(q_z, q_r)`` (91).
+
+    ERRATUM: (89) prints ``theta_1 = atan2(q_z, q_r) - atan2(-q_x, q_y)``, which is the
+    body-side rotation of (88) (what (89) calls ``theta_3``); with ``q = q_z(a) q_y(b) q_z(c)``
+    the body axis points at azimuth ``a`` and (89) returns ``c``.  The two labels are
+    swapped relative to (93); ``theta_s = theta_1 + theta_3`` is unaffected.
     """
     q = np.asarray(q, dtype=float)
-    w, x, y, z = np.moveaxis(q, -1, 0)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     a = np.arctan2(z, w)
     b = np.arctan2(-x, y)
-    th1 = np.angle(np.exp(1j * (a - b)))
+    th1 = np.angle(np.exp(1j * (a + b)))
     th2 = tilt_angle(q)
     ths = np.angle(np.exp(2j * a))
     return np.stack([th1, th2, ths], axis=-1)

@@ -407,3 +407,23 @@ def test_grouped_discrete_lqr_kalman_equals_separate_controllers():
         np.testing.assert_array_equal(r.x[3 * i:3 * i + 3], ri.x)
     with pytest.raises(ValueError, match="expected 2 x 3"):
         g.initial_state(5)
+
+
+def test_zyz_precession_is_inclination_azimuth(rng):
+    """Bernardes2023 (89)/(91)/(93): for q = q_z(a) q_y(b) q_z(c) the body z-axis is
+    n_E = (cos a sin b, sin a sin b, cos b), so precession theta_1 = a (the azimuth of (93);
+    ERRATUM: (89) as printed returns c), nutation theta_2 = b, spin theta_s = a + c (1e-12)."""
+    from spinlin.attitude import zyz_angles
+    from spinlin.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+
+    for _ in range(20):
+        a, c = rng.uniform(-np.pi, np.pi, 2)
+        b = rng.uniform(0.05, np.pi - 0.05)
+        q = quat_mul(quat_mul(quat_from_axis_angle([0, 0, 1], a), quat_from_axis_angle([0, 1, 0], b)),
+                     quat_from_axis_angle([0, 0, 1], c))
+        th1, th2, ths = zyz_angles(q)
+        n_E = quat_to_rotmat(q)[:, 2]
+        np.testing.assert_allclose(n_E, [np.cos(a) * np.sin(b), np.sin(a) * np.sin(b), np.cos(b)], atol=1e-12)
+        assert abs(np.angle(np.exp(1j * (th1 - a)))) < 1e-12
+        assert abs(th2 - b) < 1e-12
+        assert abs(np.angle(np.exp(1j * (ths - a - c)))) < 1e-12
