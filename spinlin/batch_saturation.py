@@ -51,7 +51,7 @@ from typing import Sequence
 import numpy as np
 import scipy.special
 
-from .batch import HoverArrays, _mT, linearize_batch, pbh_batch, solve_hover_batch, state_names, zhang_costs_batch
+from .batch import HoverArrays, _as_batch_pair, _mT, linearize_batch, pbh_batch, solve_hover_batch, state_names, zhang_costs_batch
 from .dynamics import ModelParams
 from .saturation import LOG10E, NoiseModel, SaturationResult
 from .vehicle import GRAVITY, Vehicle
@@ -259,13 +259,8 @@ def zoh_batch(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.n
     B_d : ndarray, shape (N, n, m)
         NaN for members with non-finite input.
     """
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 3 or A.shape[1] != A.shape[2]:
-        raise ValueError(f"zoh_batch: A must have shape (N, n, n), got {A.shape}")
+    A, B = _as_batch_pair(A, B, "zoh_batch")
     N, n, _ = A.shape
-    B = np.asarray(B, dtype=float)
-    if B.ndim != 3 or B.shape[:2] != (N, n):
-        raise ValueError(f"zoh_batch: B must have shape ({N}, {n}, m), got {B.shape}")
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"zoh_batch: dt = {dt!r} must be > 0 s")
     m = B.shape[2]
@@ -394,13 +389,8 @@ def dlqr_batch(A: np.ndarray, B: np.ndarray, Q, R, *, tol: float = 1e-10, res_to
     stabilising solution), a finite result and the residual check.  Members with ``ok`` False
     have NaN in ``K`` and ``X``.
     """
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 3 or A.shape[1] != A.shape[2]:
-        raise ValueError(f"dlqr_batch: A must have shape (N, n, n), got {A.shape}")
+    A, B = _as_batch_pair(A, B, "dlqr_batch")
     N, n, _ = A.shape
-    B = np.asarray(B, dtype=float)
-    if B.ndim != 3 or B.shape[:2] != (N, n):
-        raise ValueError(f"dlqr_batch: B must have shape ({N}, {n}, m), got {B.shape}")
     m = B.shape[2]
     Qb = _weights("dlqr_batch: Q", Q, N, n)
     Rb = _weights("dlqr_batch: R", R, N, m)
