@@ -1,6 +1,6 @@
 """Benchmark: closed-loop simulation throughput (vehicle-steps per second).
 
-Monospinner under the continuous LQR at 1 kHz, RK4 plant at 1 ms, noise on, for
+Monospinner under the continuous LQR at 1 kHz, RK4 plant at 1 ms, noise off and on, for
 batches N = 1, 200, 2000 (default 10 s), with the compiled kernel
 (:mod:`spinlin.kernels`) and, for comparison, a per-vehicle Python loop over the
 numpy backend of the same model (measured on a few vehicles over a shorter run and
@@ -29,6 +29,8 @@ def parse_args(argv=None):
     p.add_argument("--loop-vehicles", type=int, default=3, help="vehicles in the per-vehicle numpy loop")
     p.add_argument("--loop-duration", type=float, default=1.0, help="simulated time of the loop runs [s]")
     p.add_argument("--seed", type=int, default=7)
+    p.add_argument("--noise", choices=["on", "off", "both"], default="both",
+                   help="sensor noise (SPEC §5 sigmas) and actuator noise 0.1 N on or off")
     return p.parse_args(argv)
 
 
@@ -49,14 +51,16 @@ def main(argv=None) -> int:
     simulate(v, ctrl, x0, 0.01, rng=0, sensor=sensor)  # compile the kernel
     steps = int(round(args.duration / 1e-3))
     rows = []
-    for n in args.batches:
-        v, ctrl, x0, sensor = _setup(args.seed, n)
-        opts = SimOptions(record_every=100, record_measured=False)
-        t0 = time.perf_counter()
-        r = simulate(v, ctrl, x0, args.duration, rng=args.seed, sensor=sensor,
-                     actuator=ActuatorModel(sigma=0.1), options=opts)
-        dt = time.perf_counter() - t0
-        rows.append((n, n * steps / dt, dt, int(np.sum(r.status == 0))))
+    modes = ["off", "on"] if args.noise == "both" else [args.noise]
+    for noise in modes:
+        for n in args.batches:
+            v, ctrl, x0, sensor = _setup(args.seed, n)
+            opts = SimOptions(record_every=100, record_measured=False)
+            kw = dict(sensor=sensor, actuator=ActuatorModel(sigma=0.1)) if noise == "on" else {}
+            t0 = time.perf_counter()
+            r = simulate(v, ctrl, x0, args.duration, rng=args.seed, options=opts, **kw)
+            dt = time.perf_counter() - t0
+            rows.append((noise, n, n * steps / dt, dt, int(np.sum(r.status == 0))))
     # per-vehicle Python loop over the numpy backend
     v, ctrl, x0, sensor = _setup(args.seed, args.loop_vehicles)
     t0 = time.perf_counter()
@@ -65,14 +69,16 @@ def main(argv=None) -> int:
                  actuator=ActuatorModel(sigma=0.1), options=SimOptions(record_every=100, record_measured=False),
                  backend="numpy")
     loop_rate = args.loop_vehicles * int(round(args.loop_duration / 1e-3)) / (time.perf_counter() - t0)
-    print(f"simulation throughput (monospinner LQR, RK4 1 ms, 1 kHz control, {args.duration:g} s, noise on)")
-    print(f"{'N':>6} {'vehicle-steps/s':>16} {'wall [s]':>9} {'completed':>9} {'ratio to loop':>14}")
-    for n, rate, dt, ok in rows:
-        print(f"{n:>6} {rate:>16.3e} {dt:>9.2f} {ok:>9} {rate / loop_rate:>14.1f}")
+    print(f"simulation throughput (monospinner LQR, RK4 1 ms, 1 kHz control, {args.duration:g} s)")
+    print(f"{'noise':>5} {'N':>6} {'vehicle-steps/s':>16} {'wall [s]':>9} {'completed':>9} {'ratio to loop':>14}")
+    for noise, n, rate, dt, ok in rows:
+        print(f"{noise:>5} {n:>6} {rate:>16.3e} {dt:>9.2f} {ok:>9} {rate / loop_rate:>14.1f}")
     print(f"per-vehicle numpy loop: {loop_rate:.3e} vehicle-steps/s ({args.loop_vehicles} vehicles x {args.loop_duration:g} s)")
     target = 2e6
-    big = [r for r in rows if r[0] == max(args.batches)][0]
-    print(f"target >= {target:.0e} vehicle-steps/s at N = {big[0]}: {'met' if big[1] >= target else 'NOT met'} ({big[1]:.3e})")
+    for noise, n, rate, _, _ in rows:
+        if n == max(args.batches):
+            print(f"target >= {target:.0e} vehicle-steps/s at N = {n} (noise {noise}): "
+                  f"{'met' if rate >= target else 'NOT met'} ({rate:.3e})")
     return 0
 
 
