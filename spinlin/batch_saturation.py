@@ -53,7 +53,7 @@ import scipy.special
 
 from .batch import HoverArrays, _as_batch_pair, _mT, linearize_batch, pbh_batch, solve_hover_batch, state_names, zhang_costs_batch
 from .dynamics import ModelParams
-from .saturation import LOG10E, NoiseModel, SaturationResult
+from .saturation import LOG10E, NoiseModel, SaturationResult, swashplate_corrections
 from .vehicle import GRAVITY, Vehicle
 
 __all__ = [
@@ -1054,7 +1054,10 @@ def saturation_batch(
             if iv.size:
                 lam[iv] = np.linalg.eigvalsh(Pr[iv] @ P_u[iv] @ Pr[iv])[:, ::-1]
             a_max = np.array([v.alpha_max for v in vehicles])
-            l_alpha = log_quadform_tail_2d_batch(lam[:, 0], np.maximum(lam[:, 1], 0.0), (f_bar * np.tan(a_max)) ** 2)
+            lam2 = np.maximum(lam[:, 1], 0.0)
+            c_lo, c_hi, t_alpha, c_alpha = swashplate_corrections(f_bar, var_par, lam[:, 0], lam2, lo_f, hi_f, a_max)
+            l_lo, l_hi = l_lo + c_lo, np.minimum(l_hi + c_hi, 0.0)
+            l_alpha = log_quadform_tail_2d_batch(lam[:, 0], lam2, t_alpha) + c_alpha
             parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
             limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": a_max}
         log_p = np.logaddexp.reduce(np.stack(list(parts.values())), axis=0)

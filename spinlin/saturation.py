@@ -19,12 +19,19 @@ the actuator noise only through the measurement).  The Monte Carlo test simulate
 recursions (46)-(50) directly and confirms the corrected form.
 
 Swashplateless vehicles (input: thrust vector in C).  The limits are non-linear in
-``u``; to first order in ``u / f_bar`` the thrust magnitude is ``f_bar + u_par`` (component
-along the hover thrust direction) and ``tan(alpha) = |u_perp| / f_bar``.  So the
-rotor-speed band ``[lo, hi] Omega_h`` becomes Gaussian tails of ``u_par`` on
-``[k_f (lo Omega_h)^2, k_f (hi Omega_h)^2]`` and ``alpha > alpha_max`` becomes
-``|u_perp| > f_bar tan(alpha_max)`` with ``u_perp`` a 2-D Gaussian (a generalised
-chi-square tail, integrated exactly in one dimension).
+``u = (u_par, u_perp)`` (components along and across the hover thrust direction): the
+rotor-speed band bounds ``|F| = sqrt((f_bar + u_par)^2 + |u_perp|^2)`` to
+``[k_f (lo Omega_h)^2, k_f (hi Omega_h)^2]`` (spheres) and ``alpha > alpha_max`` is the cone
+``|u_perp| > tan(alpha_max) (f_bar + u_par)``.  Approximation (:func:`swashplate_corrections`):
+``u_par`` and ``u_perp`` are treated as independent (their covariance vanishes at the
+upright hover by symmetry); the sphere is expanded to first order in ``|u_perp|^2`` about the
+nearest point on the axis, ``sqrt(b^2 - s) ~ b - s/(2b)``, and the Gaussian average over
+``s = |u_perp|^2`` done exactly, giving the axial Gaussian tail times
+``prod_i (1 +- lam_i d / (b sigma_par^2))^(-1/2)``; for the cone the average over ``u_par``
+is done by Laplace's method (exact when ``u_perp`` is isotropic), which moves the threshold
+from ``f_bar tan(alpha_max)`` to ``f_bar tan(alpha_max) / sqrt(1 + tan^2 sigma_par^2 / lam_1)``
+(``f_bar sin(alpha_max)`` when isotropic) times ``(1 + tan^2 sigma_par^2 / lam_1)^(-1/2)``.
+The 2-D tail of ``u_perp`` (a generalised chi-square) is integrated exactly in one dimension.
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ from .lqr import design_lqr, design_model
 from .vehicle import GRAVITY, Vehicle
 
 __all__ = ["NoiseModel", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",
-           "log_quadform_tail_2d"]
+           "log_quadform_tail_2d", "swashplate_corrections"]
 
 LOG10E = np.log10(np.e)
 
@@ -155,6 +162,49 @@ def log_quadform_tail_2d(lam1: float, lam2: float, t: float) -> float:
     x = zmax / np.sqrt(2)
     log_outer = np.log(scipy.special.erfcx(x)) - x * x
     return float(np.logaddexp(log_inner, log_outer))
+
+
+def swashplate_corrections(f_bar, var_par, lam1, lam2, lo_f, hi_f, alpha_max):
+    """Curvature corrections of the swashplate limits (see the module docstring); elementwise.
+
+    Parameters
+    ----------
+    f_bar : array_like
+        Hover thrust [N].
+    var_par : array_like
+        Variance of the true input along the hover thrust [N^2].
+    lam1, lam2 : array_like
+        Eigenvalues (``lam1 >= lam2 >= 0``) of the across-thrust covariance [N^2].
+    lo_f, hi_f : array_like
+        Thrust-magnitude band [N].
+    alpha_max : array_like
+        [rad].
+
+    Returns
+    -------
+    corr_low, corr_high : ndarray
+        Natural-log factors added to the axial Gaussian tails below ``lo_f`` / above ``hi_f``
+        (``-inf`` for the upper one when the expansion breaks down, i.e. no finite bound).
+    t_alpha : ndarray
+        Threshold ``t`` for the 2-D tail ``P(lam1 z1^2 + lam2 z2^2 > t)`` of the cone [N^2].
+    corr_alpha : ndarray
+        Natural-log factor added to that tail.
+    """
+    f_bar, var_par, lam1, lam2, lo_f, hi_f, alpha_max = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (f_bar, var_par, lam1, lam2, lo_f, hi_f, alpha_max)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_lo = f_bar - lo_f
+        d_hi = hi_f - f_bar
+        c_lo = d_lo / (lo_f * var_par)
+        c_hi = d_hi / (hi_f * var_par)
+        corr_low = -0.5 * (np.log1p(lam1 * c_lo) + np.log1p(lam2 * c_lo))
+        a1, a2 = 1.0 - lam1 * c_hi, 1.0 - lam2 * c_hi
+        corr_high = np.where((a1 > 0) & (a2 > 0), -0.5 * (np.log(np.abs(a1)) + np.log(np.abs(a2))), np.inf)
+        T2 = np.tan(alpha_max) ** 2
+        g = 1.0 + T2 * var_par / lam1
+        t_alpha = T2 * f_bar**2 / g
+        corr_alpha = -0.5 * np.log(g)
+    return corr_low, corr_high, t_alpha, corr_alpha
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,7 +321,11 @@ def saturation_analysis(
         l_lo, l_hi, _ = log_gaussian_tails(f_bar, np.sqrt(var_par), lo_f, hi_f)
         Pp = (np.eye(3) - np.outer(n_hat, n_hat)) @ P_u @ (np.eye(3) - np.outer(n_hat, n_hat))
         lam = np.sort(np.linalg.eigvalsh(Pp))[::-1][:2]
-        l_alpha = log_quadform_tail_2d(lam[0], max(lam[1], 0.0), (f_bar * np.tan(vehicle.alpha_max)) ** 2)
+        lam2 = max(lam[1], 0.0)
+        c_lo, c_hi, t_alpha, c_alpha = swashplate_corrections(f_bar, var_par, lam[0], lam2, lo_f, hi_f,
+                                                              vehicle.alpha_max)
+        l_lo, l_hi = l_lo + float(c_lo), min(l_hi + float(c_hi), 0.0)
+        l_alpha = log_quadform_tail_2d(lam[0], lam2, float(t_alpha)) + float(c_alpha)
         parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
         l_tot = float(np.logaddexp.reduce([l_lo, l_hi, l_alpha]))
         limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": vehicle.alpha_max}

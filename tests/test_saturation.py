@@ -289,67 +289,47 @@ SWASH_SAMPLES = 2_000_000
 
 @pytest.fixture(scope="module")
 def swash_mc(bern, bern_hover):
-    """u ~ N(0, P_u) (the steady-state input of (54b)) for bernardes2023, mapped to the limits
-    (a) by the linearised maps of saturation.py and (b) by the non-linear swashplate maps."""
+    """u ~ N(0, P_u) (the steady-state input of (54b)) for bernardes2023 mapped to the limits by the
+    non-linear swashplate maps (alpha = atan2(|F_xy|, F_z), rotor speed sqrt(|F|/k_f))."""
     r = saturation_analysis(bern, NoiseModel(sigma_actuator=SWASH_SIGMA_ACT), hover=bern_hover)
     h = bern_hover
     rng = np.random.default_rng(7)
     u = rng.standard_normal((SWASH_SAMPLES, 3)) @ np.linalg.cholesky(r.P_u).T  # in C
-    n_hat = h.n_P_C / np.linalg.norm(h.n_P_C)
-    u_par = u @ n_hat
-    u_perp = u - np.outer(u_par, n_hat)
-    lin = {"rotor_low": h.thrust + u_par < r.limits["thrust_low"],
-           "rotor_high": h.thrust + u_par > r.limits["thrust_high"],
-           "alpha_max": np.linalg.norm(u_perp, axis=1) > h.thrust * np.tan(bern.alpha_max)}
     F_B = (h.thrust * h.n_P_C + u) @ h.R_CB  # R^CB^T F^C
-    alpha, _, rotor = thrust_vector_to_actuator(F_B, bern.k_f).T  # alpha = atan2(|F_xy|, F_z), sqrt(|F|/k_f)
+    alpha, _, rotor = thrust_vector_to_actuator(F_B, bern.k_f).T
     omega_h = np.sqrt(bern.weight / bern.k_f)
     lo, hi = bern.rotor_speed_band * omega_h
     nonlin = {"rotor_low": rotor < lo, "rotor_high": rotor > hi, "alpha_max": alpha > bern.alpha_max}
-    return r, lin, nonlin
+    return r, nonlin
 
 
-def test_swashplateless_limits_match_monte_carlo_of_linearised_maps(swash_mc):
-    """Implementation check: with the maps the analysis assumes (u_par tails, |u_perp| > f tan alpha_max),
-    every part and the union agree with Monte Carlo within 4 SE."""
-    r, lin, _ = swash_mc
-    assert r.probability >= 1e-3
-    for k, ev in lin.items():
-        p = np.exp(r.log_p_parts[k])
-        assert abs(ev.mean() - p) <= 4 * np.sqrt(p / SWASH_SAMPLES), (k, ev.mean(), p)
-    p_any = np.mean(lin["rotor_low"] | lin["rotor_high"] | lin["alpha_max"])
-    assert abs(p_any - r.probability) <= 4 * np.sqrt(r.probability / SWASH_SAMPLES)
-
-
-def test_swashplateless_first_order_approximation_error(swash_mc, bern, bern_hover):
-    """Monte Carlo of the non-linear maps: the first-order limits of saturation.py are biased in the tails.
-
-    Observed (sigma_act 0.6 N, P_u ~ 0.6^2 I, 2e6 samples, ratios MC / predicted):
-    rotor_low 0.59, rotor_high 1.50, alpha_max 5.7 (the union happens to agree, 1.00).
-    Why: ``|F| = |f n + u| >= f + u_par`` -- the limit ``|F| = const`` is a sphere, not a plane; for a
-    Gaussian the ratio tends to ``(r_limit / f)^((3-1)/2)`` = 0.64 (low), 1.44 (high).  The cone
-    ``alpha > alpha_max`` is ``|u_perp| > tan(alpha_max) (f + u_par)``: its distance from the mean is
-    ``f sin(alpha_max)``, not ``f tan(alpha_max)``, so ``log P`` is off by the factor
-    ``cos^2(alpha_max) = 0.75`` -- the alpha part is off by ~30 decades at the default noise
-    (-119 predicted vs ~-89).  The total stays dominated by rotor_low (correct exponent).  Reported
-    to the lead; this test pins the sizes so that a fix is noticed.
-    """
-    r, _, nonlin = swash_mc
-    ratios = {k: ev.mean() / np.exp(r.log_p_parts[k]) for k, ev in nonlin.items()}
-    p_any = np.mean(nonlin["rotor_low"] | nonlin["rotor_high"] | nonlin["alpha_max"])
-    print("\nswashplateless, MC of non-linear maps / first-order prediction: "
-          + ", ".join(f"{k} {v:.3f}" for k, v in ratios.items()) + f", union {p_any / r.probability:.3f}")
-    f = bern_hover.thrust
-    assert ratios["rotor_low"] == pytest.approx(r.limits["thrust_low"] / f, rel=0.15)
-    assert ratios["rotor_high"] == pytest.approx(r.limits["thrust_high"] / f, rel=0.15)
-    assert 3 < ratios["alpha_max"] < 10
-
-
-@pytest.mark.xfail(strict=True, reason="saturation.py linearises the swashplate limits; wrong in the tails (reported)")
 def test_swashplateless_nonlinear_limits_within_10_percent(swash_mc):
-    r, _, nonlin = swash_mc
+    """Monte Carlo of the non-linear maps (2e6 samples, sigma_act = 0.6 N, every part >= 4.9e-4):
+    each part of saturation.py's approximation (sphere and cone curvature corrections,
+    :func:`spinlin.saturation.swashplate_corrections`) within 10 %, the union within 10 %.
+    Observed ratios MC / predicted: rotor_low 0.925, rotor_high 1.013, alpha_max 0.995 (the
+    first-order planar limits gave 0.59, 1.50, 5.7)."""
+    r, nonlin = swash_mc
+    assert r.probability >= 1e-3
     for k, ev in nonlin.items():
         assert ev.mean() == pytest.approx(np.exp(r.log_p_parts[k]), rel=0.1), k
+    p_any = np.mean(nonlin["rotor_low"] | nonlin["rotor_high"] | nonlin["alpha_max"])
+    assert p_any == pytest.approx(r.probability, rel=0.1)
+
+
+def test_swashplate_corrections_isotropic_closed_form():
+    """Cone ``|u_perp| > tan(a) (f + u_par)`` with isotropic u: E[exp(-tan^2 (f+u)^2 / (2 s^2))] =
+    (1 + tan^2)^(-1/2) exp(-f^2 sin^2(a) / (2 s^2)) exactly (Gaussian integral), i.e. threshold
+    t = f^2 sin^2(a) and factor cos(a); the sphere factors are (1 + d/b)^(-1) and (1 - d/b)^(-1)
+    for lam1 = lam2 = var_par (1e-12)."""
+    from spinlin.saturation import swashplate_corrections
+
+    f, s2, a = 4.0, 0.3, np.radians(30.0)
+    c_lo, c_hi, t, c_a = swashplate_corrections(f, s2, s2, s2, 2.5, 5.9, a)
+    assert float(t) == pytest.approx(f**2 * np.sin(a) ** 2, rel=1e-12)
+    assert float(c_a) == pytest.approx(np.log(np.cos(a)), rel=1e-12)
+    assert float(c_lo) == pytest.approx(-np.log1p((f - 2.5) / 2.5), rel=1e-12)
+    assert float(c_hi) == pytest.approx(-np.log(1 - (5.9 - f) / 5.9), rel=1e-12)
 
 
 # ------------------------------------------------------------------ (e) nonlinear closed loop
