@@ -19,6 +19,14 @@ report: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/special_cases.py --out reports/special_cases
 	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --out reports/bernardes2023_simulations
 	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --out reports/reference_code_defects
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps
+
+report-full: $(STAMP)
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
+	MPLBACKEND=Agg $(PY) analyses/special_cases.py --out reports/special_cases
+	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --full --out reports/bernardes2023_simulations
+	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --full --out reports/reference_code_defects
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --full --out reports/zhang2019_design_maps
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -m "not slow" -q
