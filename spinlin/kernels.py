@@ -10,9 +10,17 @@ integrates a batch of these rigid bodies without Python overhead per step.
 
 from __future__ import annotations
 
+import os
+import types
+
 import numpy as np
 
 from .dynamics import G_E, ModelParams, state_derivative
+
+# The simulator alternates short parallel kernel calls with numpy work on the main thread;
+# OpenMP workers that spin-wait after each call (the default ACTIVE policy) steal the second
+# core from it (measured: 0.6e6 vs 3.5e6 vehicle-steps/s at N = 2000).  A user's own setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 try:  # pragma: no cover - exercised when numba is installed
     import numba
@@ -259,8 +267,17 @@ def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, ine
                 break
 
 
-_advance_serial = _njit(_advance_impl)
-_advance_parallel = _njit_par(_advance_impl)
+def _renamed(func, name):
+    """Copy of ``func`` under another name: numba's on-disk cache is keyed by the qualified
+    name, so compiling one function twice (serial and parallel) would let the parallel
+    dispatcher load the serial machine code from the cache."""
+    f = types.FunctionType(func.__code__, func.__globals__, name, func.__defaults__, func.__closure__)
+    f.__qualname__ = name
+    return f
+
+
+_advance_serial = _njit(_renamed(_advance_impl, "_advance_serial_impl"))
+_advance_parallel = _njit_par(_renamed(_advance_impl, "_advance_parallel_impl"))
 #: Batch size from which the two-thread variant is used (thread start-up costs ~10 us per call).
 PARALLEL_MIN_BATCH = 256
 
