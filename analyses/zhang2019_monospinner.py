@@ -26,6 +26,7 @@ from spinlin.hover import solve_hover
 from spinlin.linearize import linearize
 from spinlin.lqr import lqr_for_vehicle, zhang_costs
 from spinlin.plotting import plot_eigenvalues, plot_matrix_comparison, plot_sigma_min
+from spinlin.published import ZHANG2019_A_C, ZHANG2019_EIG, ZHANG2019_EIG_TEXT, ZHANG2019_HOVER
 from spinlin.report import ReportWriter, fmt_complex, fmt_num
 from spinlin.vehicle import FIELD_UNITS, vehicle_to_dict
 
@@ -34,30 +35,6 @@ PBH_TOL = 1e-9  # spinlin.controllability.pbh default (relative to |[A B]|)
 DT = 1e-3  # Zhang2019 Sec. 7: controller at 1000 Hz; (46) ZOH
 
 # --------------------------------------------------------------------------- published data
-#: Zhang2019 (56), typed exactly as printed (row 3 starts with "-0"); states (58):
-#: s_x, s_y, s_z, v_x, v_y, v_z, phi, theta, p, q, r, f_P.
-ZHANG2019_A_C = np.array([
-    [0, 25.65, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0],
-    [-25.65, 0, 0, 0, 1, 0, 0, 0, 0, 0, -0.004, 0],
-    [-0.0, 0, 0, 0, 0, 1, 0, 0, 0, 0.004, 0, 0],
-    [0, 0, 0, 0, 25.65, 0, 0, 9.81, 0, 0, 0.11, -1.30],
-    [0, 0, 0, -25.65, 0, 0, -9.81, 0, 0, 0, 0, 0],
-    [0, 0, 0, 0, 0, 0, 0, 0, -0.11, 0, 0, 4.63],
-    [0, 0, 0, 0, 0, 0, 0, 25.65, 1, 0, 0, 0],
-    [0, 0, 0, 0, 0, 0, -25.65, 0, 0, 1, 0, 0],
-    [0, 0, 0, 0, 0, 0, 0, 0, -3.41, -16.64, 1.48, -8.95],
-    [0, 0, 0, 0, 0, 0, 0, 0, 19.89, 0.64, 10.94, -66.19],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0.04, -6.78, -0.53, 3.22],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -13.33],
-], dtype=float)
-
-#: Zhang2019 Sec. 6, text after (58).
-ZHANG2019_EIG_TEXT = "{±25.6i, 0, −0.9 ± 20.0i, −1.6, −13.3}"
-ZHANG2019_EIG = [25.6j, -25.6j, 0.0, -0.9 + 20.0j, -0.9 - 20.0j, -1.6, -13.3]
-
-#: Zhang2019 (59)-(61).  (59) prints "v_x^C = 0.11"; by (25) v_x^C = 0, the value is v_y^C.
-ZHANG2019_HOVER = {"omega_B": [6.62, -2.04, 24.69], "thrust": 2.12, "s_x_C": 0.0043, "v_y_C": 0.11}
-
 #: SPEC §2.1: values of an independent implementation with the identified parameters.
 SPEC_HOVER = {"omega_B": [6.616, -2.029, 24.713], "thrust": 2.1190, "n_P_C": [-0.2697, 0.0, 0.9630],
               "s_x_C": 4.17e-3, "v_y_C": 0.107}

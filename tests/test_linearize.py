@@ -25,6 +25,8 @@ form numerically and that it reproduces the signs of (56).
 from __future__ import annotations
 
 import numpy as np
+
+from spinlin.published import ZHANG2019_A_C, ZHANG2019_EIG
 import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
@@ -346,23 +348,9 @@ SPEC_B_S = np.array([-9.130, -66.041, 3.153])
 SPEC_EIGS = np.array([0, 0, 25.66j, 25.66j, 25.66j, -25.66j, -25.66j, -25.66j,
                       -1.114 + 20.068j, -1.114 - 20.068j, -1.568, -13.333])
 
-#: Zhang2019 (56), states (58) = (s^C, v^C, phi, theta, p, q, r, f_P), as printed.
-PUBLISHED_56 = np.array([
-    [0, 25.65, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0],
-    [-25.65, 0, 0, 0, 1, 0, 0, 0, 0, 0, -0.004, 0],
-    [0, 0, 0, 0, 0, 1, 0, 0, 0, 0.004, 0, 0],
-    [0, 0, 0, 0, 25.65, 0, 0, 9.81, 0, 0, 0.11, -1.30],
-    [0, 0, 0, -25.65, 0, 0, -9.81, 0, 0, 0, 0, 0],
-    [0, 0, 0, 0, 0, 0, 0, 0, -0.11, 0, 0, 4.63],
-    [0, 0, 0, 0, 0, 0, 0, 25.65, 1, 0, 0, 0],
-    [0, 0, 0, 0, 0, 0, -25.65, 0, 0, 1, 0, 0],
-    [0, 0, 0, 0, 0, 0, 0, 0, -3.41, -16.64, 1.48, -8.95],
-    [0, 0, 0, 0, 0, 0, 0, 0, 19.89, 0.64, 10.94, -66.19],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0.04, -6.78, -0.53, 3.22],
-    [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -13.33],
-])
-#: Zhang2019 Sec. 6, eigenvalues of A_c as printed: {+-25.6i, 0, -0.9 +- 20.0i, -1.6, -13.3}.
-PUBLISHED_EIGS = np.array([25.6j, -25.6j, 0, -0.9 + 20.0j, -0.9 - 20.0j, -1.6, -13.3])
+#: Zhang2019 (56) and its printed eigenvalues (states (58)), typed once in spinlin.published.
+PUBLISHED_56 = ZHANG2019_A_C
+PUBLISHED_EIGS = ZHANG2019_EIG
 
 
 def _match(a, b):
