@@ -33,7 +33,7 @@ from spinlin.catalogue import bernardes2023
 from spinlin.controllers import MNVController
 from spinlin.hover import solve_hover
 from spinlin.plotting import plot_time_panels, plot_top_views
-from spinlin.report import ReportWriter
+from spinlin.report import ReportWriter, add_size_modes, size_mode
 from spinlin.rotations import quat_from_axis_angle, quat_to_rotmat
 from spinlin.simulation import ActuatorModel, Disturbances, ExitStatus, SimOptions, simulate
 from spinlin.vehicle import GRAVITY
@@ -920,15 +920,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path,
                    help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--quick", dest="mode", action="store_const", const="quick",
-                   help="short runs for `make report` (default; < 90 s)")
-    g.add_argument("--full", dest="mode", action="store_const", const="full", help="paper-length runs")
-    g.add_argument("--smoke", dest="mode", action="store_const", const="smoke",
-                   help="tiny runs for the test-suite (numbers not meaningful)")
+    add_size_modes(p, quick_help="short runs for `make report` (default; < 90 s)", full_help="paper-length runs")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the Sim 2 disturbances (default {DEFAULT_SEED})")
     args = p.parse_args(argv)
-    args.mode = args.mode or "quick"
+    args.mode = size_mode(args)
     return args
 
 

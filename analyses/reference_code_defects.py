@@ -33,7 +33,7 @@ from spinlin.hover import solve_hover
 from spinlin.linearize import linearize
 from spinlin.plotting import plot_eigenvalues, plot_time_panels
 from spinlin.reference import load_reference_csv
-from spinlin.report import ReportWriter, fmt_complex
+from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
 from spinlin.rotations import quat_from_axis_angle, quat_to_rotmat
 from spinlin.simulation import ActuatorModel, ExitStatus, SimOptions, simulate
 from spinlin.vehicle import GRAVITY
@@ -448,14 +448,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path,
                    help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--quick", dest="mode", action="store_const", const="quick", help="default sizes (`make report`)")
-    g.add_argument("--full", dest="mode", action="store_const", const="full",
-                   help="also the gyro comparison with the exact reference numerics; longer drift runs")
-    g.add_argument("--smoke", dest="mode", action="store_const", const="smoke",
-                   help="tiny runs for the test-suite (numbers not meaningful)")
+    add_size_modes(p, full_help="also the gyro comparison with the exact reference numerics; longer drift runs")
     args = p.parse_args(argv)
-    args.mode = args.mode or "quick"
+    args.mode = size_mode(args)
     return args
 
 

@@ -357,3 +357,19 @@ class ReportWriter:
         md.write_text(self.markdown(), encoding="utf-8")
         js = write_json(self.out_dir / data_name, self.data)
         return md, js
+
+
+def add_size_modes(parser, quick_help: str = "default sizes (`make report`)", full_help: str = "paper-size runs") -> None:
+    """Add the mutually exclusive ``--quick`` (default) / ``--full`` / ``--smoke`` options of the
+    analysis scripts to an ``argparse`` parser; read the choice with :func:`size_mode`."""
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument("--quick", dest="mode", action="store_const", const="quick", help=quick_help)
+    g.add_argument("--full", dest="mode", action="store_const", const="full", help=full_help)
+    g.add_argument("--smoke", dest="mode", action="store_const", const="smoke",
+                   help="tiny runs for the test-suite (numbers not meaningful)")
+
+
+def size_mode(args) -> str:
+    """The size mode chosen with :func:`add_size_modes` ('quick' when none was given)."""
+    return args.mode or "quick"
+

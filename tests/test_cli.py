@@ -19,6 +19,8 @@ import numpy as np
 import pytest
 
 from spinlin import cli
+
+from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
 from spinlin.catalogue import CATALOGUE, bernardes2023, monospinner
 from spinlin.controllability import pbh, reduced_tests
 from spinlin.errors import (NoHoverSolution, NotStabilizableError, UnknownVehicleError,
@@ -31,11 +33,6 @@ from spinlin.vehicle import dump_toml
 ATOL = 1e-12
 
 
-def run(capsys, *argv):
-    """Run ``main(argv)``; return (exit status, stdout, stderr)."""
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def run_json(capsys, *argv):

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 
 from spinlin import cli
+
+from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
 from spinlin.attitude import middle_normal_vector
 from spinlin.catalogue import bernardes2023, monospinner
 from spinlin.controllers import MNVController
@@ -24,10 +26,6 @@ from spinlin.reference import load_reference_csv
 from spinlin.simulation import simulate
 
 
-def run(capsys, *argv):
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def run_json(capsys, *argv):

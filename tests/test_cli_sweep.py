@@ -19,15 +19,13 @@ import numpy as np
 import pytest
 
 from spinlin import cli
+
+from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
 from spinlin.catalogue import monospinner
 from spinlin.saturation import NoiseModel, saturation_analysis
 from spinlin.sweep import load_results, point_rng, saturation_point
 
 
-def run(capsys, *argv):
-    code = cli.main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def run_json(capsys, *argv):
