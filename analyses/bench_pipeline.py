@@ -45,6 +45,7 @@ from spinlin.catalogue import monospinner  # noqa: E402
 from spinlin.dynamics import ModelParams  # noqa: E402
 from spinlin.errors import SpinlinError  # noqa: E402
 from spinlin.lqr import lqr_for_vehicle  # noqa: E402
+from spinlin.perturb import perturb_vehicles  # noqa: E402
 
 TARGET_SINGLE_MS = 5.0
 
@@ -69,15 +70,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def perturbed_monospinners(n: int, seed: int, rel: float):
-    """``n`` monospinners with inertia (entrywise, kept symmetric), mass and drag scaled by U[1-rel, 1+rel]."""
-    rng = np.random.default_rng(seed)
-    v0 = monospinner()
-    out = []
-    for i in range(n):
-        I = v0.inertia * (1 + rel * rng.uniform(-1, 1, (3, 3)))
-        out.append(v0.replace(name=f"monospinner-{i}", inertia=0.5 * (I + I.T), mass=v0.mass * (1 + rel * rng.uniform(-1, 1)),
-                              K_d=v0.K_d * (1 + rel * rng.uniform(-1, 1, 3))))
-    return out
+    """``n`` monospinners with inertia entries, mass and drag scaled by U[1-rel, 1+rel] (:func:`spinlin.perturb.perturb_vehicles`)."""
+    return perturb_vehicles(monospinner(), n, rel, np.random.default_rng(seed))
 
 
 def library_loop(vehicles):

@@ -43,6 +43,7 @@ import numpy as np  # noqa: E402
 from spinlin.batch_saturation import saturation_batch  # noqa: E402
 from spinlin.catalogue import bernardes2023, monospinner  # noqa: E402
 from spinlin.errors import SpinlinError  # noqa: E402
+from spinlin.perturb import perturb_vehicles  # noqa: E402
 from spinlin.saturation import NoiseModel, saturation_analysis  # noqa: E402
 
 TARGET_RATE = 2000.0  # design points per second
@@ -76,15 +77,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def perturbed(base, n: int, seed: int, rel: float):
-    """``n`` copies of ``base`` with inertia (entrywise, kept symmetric), mass and drag x U[1-rel, 1+rel]."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        I = base.inertia * (1 + rel * rng.uniform(-1, 1, (3, 3)))
-        out.append(base.replace(name=f"{base.name}-{i}", inertia=0.5 * (I + I.T),
-                                mass=base.mass * (1 + rel * rng.uniform(-1, 1)),
-                                K_d=base.K_d * (1 + rel * rng.uniform(-1, 1, 3))))
-    return out
+    """``n`` copies of ``base`` with inertia entries, mass and drag x U[1-rel, 1+rel] (:func:`spinlin.perturb.perturb_vehicles`)."""
+    return perturb_vehicles(base, n, rel, np.random.default_rng(seed))
 
 
 def library_loop(vehicles, noise) -> np.ndarray:

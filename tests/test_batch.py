@@ -30,6 +30,7 @@ from spinlin.errors import NoHoverSolution
 from spinlin.hover import solve_hover
 from spinlin.linearize import cl_vector_field, linearize
 from spinlin.lqr import lqr_for_vehicle, zhang_costs
+from spinlin.perturb import perturb_vehicles
 
 N_VEH = 20
 SEED = 20190611
@@ -38,19 +39,9 @@ AB_RTOL = 1e-10
 K_RTOL = 1e-9
 
 
-def _perturbed(v, rng, n, rel=0.1, off_diagonal=True):
-    """``n`` copies of ``v`` with inertia, mass and drag scaled by factors in [1 - rel, 1 + rel]."""
-    out = []
-    for i in range(n):
-        f = 1 + rel * rng.uniform(-1, 1, (3, 3))
-        if not off_diagonal:
-            f = np.diag(np.diag(f))
-            f[f == 0] = 1.0
-        I = v.inertia * f
-        I = 0.5 * (I + I.T)
-        out.append(v.replace(name=f"{v.name}-{i}", inertia=I, mass=v.mass * (1 + rel * rng.uniform(-1, 1)),
-                             K_d=v.K_d * (1 + rel * rng.uniform(-1, 1, 3))))
-    return out
+def _perturbed(v, rng, n, rel=0.1):
+    """``n`` copies of ``v`` with inertia entries, mass and drag scaled by factors in [1 - rel, 1 + rel]."""
+    return perturb_vehicles(v, n, rel, rng)
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +139,7 @@ def test_linearize_batch_other_models(fleet, batched, reduced, motor):
 
 def test_linearize_batch_swashplateless():
     """Three thrust-vector inputs (SPEC §4) and the degenerate C-frame of an upright spin."""
-    fl = _perturbed(bernardes2023(), np.random.default_rng(SEED + 1), 4, off_diagonal=False)
+    fl = _perturbed(bernardes2023(), np.random.default_rng(SEED + 1), 4)  # principal-axis inertia stays diagonal
     hov = batch.solve_hover_batch(fl)
     A, B = batch.linearize_batch(ModelParams.from_vehicles(fl), hov, reduced=True)
     assert B.shape == (4, 11, 3)

@@ -32,6 +32,7 @@ from spinlin.batch import linearize_batch, solve_hover_batch
 from spinlin.catalogue import bernardes2023, monospinner
 from spinlin.dynamics import ModelParams
 from spinlin.saturation import LOG10E, NoiseModel, extended_system, log_quadform_tail_2d, saturation_analysis
+from spinlin.perturb import perturb_vehicles
 
 N_VEH = 20
 SEED = 20190612
@@ -40,12 +41,7 @@ LOG10P_ATOL = 1e-9
 
 
 def _perturbed(v, rng, n, rel=0.1):
-    out = []
-    for i in range(n):
-        I = v.inertia * (1 + rel * rng.uniform(-1, 1, (3, 3)))
-        out.append(v.replace(name=f"{v.name}-{i}", inertia=0.5 * (I + I.T), mass=v.mass * (1 + rel * rng.uniform(-1, 1)),
-                             K_d=v.K_d * (1 + rel * rng.uniform(-1, 1, 3))))
-    return out
+    return perturb_vehicles(v, n, rel, rng)
 
 
 def _rel(a, b):

@@ -28,6 +28,7 @@ from spinlin.lqr import lqr_for_vehicle
 from spinlin.reference import load_reference_csv
 from spinlin.rotations import quat_from_axis_angle
 from spinlin.simulation import (ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate)
+from spinlin.perturb import perturb_vehicles
 
 
 G = 9.81
@@ -425,12 +426,7 @@ def test_kernel_equals_numpy_bernardes_mnv(bern, bern_hover):
 
 
 def _perturbed(v, rng, n):
-    out = []
-    for _ in range(n):
-        s = np.sqrt(1 + 0.05 * rng.uniform(-1, 1, 3))
-        out.append(v.replace(mass=v.mass * (1 + 0.05 * rng.uniform(-1, 1)), inertia=s[:, None] * v.inertia * s[None, :],
-                             K_d=v.K_d * (1 + 0.05 * rng.uniform(-1, 1, 3))))
-    return out
+    return perturb_vehicles(v, n, 0.05, rng)  # mass, inertia entries and drag within 5 %
 
 
 def test_batch_of_perturbed_vehicles_equals_single_runs(mono, mono_hover, mono_lqr, bern, bern_hover):
