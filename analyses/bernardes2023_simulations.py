@@ -12,7 +12,7 @@ on the reference-code plant (SPEC §7).  Writes ``OUT/report.md``, ``OUT/data.js
 
 Everything numeric comes from the library (:func:`spinlin.simulation.simulate`,
 :class:`spinlin.controllers.MNVController`, :mod:`spinlin.attitude`); this script defines the
-scenarios, two small controller wrappers (per-member spin error, several controllers in one batch)
+scenarios (the per-member spin error and controller stacking come from :mod:`spinlin.controllers.wrappers`)
 and renders.
 """
 
@@ -28,9 +28,10 @@ from typing import NamedTuple
 import numpy as np
 
 import spinlin
-from spinlin.attitude import apply_spin_error, goal_mnv, spin_drift_estimate
+from spinlin.attitude import goal_mnv, spin_drift_estimate
 from spinlin.catalogue import bernardes2023
 from spinlin.controllers import MNVController
+from spinlin.controllers.wrappers import SpinErrorController, StackedController
 from spinlin.hover import solve_hover
 from spinlin.plotting import plot_time_panels, plot_top_views
 from spinlin.report import ReportWriter, add_size_modes, size_mode
@@ -122,73 +123,6 @@ def controller_variants(v, h_P: float = 0.083) -> dict:
         "table2_k0": {"label": "Table 2 with κ=0 (code 'order=1')",
                       "kw": {"kappa": 0, "P": TABLE2["P"], "K_p": TABLE2["K_p"], "Omega": TABLE2["Omega"]}},
     }
-
-
-class StackedController:
-    """Several controllers for consecutive blocks of one simulated batch (same period and kind).
-
-    Lets one :func:`simulate` call advance vehicles with different controllers; member ``i`` of block
-    ``k`` sees exactly what a separate run with controller ``k`` would (controllers are per-member).
-    """
-
-    def __init__(self, parts):
-        self.parts = list(parts)  # [(controller, n_members)]
-        periods = {c.period for c, _ in self.parts}
-        kinds = {c.kind for c, _ in self.parts}
-        if len(periods) != 1 or len(kinds) != 1:
-            raise ValueError("StackedController: all parts need the same period and kind")
-        self.period = periods.pop()
-        self.kind = kinds.pop()
-        self.n = sum(k for _, k in self.parts)
-
-    def initial_state(self, n):
-        if n != self.n:
-            raise ValueError(f"StackedController: built for {self.n} members, got {n}")
-        return [c.initial_state(k) for c, k in self.parts]
-
-    def command(self, t, y, state):
-        out, new, i = [], [], 0
-        for (c, k), s in zip(self.parts, state):
-            cmd, s2 = c.command(t, y[i:i + k], s)
-            out.append(np.asarray(cmd, dtype=float).reshape(k, -1))
-            new.append(s2)
-            i += k
-        return np.concatenate(out, axis=0), new
-
-    def saturation_flags(self, state) -> np.ndarray:
-        """The parts' own clamp flags (see :class:`spinlin.controllers.base.Controller`), stacked."""
-        flags = []
-        for (c, k), s in zip(self.parts, state):
-            f = getattr(c, "saturation_flags", None)
-            flags.append(np.asarray(f(s), dtype=bool) if f is not None else np.zeros(k, dtype=bool))
-        return np.concatenate(flags)
-
-
-class SpinErrorController:
-    """Per-member spin-angle error ``psi_i + drift t`` on the measured attitude (BernardesThesis (9.21)).
-
-    For one member this is exactly ``SensorModel(spin_error=psi, spin_drift=drift)``; the wrapper
-    lets a whole psi sweep run as one batch.
-    """
-
-    def __init__(self, inner, psi, drift: float = 0.0):
-        self.inner = inner
-        self.psi = np.asarray(psi, dtype=float)
-        self.drift = float(drift)
-        self.period = inner.period
-        self.kind = inner.kind
-
-    def initial_state(self, n):
-        return self.inner.initial_state(n)
-
-    def command(self, t, y, state):
-        y = y.copy()
-        y[:, 6:10] = apply_spin_error(y[:, 6:10], np.broadcast_to(self.psi + self.drift * t, (y.shape[0],)))
-        return self.inner.command(t, y, state)
-
-    def saturation_flags(self, state) -> np.ndarray:
-        f = getattr(self.inner, "saturation_flags", None)
-        return np.asarray(f(state), dtype=bool) if f is not None else np.zeros(len(self.psi), dtype=bool)
 
 
 def _state(q, omega, v) -> np.ndarray:
@@ -907,7 +841,7 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
         "Saturation frequencies are `SimResult.saturation_frequency`: the fraction of control periods in which a limit "
         "was active, including the MNV controller's own clamps of α and γ̇ (reported through `saturation_flags`).",
         "The MNV controller has no position loop: positions drift in every scenario (not shown).",
-        "`SpinErrorController` (this script) applies a per-member ψ so that a ψ sweep is one batch; for one member it "
+        "`SpinErrorController` (`spinlin.controllers.wrappers`) applies a per-member ψ so that a ψ sweep is one batch; for one member it "
         "is identical to `SensorModel(spin_error=ψ, spin_drift=ψ̇)`. `StackedController` runs several controllers in "
         "one batch (each member sees only its own controller).",
     ])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["perturb_vehicles"]
+__all__ = ["perturb_vehicles", "perturb_parameters", "PARAMETER_GROUPS"]
 
 
 def perturb_vehicles(vehicle, n: int, rel: float, rng: np.random.Generator) -> list:
@@ -52,3 +52,59 @@ def perturb_vehicles(vehicle, n: int, rel: float, rng: np.random.Generator) -> l
     K0 = np.asarray(vehicle.K_d, dtype=float)
     return [vehicle.replace(mass=float(vehicle.mass * (1 + u[k, 6])), inertia=Is[k], K_d=K0 * (1 + u[k, 7:10]))
             for k in range(n)]
+
+
+#: Parameter groups of :func:`perturb_parameters` and the Vehicle fields they scale.
+PARAMETER_GROUPS = {
+    "inertia": "inertia (all entries, one factor each; redrawn until positive definite)",
+    "mass": "mass",
+    "drag": "K_d (one factor per axis)",
+    "k_f": "thrust coefficient k_f",
+    "h_P": "propeller position r_P relative to the centre of mass (one factor; the propeller height h_P "
+           "for bernardes2023)",
+}
+
+
+def perturb_parameters(vehicle, n: int, rel: float, rng: np.random.Generator, groups=tuple(PARAMETER_GROUPS)) -> list:
+    """``n`` copies of ``vehicle`` with the parameters of ``groups`` scaled by factors ``1 + U(-rel, rel)``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    n : int
+        Number of copies.
+    rel : float
+        Relative half-width ``0 <= rel < 1`` [-] (the benchmark uses 0.2).
+    rng : numpy.random.Generator
+        Source of the draws; the same number of draws is taken whatever ``groups`` is, so the
+        factors of a group do not depend on which other groups are perturbed.
+    groups : sequence of str
+        Keys of :data:`PARAMETER_GROUPS`.
+
+    Returns
+    -------
+    list of Vehicle
+    """
+    unknown = [g for g in groups if g not in PARAMETER_GROUPS]
+    if unknown:
+        raise ValueError(f"perturb_parameters: groups {unknown} unknown; must be among {sorted(PARAMETER_GROUPS)}")
+    if not (np.isfinite(rel) and 0 <= rel < 1):
+        raise ValueError(f"perturbation = {rel!r} must be in [0, 1)")
+    base = perturb_vehicles(vehicle, n, rel, rng)  # always drawn: streams stay aligned across groups
+    extra = rng.uniform(-rel, rel, size=(n, 2))
+    out = []
+    for k in range(n):
+        kw = {}
+        b = base[k]
+        if "inertia" in groups:
+            kw["inertia"] = b.inertia
+        if "mass" in groups:
+            kw["mass"] = b.mass
+        if "drag" in groups:
+            kw["K_d"] = b.K_d
+        if "k_f" in groups:
+            kw["k_f"] = float(vehicle.k_f * (1 + extra[k, 0]))
+        if "h_P" in groups:
+            kw["r_P"] = np.asarray(vehicle.r_P, dtype=float) * (1 + extra[k, 1])
+        out.append(vehicle.replace(**kw))
+    return out

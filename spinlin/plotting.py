@@ -1,4 +1,4 @@
-"""Figures for the reports (the only spinlin module that imports matplotlib).
+"""Figures for the reports (with the other ``plotting_*`` modules, the only spinlin code that imports matplotlib).
 
 All functions build a :class:`matplotlib.figure.Figure` directly (no ``pyplot``, no global
 figure registry, no interactive backend), save it as PNG to ``path`` and return the path,

@@ -149,8 +149,9 @@ class Disturbances:
         Gaussian random torque per axis [N m].
     force_sigma : float
         Gaussian random force per axis in E [N].
-    impulses : tuple of (t [s], torque_B (3,) [N m], duration [s])
-        Torque pulses (Bernardes2023 Sim. 2: magnitudes up to 26 N m).
+    impulses : tuple of (t [s], torque_B (3,) or (N, 3) [N m], duration [s])
+        Torque pulses (Bernardes2023 Sim. 2: magnitudes up to 26 N m); an (N, 3) torque gives
+        each member of a batch its own pulse (Monte Carlo over pulse directions and sizes).
     """
 
     torque_max: float = 0.0
@@ -434,6 +435,10 @@ def simulate(
     cmd = applied = y = None
     n_ctrl = 0
     impulses = [(float(t0), np.asarray(tq, dtype=float), float(d)) for t0, tq, d in disturbances.impulses]
+    for t0, tq, d in impulses:
+        if tq.shape not in ((3,), (N, 3)):
+            raise ValueError(f"Disturbances.impulses: torque of shape {tq.shape} at t = {t0} s must be (3,) or "
+                             f"({N}, 3) N m")
 
     chunk = math.gcd(every, rec_every)
     use_kernel = HAVE_NUMBA and backend != "numpy"

@@ -184,7 +184,7 @@ def test_report_writer(tmp_path, monkeypatch):
 
 
 def test_only_plotting_imports_matplotlib():
-    """Static check: no spinlin module except plotting imports matplotlib itself.
+    """Static check: no spinlin module except the figure layer (``plotting*.py``) imports matplotlib.
 
     (A runtime check is not possible: python-control, used by linearize/controllability/lqr,
     imports matplotlib on its own.)  One exception: the user-facing ``cli.py`` may import
@@ -196,7 +196,7 @@ def test_only_plotting_imports_matplotlib():
     def is_plot_import(node):
         names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                  else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-        return any(n == "matplotlib" or n.startswith("matplotlib.") or n.endswith(".plotting") or n == "plotting"
+        return any(n == "matplotlib" or n.startswith("matplotlib.") or n.split(".")[-1].startswith("plotting")
                    for n in names)
 
     def module_level(tree):
@@ -211,7 +211,7 @@ def test_only_plotting_imports_matplotlib():
 
     offenders = []
     for path in sorted((ROOT / "spinlin").glob("*.py")):
-        if path.name == "plotting.py":
+        if path.name.startswith("plotting"):  # plotting.py, plotting_roa.py, ...: the figure layer
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         nodes = module_level(tree) if path.name == "cli.py" else ast.walk(tree)

@@ -8,8 +8,8 @@ rotor speed [rad/s])`` (shape (n, 3)); the actuator model applies the limits.
 """
 
 from .base import Controller, thrust_vector_to_actuator
-from .lqr_control import DiscreteLQRKalman, GroupedDiscreteLQRKalman, LQRController, attitude_only_model
-from .mnv import MNVController
+from .lqr_control import DiscreteLQRKalman, GroupedDiscreteLQRKalman, GroupedLQR, LQRController, attitude_only_model
+from .mnv import GroupedMNV, MNVController
 
-__all__ = ["Controller", "thrust_vector_to_actuator", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman", "attitude_only_model",
-           "MNVController"]
+__all__ = ["Controller", "thrust_vector_to_actuator", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman", "GroupedLQR", "attitude_only_model",
+           "MNVController", "GroupedMNV"]

@@ -8,6 +8,7 @@ L-frame phase: ``phi, theta`` from gravity seen in C (``e_z^E`` in C is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -20,7 +21,7 @@ from ..rotations import quat_to_rotmat
 from .base import thrust_vector_to_actuator
 
 __all__ = ["measured_deviation", "grouped_deviation", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman",
-           "attitude_only_model", "kalman_gain"]
+           "attitude_only_model", "kalman_gain", "GroupedLQR"]
 
 _ALL = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "p", "q", "r", "f_P")
 
@@ -311,3 +312,60 @@ class DiscreteLQRKalman(GroupedDiscreteLQRKalman):
         self.design = design
         self.hover = design.model.hover
         self.K_f, self.P = self.K_fs[0], self.Ps[0]
+
+
+class GroupedLQR:
+    """``G`` static LQR gains (Zhang2019 (44)-(45)) on one hover, flown at once.
+
+    Group ``g`` drives rows ``g per ... (g + 1) per - 1``.  Gains designed on a sub-model (e.g. the
+    attitude-only model) are embedded with zero columns in the deviation of the largest model, so
+    attitude-only and position-holding designs share one evaluation per control period.
+
+    Parameters
+    ----------
+    designs : sequence of LQRDesign
+        Continuous or discrete designs of the same vehicle and hover, with the same inputs.
+    per : int
+        Members per design.
+    period : float
+        Control period [s].
+    s_ref : array_like (3,), optional
+        Reference position in E [m].
+    """
+
+    def __init__(self, designs, per: int, period: float = 1e-3, s_ref=None):
+        designs = list(designs)
+        if not designs:
+            raise ValueError("GroupedLQR: need at least one design")
+        if not (isinstance(per, (int, np.integer)) and per >= 1):
+            raise ValueError(f"GroupedLQR: per = {per!r} must be an integer >= 1")
+        if not period > 0:
+            raise ValueError(f"GroupedLQR: period = {period!r} must be > 0 s")
+        m0 = max((d.model for d in designs), key=lambda m: m.n_states)
+        h0 = m0.hover
+        for d in designs:
+            h = d.model.hover
+            same = (np.allclose(h.R_CB, h0.R_CB) and math.isclose(h.thrust, h0.thrust)
+                    and math.isclose(h.omega_bar, h0.omega_bar))
+            if d.model.inputs != m0.inputs or not same:
+                raise ValueError("GroupedLQR: designs differ in inputs or hover")
+            if not set(d.model.states) <= set(m0.states):
+                raise ValueError(f"GroupedLQR: states {d.model.states} not within {m0.states}")
+        self.model, self.hover, self.per, self.period = m0, m0.hover, int(per), float(period)
+        self.kind = m0.vehicle.kind
+        self.s_ref = np.zeros(3) if s_ref is None else np.asarray(s_ref, dtype=float)
+        self._idx = _select(m0)
+        K = np.zeros((len(designs), len(m0.inputs), m0.n_states))
+        for g, d in enumerate(designs):
+            K[g][:, [m0.index(s) for s in d.model.states]] = d.K
+        self.K = np.repeat(K, per, axis=0)  # (N, m, n)
+
+    def initial_state(self, n: int):
+        if n != self.K.shape[0]:
+            raise ValueError(f"GroupedLQR: built for {self.K.shape[0]} members, got {n}")
+        return None
+
+    def command(self, t: float, y: np.ndarray, state):
+        x = measured_deviation(self.hover, y, self.s_ref)[..., self._idx]
+        u = -np.einsum("nij,nj->ni", self.K, x)
+        return _to_command(self.model, self.hover, u), state

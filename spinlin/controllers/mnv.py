@@ -25,7 +25,7 @@ from ..attitude import middle_normal_vector
 from ..rotations import quat_to_rotmat
 from ..vehicle import GRAVITY, Vehicle
 
-__all__ = ["MNVController"]
+__all__ = ["MNVController", "GroupedMNV"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -150,3 +150,82 @@ class MNVController:
         rotor = self.Omega * np.minimum(ratio, self.Lambda)
         sat = (alpha_raw > v.alpha_max) | (ratio > self.Lambda)
         return np.stack([alpha, beta, rotor], axis=-1), {"prev_dw": dw, "int_dw": integ, "saturated": sat}
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (np.cross has a large per-call overhead)."""
+    return np.stack([a[:, 1] * b[..., 2] - a[:, 2] * b[..., 1],
+                     a[:, 2] * b[..., 0] - a[:, 0] * b[..., 2],
+                     a[:, 0] * b[..., 1] - a[:, 1] * b[..., 0]], axis=-1)
+
+
+class GroupedMNV:
+    """``G`` thesis-form MNV controllers (scalar gains, ``K_d = K_i = 0``) flown at once.
+
+    Group ``g`` drives rows ``g per ... (g + 1) per - 1`` of the batch with order ``kappa_g`` and
+    gains ``P_g`` [1/s], ``K_p_g`` [N s] — the same law as :class:`MNVController` (thesis form,
+    BernardesThesis (8.30), (8.32) with ``K_d = K_i = 0``, (8.35)-(8.36), (9.6)), evaluated for the
+    whole batch in one call so that gain sweeps cost one controller evaluation per period.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Nominal swashplateless vehicle.
+    gains : sequence of (kappa, P, K_p)
+        One entry per group.
+    per : int
+        Members per group.
+    Omega, Lambda, h_P, m_bar, period :
+        As :class:`MNVController` (shared by the groups).
+    """
+
+    def __init__(self, vehicle: Vehicle, gains, per: int, *, Omega: float | None = None, Lambda: float = 1.2,
+                 m_bar=None, period: float = 1e-3):
+        if vehicle.kind != "swashplateless":
+            raise ValueError(f"GroupedMNV needs a swashplateless vehicle, got kind={vehicle.kind!r} ({vehicle.name})")
+        gains = [(int(k), float(P), float(K)) for k, P, K in gains]
+        if not gains:
+            raise ValueError("GroupedMNV: gains is empty")
+        for k, P, K in gains:
+            if k < 0 or not (P > 0 and K > 0):
+                raise ValueError(f"GroupedMNV: (kappa, P, K_p) = {(k, P, K)} needs kappa >= 0, P > 0, K_p > 0")
+        if not (isinstance(per, (int, np.integer)) and per >= 1):
+            raise ValueError(f"GroupedMNV: per = {per!r} must be an integer >= 1")
+        if not period > 0:
+            raise ValueError(f"GroupedMNV: period = {period!r} must be > 0 s")
+        self.vehicle, self.per, self.period, self.kind = vehicle, int(per), float(period), "swashplateless"
+        self.kappa = np.repeat([g[0] for g in gains], per).astype(float)
+        self.P = np.repeat([g[1] for g in gains], per)
+        self.K_p = np.repeat([g[2] for g in gains], per)
+        self.Omega = float(np.sqrt(vehicle.mass * GRAVITY / vehicle.k_f)) if Omega is None else float(Omega)
+        self.Lambda = float(Lambda)
+        self._goal = MNVController(vehicle, m_bar=_EZ.copy() if m_bar is None else m_bar, period=period)
+
+    def initial_state(self, n: int):
+        if n != self.P.size:
+            raise ValueError(f"GroupedMNV: built for {self.P.size} members, got {n}")
+        return {"saturated": np.zeros(n, dtype=bool)}
+
+    @staticmethod
+    def saturation_flags(state) -> np.ndarray:
+        return state["saturated"]
+
+    def command(self, t: float, y: np.ndarray, state):
+        q, w = y[:, 6:10], y[:, 10:13]
+        mb = self._goal.goal(t)
+        m = middle_normal_vector(q)
+        R = quat_to_rotmat(q)
+        dot = m @ mb
+        err_E = _cross(m, mb) / (np.abs(dot) ** self.kappa * dot)[:, None]
+        err_B = np.einsum("nji,nj->ni", R, err_E)
+        tau_over_h = self.K_p[:, None] * (self.P[:, None] * err_B - w)  # (8.30), (8.32)
+        f_c = _cross(tau_over_h, _EZ)  # (8.35)
+        v = self.vehicle
+        f0 = v.k_f * self.Omega**2
+        alpha_raw = np.arctan(np.sqrt(f_c[:, 0] ** 2 + f_c[:, 1] ** 2 + f_c[:, 2] ** 2) / f0)
+        alpha = np.minimum(alpha_raw, v.alpha_max)  # (9.6)
+        beta = np.arctan2(f_c[:, 1], f_c[:, 0])
+        ratio = 1.0 / np.sqrt(np.cos(alpha))
+        rotor = self.Omega * np.minimum(ratio, self.Lambda)
+        sat = (alpha_raw > v.alpha_max) | (ratio > self.Lambda)
+        return np.stack([alpha, beta, rotor], axis=-1), {"saturated": sat}

@@ -1,0 +1,400 @@
+#!/usr/bin/env python
+"""LQR versus MNV in closed loop on the swashplateless bernardes2023 vehicle (issue #5), with the
+monospinner flying its LQR alone.  Seven seeded Monte Carlo scenarios (:mod:`spinlin.scenarios`) on
+the complete plant and on the reference-code plant; writes ``OUT/report.md``, ``OUT/data.json`` and
+figures::
+
+    python analyses/benchmark_lqr_vs_mnv.py --out reports/benchmark_lqr_vs_mnv [--quick|--full|--smoke]
+    python analyses/benchmark_lqr_vs_mnv.py --from-data reports/benchmark_lqr_vs_mnv/data.json --out DIR
+
+``--from-data`` redraws the report and every figure from a ``data.json`` without simulating.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from spinlin.benchmark import PLANTS, BenchmarkError, default_specs
+from spinlin.plotting import plot_time_panels
+from spinlin.plotting_benchmark import plot_pareto, plot_psi_sweep, plot_rate_vs_level, plot_saturation_check, plot_strips
+from spinlin.report import ReportWriter, add_size_modes, size_mode
+from spinlin.scenarios import SCENARIOS, SIZES, pareto_front, run_scenarios
+from spinlin.stats import Estimate
+
+DEFAULT_OUT = "reports/benchmark_lqr_vs_mnv"
+DEFAULT_SEED = 2026
+PLANT_KEYS = ("complete", "reference", "monospinner")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="benchmark_lqr_vs_mnv", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default=DEFAULT_OUT, help="output folder (default %(default)s)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="master seed (default %(default)s)")
+    p.add_argument("--scenarios", default=",".join(SCENARIOS),
+                   help="comma-separated subset of: " + ", ".join(SCENARIOS))
+    p.add_argument("--from-data", default=None, metavar="DATA_JSON", help="redraw from a data.json, no simulation")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    add_size_modes(p)
+    return p.parse_args(argv)
+
+
+# --------------------------------------------------------------------------- formatting helpers
+def _E(d) -> Estimate:
+    f = lambda x: math.nan if x is None else float(x)  # noqa: E731
+    return Estimate(f(d["value"]), f(d["low"]), f(d["high"]), int(d["n"]), d["method"])
+
+
+def cell(d, fmt=".3g", scale=1.0) -> str:
+    """Table cell of an estimate dict: ``value [low, high]``."""
+    return _E(d).format(fmt, scale) if isinstance(d, dict) and "value" in d else ("—" if d is None else str(d))
+
+
+LABELS = {s.key: s.label for s in default_specs()}
+
+
+def _rows(sc: dict, **match) -> list[dict]:
+    return [r for r in sc["rows"] if all(r.get(k) == v for k, v in match.items())]
+
+
+def _v(d) -> float:
+    return math.nan if d is None or d.get("value") is None else float(d["value"])
+
+
+# --------------------------------------------------------------------------- verdicts
+def verdicts(data: dict) -> list[str]:
+    """Plain statements of who wins where, computed from the tables (no hand-typed numbers)."""
+    out = []
+    rec = data.get("recovery")
+    if rec:
+        for plant in ("complete", "reference"):
+            tilts = rec["config"]["tilts_deg"]
+            best = {}
+            for k in LABELS:
+                rr = [r for r in _rows(rec, plant=plant, controller=k) if r["tilt_deg"] != "all"]
+                if not rr:
+                    continue
+                ok = [r["tilt_deg"] for r in rr if _v(r["success"]) == 1.0]
+                best[k] = (max(ok) if ok else None, {r["tilt_deg"]: r for r in rr})
+            if not best:
+                continue
+            parts = [f"{LABELS[k]} recovers every draw up to {b[0]:g}°" if b[0] is not None else
+                     f"{LABELS[k]} fails already at {min(tilts):g}°" for k, b in best.items()]
+            t30 = {k: _v(b[1][30.0]["settle"]) for k, b in best.items() if 30.0 in b[1]}
+            if t30 and all(math.isfinite(v) for v in t30.values()):
+                fast = min(t30, key=t30.get)
+                slow = max(t30, key=t30.get)
+                parts.append(f"from 30° the median settling time to 2° is {t30[fast]:.2f} s ({LABELS[fast]}) against "
+                             f"{t30[slow]:.2f} s ({LABELS[slow]}), {t30[slow] / t30[fast]:.0f}× slower")
+            out.append(f"**Recovery, {plant} plant** ({rec['config']['duration']:g} s runs): " + "; ".join(parts) + ".")
+    gains = data.get("gains")
+    if gains:
+        for plant in ("complete", "reference"):
+            rr = _rows(gains, plant=plant)
+            if not rr:
+                continue
+            mnv = [r for r in rr if r["family"] == "mnv" and math.isfinite(_v(r["settle"]))]
+            lqr = [r for r in rr if r["family"] != "mnv" and math.isfinite(_v(r["settle"]))]
+            if mnv and lqr:
+                fm = min(mnv, key=lambda r: _v(r["settle"]))
+                fl = min(lqr, key=lambda r: _v(r["settle"]))
+                # LQR settling at the effort of the fastest MNV gain (cheapest LQR point reaching it)
+                cheaper = [r for r in lqr if _v(r["effort"]) <= _v(fm["effort"])]
+                s = (f"**Fairness, {plant} plant** (60° recovery, gain sweeps): the fastest MNV gain "
+                     f"({fm['controller']}) settles in {_v(fm['settle']):.2f} s with effort {_v(fm['effort']):.3g} N² s, "
+                     f"the fastest LQR ({fl['controller']}) in {_v(fl['settle']):.2f} s with {_v(fl['effort']):.3g} N² s")
+                if cheaper:
+                    bc = min(cheaper, key=lambda r: _v(r["settle"]))
+                    s += (f"; at no more effort than that MNV gain the best LQR ({bc['controller']}) settles in "
+                          f"{_v(bc['settle']):.2f} s")
+                out.append(s + ". The tables' MNV (thesis gains P = 1, K_p = 0.7) sits at the slow, cheap end of "
+                           "its front; the gap in the recovery tables is mostly tuning, not structure.")
+    dist = data.get("disturbance")
+    if dist:
+        for plant in ("complete", "reference"):
+            rr = {r["controller"]: r for r in _rows(dist, plant=plant)}
+            if rr:
+                s = ", ".join(f"{LABELS.get(k, k)} {cell(r['t_90'], '.3g')} s (peak {cell(r['peak_tilt'], '.3g')}°)"
+                              for k, r in rr.items())
+                out.append(f"**Disturbances, {plant} plant** (median time to reject 90 % of an impulse's tilt): {s}.")
+    noise = data.get("noise")
+    if noise:
+        for r in noise["rows"]:
+            if "sat_predicted" in r and r["noise_scale"] == 3.0:
+                o = r["sat_observed"]
+                out.append(f"**Saturation, {r['plant']} ×3 noise** ({LABELS.get(r['controller'])} + Kalman): observed "
+                           f"{cell(o, '.3g')} of control periods against the predicted per-step probability "
+                           f"{r['sat_predicted']:.3g} (10^{r['log10_sat_predicted']:.2f}).")
+    spin = data.get("spin_error")
+    if spin:
+        for plant in ("complete", "reference"):
+            rr = _rows(spin, plant=plant, test="constant ψ")
+            if rr:
+                s = "; ".join(f"{LABELS.get(r['controller'])}: diverges from |ψ| = "
+                              f"{'—' if r['smallest_diverging_abs_psi'] is None else format(r['smallest_diverging_abs_psi'], 'g')}°"
+                              for r in rr)
+                out.append(f"**Spin-angle error, {plant} plant** (45° start, grid step {spin['config']['psi_deg'][1] - spin['config']['psi_deg'][0]:g}°): {s}.")
+    if rec:
+        g = []
+        for k in LABELS:
+            a = [r for r in _rows(rec, plant="complete", controller=k) if r["tilt_deg"] == 30.0]
+            b = [r for r in _rows(rec, plant="reference", controller=k) if r["tilt_deg"] == 30.0]
+            if a and b:
+                g.append(f"{LABELS[k]} {_v(a[0]['settle']):.2f} → {_v(b[0]['settle']):.2f} s")
+        if g:
+            out.append("**Rotor gyro term** (complete → reference-code plant, median settling from 30°): " + ", ".join(g)
+                       + ". The missing rotor speed in the reference code's gyroscopic torque removes the nutation "
+                         "damping of the complete model (SPEC §7 item 1): LQRs designed on each plant's own "
+                         "linearisation differ, the MNV law does not use the model.")
+    return out
+
+
+# --------------------------------------------------------------------------- report
+def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> ReportWriter:
+    rw = ReportWriter(out, "LQR versus MNV: closed-loop benchmark (issue #5)")
+    rw.data = data
+    cfg = data.get("meta", {})
+    rw.para(
+        f"Size **{mode}**, seed {seed}. Plants: **complete** = bernardes2023 with the full rotor gyro; **reference** = "
+        "the same vehicle with the reference code's gyroscopic term (SPEC §7 item 1), both RK4 at 1 ms with 1 kHz "
+        "control, no gravity mirror and no direction delay (so that only the gyro term differs); the **monospinner** "
+        "flies its position-holding LQR alone (MNV and the attitude-only LQR need three inputs). All controllers of "
+        "a scenario fly the same seeded draws (paired comparison). Every entry is `median [95 % interval]` "
+        "(distribution-free order-statistic interval), `rate [Wilson 95 %]` or `mean [t 95 %]`; ∞ = more than half "
+        "of the runs never reached the criterion; — = not defined.")
+    rw.bullets([
+        "MNV κ = 0 and κ = 1: BernardesThesis (8.30), (8.32), (8.35)-(8.36), (9.6) with the thesis/Bernardes2023 "
+        "Table 2 gains P = 1, K_p = 0.7, K_d = K_i = 0 (as the issue asks; SPEC §6: the tables' κ = 1 may be the "
+        "code's κ = 0, so both run), Ω = hover speed √(mg/k_f) (Table 2's 945 rad/s would give 1.14 mg). These "
+        "gains are ≈4× slower than the reference code's (P = mg, τ-gain 0.5): the gain sweep (7) shows the "
+        "whole front.",
+        "Attitude-only LQR: continuous LQR on (φ, θ, p, q, r) of the reduced linearisation, Q = diag(10, 10, 0, 0, 0), "
+        "R = I (Zhang2019 Sec. 4 weights), no position feedback.",
+        "Position-holding LQR: continuous LQR on the reduced 11-state system (positions 1, roll/pitch 10, inputs 1); "
+        "in the noise scenario it is the 1 kHz discrete LQR + steady-state Kalman filter of the covariance "
+        "analysis (Zhang2019 (46)-(54)). LQRs are designed on each plant's own linearisation.",
+        "Effort: ∫|f_c|² dt with |f_c| = k_f Ω² sin α (thrust normal to the body axis) summed exactly over the "
+        "commands after the actuator limits; time at α_max counts control periods with α ≥ 30°.",
+    ])
+    rw.section("Who wins where")
+    rw.bullets(verdicts(data) or ["(no scenario run)"])
+
+    if "recovery" in data:
+        sc = data["recovery"]
+        rw.section("1. Recovery from large tilts with a ±30 % spin-rate error")
+        rw.para(f"{sc['config']['draws_per_tilt']} draws per tilt (azimuth uniform, spin rate factor U(0.7, 1.3), "
+                f"spin phase uniform), {sc['config']['duration']:g} s; success = ran to the end and the tilt stays "
+                f"below {sc['config']['settle_deg']:g}° from a settling time ≤ 90 % of the run. Drift, effort and "
+                "time at α_max are over the successful runs.")
+        rows = [[r["plant"], LABELS.get(r["controller"], r["controller"]), f"{r['tilt_deg']:g}", cell(r["success"], ".2f"),
+                 cell(r["settle"]), cell(r["peak_tilt"], ".3g"), cell(r["drift"]), cell(r["effort"]), cell(r["t_limit"])]
+                for r in sc["rows"] if r["tilt_deg"] != "all"]
+        rw.table(["plant", "controller", "tilt [°]", "success", "settling to 2° [s]", "peak tilt [°]",
+                  "max drift [m]", "∫|f_c|² [N² s]", "time at α_max [s]"], rows)
+        rows = [[r["plant"], LABELS.get(r["controller"]), r["spin"], cell(r["success"], ".2f"), cell(r["settle"])]
+                for r in sc["rows"] if r["tilt_deg"] == "all"]
+        rw.table(["plant", "controller", "spin rate", "success (all tilts)", "settling [s]"], rows,
+                 caption="By sign of the spin-rate error (factor < 1: slow, ≥ 1: fast)")
+        plants = [p for p in PLANT_KEYS if any(r["plant"] == p for r in sc["rows"])]
+        f = plot_rate_vs_level(sc["rows"], rw.figure_path("recovery.png"), level="tilt_deg",
+                               metrics=[("success", "success rate", 1.0), ("settle", "settling to 2° [s]", 1.0),
+                                        ("effort", "∫|f_c|² dt [N² s]", 1.0)],
+                               plants=plants, labels=LABELS, xlabel="initial tilt [deg]",
+                               clip={"settle": sc["config"]["duration"]})
+        rw.figure(f, "Recovery: success rate, median settling time (drawn at the run length when not reached) and "
+                     "effort against the initial tilt, 95 % intervals.")
+
+    if "tracking" in data:
+        sc = data["tracking"]
+        rw.section("2. Attitude waypoints (Bernardes2023 Table 3) and step responses")
+        rw.para(f"Waypoints every {sc['config']['segment']:g} s; (θ₁, θ₂) = {sc['config']['waypoints_deg']} "
+                "(θ₂ is the polar angle of the goal axis, so waypoint 1 is upright). The attitude-only LQR tracks a "
+                "goal by measuring in the world frame rotated to the goal (`GoalFrameController`); the MNV gets "
+                "m̄ of (54). Tilt step: goal 20° from upright; position step: start 1 m from the reference "
+                "(position-holding LQR only). Overshoot in % of the step.")
+        rows = [[r["plant"], LABELS.get(r["controller"]), r["test"], cell(r.get("settle")), cell(r.get("error_end"), ".3g"),
+                 cell(r.get("error_rms"), ".3g"), cell(r.get("overshoot_pct"), ".3g")] for r in sc["rows"]]
+        rw.table(["plant", "controller", "test", "settling [s] (5° waypoints, 2° tilt step, 5 cm position)",
+                  "error at segment end [°]", "RMS error [°]", "overshoot [%]"], rows)
+        panels = []
+        for plant in ("complete", "reference"):
+            ser = {LABELS.get(k.split("/")[1]): v for k, v in sc["raw"].items()
+                   if k.startswith(plant + "/") and k.endswith("/waypoint_error")}
+            if ser:
+                panels.append({"series": ser, "ylabel": "angle to goal [°]", "title": plant})
+        if panels:
+            seg = sc["config"]["segment"]
+            f = plot_time_panels(np.asarray(sc["raw"]["t_waypoints"]), panels, rw.figure_path("waypoints.png"),
+                                 vlines=[seg * k for k in range(1, 5)])
+            rw.figure(f, "Table 3 waypoints: angle between body axis and goal (first draw).")
+
+    if "disturbance" in data:
+        sc = data["disturbance"]
+        c = sc["config"]
+        rw.section("3. Disturbances (Bernardes2023 Sim 2)")
+        rw.para(f"Random torques U(±{c['torque_max']:g}) N m per axis and plant step, one roll/pitch torque impulse "
+                f"of U(0.25, 1) × {c['impulse_max']:g} N m for {c['impulse_duration'] * 1e3:g} ms at t = "
+                f"{c['impulse_time']:g} s, {c['draws']} draws, {c['duration']:g} s. t₉₀ = time from the impulse until "
+                "90 % of the peak tilt excursion is gone.")
+        rows = [[r["plant"], LABELS.get(r["controller"]), cell(r["completed"], ".2f"), cell(r["peak_tilt"], ".3g"),
+                 cell(r["t_90"], ".3g")] for r in sc["rows"]]
+        rw.table(["plant", "controller", "completed", "peak tilt [°]", "t₉₀ [s]"], rows)
+        groups = {f"{k.split('/')[0]}/{k.split('/')[1]}": v["t_90"] for k, v in sc["raw"].items()
+                  if isinstance(v, dict) and "t_90" in v}
+        f = plot_strips(groups, rw.figure_path("disturbance_t90.png"), ylabel="t₉₀ [s]", logy=True,
+                        title="90 % rejection time of the impulse (not rejected: not drawn)")
+        rw.figure(f, "Disturbance rejection: t₉₀ per draw, median bar.")
+
+    if "noise" in data:
+        sc = data["noise"]
+        rw.section("4. Sensor and actuator noise; saturation observed vs predicted")
+        bn = sc["config"]["base_noise"]
+        rw.para(f"SPEC §5 levels (position {bn['sigma_position'] * 1e3:g} mm, roll/pitch "
+                f"{math.degrees(bn['sigma_attitude']):g}°, rates {bn['sigma_rates']:g} rad/s, motor "
+                f"{bn['sigma_motor']:g} N, actuator {bn['sigma_actuator']:g} N per thrust component) and ×3, "
+                f"{sc['config']['draws']} draws × {sc['config']['duration']:g} s from hover. Observed = saturated "
+                "control periods / all (Wilson interval over periods, which are correlated: the interval is "
+                "optimistic). Predicted = per-step probability of Zhang2019 (54) for the discrete LQR + Kalman loop "
+                "(`saturation_analysis`; for bernardes2023 the swashplate limits α ≤ 30° and the rotor band).")
+        rows = []
+        items = []
+        for r in sc["rows"]:
+            pred = r.get("sat_predicted")
+            rows.append([r["plant"], LABELS.get(r["controller"]), f"×{r['noise_scale']:g}", cell(r["tilt_rms"], ".3g"),
+                         f"{r['sat_steps']} / {r['control_steps']}", cell(r["sat_observed"], ".3g"),
+                         "—" if pred is None else f"{pred:.3g} (10^{r['log10_sat_predicted']:.2f})"])
+            items.append({"label": f"{r['plant']} {r['controller']} ×{r['noise_scale']:g}", "observed": r["sat_observed"],
+                          "predicted": pred})
+        rw.table(["plant", "controller", "noise", "tilt RMS [°]", "saturated periods", "observed frequency",
+                  "predicted P per step"], rows)
+        f = plot_saturation_check(items, rw.figure_path("saturation.png"),
+                                  title="saturation frequency: observed (95 %) and predicted (54)")
+        rw.figure(f, "Observed saturation frequency against the covariance prediction (values below 1e-9 drawn at "
+                     "the floor).")
+
+    if "perturbation" in data:
+        sc = data["perturbation"]
+        rw.section("5. Parameter perturbations (±20 %)")
+        rw.para(f"Each group scaled by factors U(1 ± {sc['config']['relative']:g}), alone and all together; "
+                f"{sc['config']['draws']} vehicles per group, recovery from {sc['config']['initial_tilt_deg']:g}° in "
+                f"{sc['config']['duration']:g} s; controllers keep the nominal model. Groups: " +
+                "; ".join(f"{k}: {v}" for k, v in sc["config"]["groups"].items()) + ".")
+        rows = [[r["plant"], LABELS.get(r["controller"]), r["group"], cell(r["success"], ".2f"), cell(r["settle"])]
+                for r in sc["rows"]]
+        rw.table(["plant", "controller", "perturbed", "success", "settling [s]"], rows)
+
+    if "spin_error" in data:
+        sc = data["spin_error"]
+        rw.section("6. Spin-angle error ψ and a 25°/s drift (BernardesThesis Sim 3–4)")
+        rw.para(f"Constant ψ on the measured attitude (9.21) from a {sc['config']['initial_tilt_deg']:g}° tilt, "
+                f"{sc['config']['draws_per_psi']} draws per ψ, {sc['config']['duration']:g} s. *Diverges*: final tilt "
+                "above the initial 45° (thesis (9.30) predicts |ψ| > 90° for the MNV). Observer: circular mean over "
+                "0.5–3 s of the (9.36) estimate, error over |ψ| ≤ 60° (the estimate assumes the MNV spiral; for the "
+                "LQRs it is shown for completeness). Drift: ψ = 25°/s·t from 10° and 45°; *lost* = tilt above 60°.")
+        rows = []
+        for r in sc["rows"]:
+            if r["test"] == "constant ψ":
+                rng_ = r["recovered_range_deg"]
+                rows.append([r["plant"], LABELS.get(r["controller"]), r["test"],
+                             "—" if rng_ is None else f"{rng_[0]:g}° … {rng_[1]:g}°",
+                             "—" if r["smallest_diverging_abs_psi"] is None else f"{r['smallest_diverging_abs_psi']:g}°",
+                             cell(r["observer_error_deg"], ".3g"), "", ""])
+            else:
+                rows.append([r["plant"], LABELS.get(r["controller"]), r["test"], "", "", "",
+                             cell(r["lost_fraction"], ".2f"), cell(r["psi_at_loss_deg"], ".3g")])
+        rw.table(["plant", "controller", "test", "ψ recovered to 2° (all draws)", "smallest diverging |ψ|",
+                  "observer |error| [°]", "lost fraction", "ψ at loss [°]"], rows)
+        psis = sc["config"]["psi_deg"]
+        succ = {k.rsplit("/", 1)[0]: v for k, v in sc["raw"].items() if k.endswith("/diverged")}
+        succ = {k: [1 - x for x in v] for k, v in succ.items()}
+        obs = {}
+        for k, v in sc["raw"].items():
+            if k.endswith("/observer_deg"):
+                plant = k.split("/")[0]
+                obs[k.rsplit("/", 1)[0]] = (sc["raw"][f"{plant}/psi_deg"], v)
+        f = plot_psi_sweep(psis, succ, obs, rw.figure_path("spin_error.png"),
+                           labels={k: f"{k.split('/')[0]} {LABELS.get(k.split('/')[1])}" for k in succ})
+        rw.figure(f, "Left: fraction of runs that do not diverge against ψ (solid: complete, dashed: reference plant). "
+                     "Right: (9.36) observer estimate against the true ψ.")
+
+    if "gains" in data:
+        sc = data["gains"]
+        c = sc["config"]
+        rw.section("7. Fairness: gain sweeps and Pareto fronts")
+        rw.para(f"From a 60° tilt ({c['draws']} draws, spin rate U(0.7, 1.3)), {c['duration']:g} s. MNV: P ∈ {c['P']}, "
+                f"K_p ∈ {c['K_p']} for κ = 0 and 1; LQRs: roll/pitch weight ∈ {c['roll_pitch']} × input weight ∈ "
+                f"{c['input_weight']}. Points: median settling time (to 2°) against median effort; lines: Pareto "
+                "fronts; circles: the gains of the tables. The tables use the published MNV gains (the issue asks "
+                "for the BernardesThesis gains) and the published Zhang2019 LQR weights, so neither side is "
+                "re-tuned for the benchmark; the fronts show what tuning could change.")
+        fronts, front_rows = {}, []
+        plants = [p for p in ("complete", "reference") if _rows(sc, plant=p)]
+        for plant in plants:
+            rr = _rows(sc, plant=plant)
+            fronts[plant] = {}
+            fams = {"MNV κ=0": lambda r: r["family"] == "mnv" and r["kappa"] == 0,
+                    "MNV κ=1": lambda r: r["family"] == "mnv" and r["kappa"] == 1,
+                    "lqr_att": lambda r: r["family"] == "lqr_att", "lqr_pos": lambda r: r["family"] == "lqr_pos"}
+            for fam, pred in fams.items():
+                idx = [i for i, r in enumerate(rr) if pred(r) and r["controller"] not in LABELS]
+                fr = pareto_front([_v(rr[i]["effort"]) for i in idx], [_v(rr[i]["settle"]) for i in idx])
+                fronts[plant][fam] = [idx[j] for j in fr]
+                for j in fr:
+                    r = rr[idx[j]]
+                    front_rows.append([plant, fam, r["controller"], cell(r["settle"]), cell(r["effort"]),
+                                       cell(r["success"], ".2f")])
+        rw.table(["plant", "family", "gains", "settling [s]", "effort [N² s]", "success"], front_rows,
+                 caption="Pareto-optimal gains")
+        rw.data["gains"]["fronts"] = fronts
+        f = plot_pareto(sc["rows"], fronts, rw.figure_path("pareto.png"), plants=plants, table_keys=list(LABELS))
+        rw.figure(f, "Settling time against control effort for every gain; Pareto fronts per controller family.")
+
+    rw.section("Reproduce")
+    rw.code(f"python analyses/benchmark_lqr_vs_mnv.py --{mode} --seed {seed} --out {out.name}\n"
+            f"python analyses/benchmark_lqr_vs_mnv.py --from-data {out.name}/data.json --out {out.name}  # figures only")
+    if wall is not None:
+        rw.para(f"Wall time of this run: {wall:.0f} s (not stored in data.json, which is identical for the same seed).")
+    return rw
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        mode = size_mode(args)
+        if args.from_data:
+            data = json.loads(Path(args.from_data).read_text(encoding="utf-8"))
+            meta = data.get("meta", {})
+            rw = render(data, Path(args.out), meta.get("mode", mode), meta.get("seed", args.seed), None)
+            rw.write()
+            print(f"redrew {rw.out_dir / 'report.md'} and {len(rw.figures)} figures from {args.from_data}")
+            return 0
+        names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+        t0 = time.perf_counter()
+
+        def progress(k):
+            print(f"[{time.perf_counter() - t0:6.1f} s] scenario {k}", flush=True)
+
+        data = run_scenarios(names, mode, seed=args.seed, plants=PLANT_KEYS, progress=progress)
+        data["meta"] = {"mode": mode, "seed": args.seed, "scenarios": names, "sizes": SIZES[mode],
+                        "controllers": [s.as_dict() for s in default_specs()]}
+        wall = time.perf_counter() - t0
+        rw = render(data, Path(args.out), mode, args.seed, wall)
+        rw.write()
+        print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
+              f"({mode}, {time.perf_counter() - t0:.1f} s)")
+        return 0
+    except (BenchmarkError, ValueError, OSError, json.JSONDecodeError) as e:
+        if args.debug:
+            raise
+        print(f"benchmark_lqr_vs_mnv: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
