@@ -20,6 +20,8 @@ report: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --out reports/bernardes2023_simulations
 	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --out reports/reference_code_defects
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps
+	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --out reports/benchmark_lqr_vs_mnv
+	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --out reports/region_of_attraction
 
 report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
@@ -27,6 +29,8 @@ report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --full --out reports/bernardes2023_simulations
 	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --full --out reports/reference_code_defects
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --full --out reports/zhang2019_design_maps
+	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --full --out reports/benchmark_lqr_vs_mnv
+	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --full --out reports/region_of_attraction
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -m "not slow" -q

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from spinlin.benchmark import PLANTS, BenchmarkError, default_specs
+from spinlin.benchmark import PLANTS, BenchmarkError, default_specs, open_loop_nutation
 from spinlin.plotting import plot_time_panels
 from spinlin.plotting_benchmark import plot_pareto, plot_psi_sweep, plot_rate_vs_level, plot_saturation_check, plot_strips
-from spinlin.report import ReportWriter, add_size_modes, size_mode
+from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
 from spinlin.scenarios import SCENARIOS, SIZES, pareto_front, run_scenarios
 from spinlin.stats import Estimate
 
@@ -72,6 +72,24 @@ def verdicts(data: dict) -> list[str]:
     """Plain statements of who wins where, computed from the tables (no hand-typed numbers)."""
     out = []
     rec = data.get("recovery")
+    if rec:  # bottom line: published gains, 30 deg recovery on the complete plant
+        r30 = {r["controller"]: r for r in _rows(rec, plant="complete") if r["tilt_deg"] == 30.0}
+        if {"mnv_k1", "lqr_att", "lqr_pos"} <= set(r30):
+            m, a, p = r30["mnv_k1"], r30["lqr_att"], r30["lqr_pos"]
+            per_rows = _rows(data["perturbation"], plant="complete") if "perturbation" in data else []
+            per_txt = ""
+            if per_rows:
+                fails = sorted({r["controller"] for r in per_rows if _v(r["success"]) < 1.0})
+                per_txt = (", ±20 % parameter errors (every controller recovers every perturbed vehicle)" if not fails
+                           else f", ±20 % parameter errors (failures: {', '.join(LABELS.get(k, k) for k in fails)})")
+            out.append(f"**Bottom line.** With the published gains the LQRs win every speed metric: from 30° the "
+                       f"attitude-only LQR settles {_v(m['settle']) / _v(a['settle']):.0f}× and the position-holding "
+                       f"LQR {_v(m['settle']) / _v(p['settle']):.0f}× faster than MNV κ=1, at "
+                       f"{_v(a['effort']) / _v(m['effort']):.0f}× and {_v(p['effort']) / _v(m['effort']):.0f}× its "
+                       "control effort, and only the position-holding LQR keeps the vehicle in place (drift "
+                       f"{cell(p['drift'], '.2g')} m against {cell(m['drift'], '.3g')} m). The gain sweep (7) shows "
+                       "whether the speed gap is tuning or structure; the structural comparisons are position "
+                       f"holding (LQR only){per_txt} and the spin-angle error margin (below).")
     if rec:
         for plant in ("complete", "reference"):
             tilts = rec["config"]["tilts_deg"]
@@ -109,12 +127,20 @@ def verdicts(data: dict) -> list[str]:
                 s = (f"**Fairness, {plant} plant** (60° recovery, gain sweeps): the fastest MNV gain "
                      f"({fm['controller']}) settles in {_v(fm['settle']):.2f} s with effort {_v(fm['effort']):.3g} N² s, "
                      f"the fastest LQR ({fl['controller']}) in {_v(fl['settle']):.2f} s with {_v(fl['effort']):.3g} N² s")
+                verdict = ""
                 if cheaper:
                     bc = min(cheaper, key=lambda r: _v(r["settle"]))
+                    ratio = _v(bc["settle"]) / _v(fm["settle"])
                     s += (f"; at no more effort than that MNV gain the best LQR ({bc['controller']}) settles in "
-                          f"{_v(bc['settle']):.2f} s")
-                out.append(s + ". The tables' MNV (thesis gains P = 1, K_p = 0.7) sits at the slow, cheap end of "
-                           "its front; the gap in the recovery tables is mostly tuning, not structure.")
+                          f"{_v(bc['settle']):.2f} s ({ratio:.2f}× the MNV time)")
+                    verdict = (" At matched effort the two families are within 25 %: the gap in the recovery tables "
+                               "is mostly tuning, not structure." if 0.8 <= ratio <= 1.25 else
+                               f" At matched effort the {'LQR' if ratio < 1 else 'MNV'} front is faster.")
+                tab = [r for r in mnv if r["controller"] in ("mnv_k0", "mnv_k1")]
+                if tab:
+                    s += (f". The tables' MNV gains (P = 1, K_p = 0.7) settle in {min(_v(r['settle']) for r in tab):.2f} s, "
+                          "the slow, cheap end of the MNV front")
+                out.append(s + "." + verdict)
     dist = data.get("disturbance")
     if dist:
         for plant in ("complete", "reference"):
@@ -140,6 +166,54 @@ def verdicts(data: dict) -> list[str]:
                               f"{'—' if r['smallest_diverging_abs_psi'] is None else format(r['smallest_diverging_abs_psi'], 'g')}°"
                               for r in rr)
                 out.append(f"**Spin-angle error, {plant} plant** (45° start, grid step {spin['config']['psi_deg'][1] - spin['config']['psi_deg'][0]:g}°): {s}.")
+    trk = data.get("tracking")
+    if trk:
+        for plant in ("complete", "reference"):
+            parts = []
+            for k in LABELS:
+                wp = [r for r in _rows(trk, plant=plant, controller=k) if r["test"].startswith("waypoint")
+                      and r["test"] != "waypoint 1"]
+                st = [r for r in _rows(trk, plant=plant, controller=k) if not r["test"].startswith("waypoint")]
+                if wp:
+                    parts.append(f"{LABELS[k]}: waypoints settle to 5° in {cell(wp[0]['settle'])} s (waypoint 2), "
+                                 f"end error {cell(wp[0]['error_end'], '.2g')}°")
+                for r in st:
+                    parts.append(f"{LABELS[k]} {r['test']}: settling {cell(r['settle'])} s, overshoot "
+                                 f"{cell(r['overshoot_pct'], '.2g')} %")
+            if parts:
+                out.append(f"**Tracking, {plant} plant** ({trk['config']['segment']:g} s per waypoint): "
+                           + "; ".join(parts) + ".")
+    if noise:
+        for plant in ("complete", "reference"):
+            rr = [r for r in _rows(noise, plant=plant) if r["noise_scale"] == 1.0]
+            if rr:
+                best = min(rr, key=lambda r: _v(r["tilt_rms"]))
+                worst = max(rr, key=lambda r: _v(r["tilt_rms"]))
+                n_sat = sum(r["sat_steps"] for r in rr)
+                out.append(f"**Noise, {plant} plant** (SPEC §5 levels): tilt RMS from {cell(best['tilt_rms'], '.3g')}° "
+                           f"({LABELS.get(best['controller'])}) to {cell(worst['tilt_rms'], '.3g')}° "
+                           f"({LABELS.get(worst['controller'])}); {n_sat} saturated control periods in all.")
+    per = data.get("perturbation")
+    if per:
+        for plant in PLANT_KEYS:
+            parts = []
+            for k in LABELS:
+                rr = _rows(per, plant=plant, controller=k)
+                if rr:
+                    worst = min(rr, key=lambda r: _v(r["success"]))
+                    if _v(worst["success"]) == 1.0:
+                        lo = min(_v({"value": r["success"]["low"]}) for r in rr)
+                        parts.append(f"{LABELS[k]} recovers every perturbed vehicle in every group (Wilson lower "
+                                     f"bound {lo:.2f})")
+                    else:
+                        parts.append(f"{LABELS[k]} lowest success {cell(worst['success'], '.2f')} ({worst['group']})")
+            if parts:
+                out.append(f"**±20 % parameters, {plant}**: " + "; ".join(parts) + ".")
+    if rec:
+        rr = [r for r in _rows(rec, plant="monospinner") if r["tilt_deg"] != "all"]
+        if rr:
+            out.append("**Monospinner LQR recovery** (tilt of the C frame, ±30 % rates): " + ", ".join(
+                f"{r['tilt_deg']:g}° {cell(r['success'], '.2f')}" for r in rr) + " success.")
     if rec:
         g = []
         for k in LABELS:
@@ -147,11 +221,23 @@ def verdicts(data: dict) -> list[str]:
             b = [r for r in _rows(rec, plant="reference", controller=k) if r["tilt_deg"] == 30.0]
             if a and b:
                 g.append(f"{LABELS[k]} {_v(a[0]['settle']):.2f} → {_v(b[0]['settle']):.2f} s")
+        if dist:
+            for k in LABELS:
+                a = _rows(dist, plant="complete", controller=k)
+                b = _rows(dist, plant="reference", controller=k)
+                if a and b:
+                    g.append(f"{LABELS[k]} impulse peak {_v(a[0]['peak_tilt']):.2g}° → {_v(b[0]['peak_tilt']):.2g}° "
+                             f"and t₉₀ {_v(a[0]['t_90']):.3g} → {_v(b[0]['t_90']):.3g} s")
+        nut = {k: fmt_complex(complex(*v), ".3g") for k, v in data.get("meta", {}).get("nutation", {}).items()}
         if g:
-            out.append("**Rotor gyro term** (complete → reference-code plant, median settling from 30°): " + ", ".join(g)
-                       + ". The missing rotor speed in the reference code's gyroscopic torque removes the nutation "
-                         "damping of the complete model (SPEC §7 item 1): LQRs designed on each plant's own "
-                         "linearisation differ, the MNV law does not use the model.")
+            out.append("**Rotor gyro term** (complete → reference-code plant; median settling from 30°, "
+                       "disturbance impulse): " + "; ".join(g)
+                       + ". The reference code's gyroscopic torque lacks the rotor speed (SPEC §7 item 1): the "
+                         f"open-loop nutation pair of the reduced linearisation moves from {nut.get('complete', '?')} "
+                         f"(complete) to {nut.get('reference', '?')} 1/s: without the rotor's angular momentum the "
+                         "vehicle is less gyroscopically stiff, so the same impulse tips it further and the LQRs "
+                         "(designed on each plant's own linearisation) take longer to reject it; recovery from a tilt, "
+                         "dominated by the controller, barely changes.")
     return out
 
 
@@ -382,7 +468,9 @@ def main(argv=None) -> int:
 
         data = run_scenarios(names, mode, seed=args.seed, plants=PLANT_KEYS, progress=progress)
         data["meta"] = {"mode": mode, "seed": args.seed, "scenarios": names, "sizes": SIZES[mode],
-                        "controllers": [s.as_dict() for s in default_specs()]}
+                        "controllers": [s.as_dict() for s in default_specs()],
+                        "nutation": {k: [open_loop_nutation(PLANTS[k]).real, open_loop_nutation(PLANTS[k]).imag]
+                                     for k in ("complete", "reference")}}
         wall = time.perf_counter() - t0
         rw = render(data, Path(args.out), mode, args.seed, wall)
         rw.write()

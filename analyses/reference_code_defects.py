@@ -27,6 +27,7 @@ import numpy as np
 import spinlin
 from spinlin.attitude import middle_normal_vector, tilt_angle
 from spinlin.catalogue import bernardes2023
+from spinlin.benchmark import nutation_pair
 from spinlin.controllers import MNVController
 from spinlin.dynamics import ModelParams, angular_momentum_E, kinetic_energy
 from spinlin.hover import solve_hover
@@ -168,12 +169,6 @@ def part_gyro(sizes) -> dict:
     out["momentum"] = {"rotor_J_pz_Omega_h": v.I_Pz * omega_h, "reference_code_J_pz": v.I_Pz,
                        "body_Iz_omega_bar": Iz * h.omega_bar, "omega_bar": h.omega_bar, "Omega_h": omega_h}
     return out
-
-
-def nutation_pair(eigs) -> complex:
-    """The complex pair with positive imaginary part of the reduced A_S (the nutation mode)."""
-    cands = [complex(z) for z in eigs if complex(z).imag > 1e-9]
-    return max(cands, key=lambda z: z.imag) if cands else complex("nan")
 
 
 # --------------------------------------------------------------------------- 2. gravity mirror

@@ -42,7 +42,8 @@ from .simulation import ActuatorModel, Disturbances, ExitStatus, SensorModel, Si
 from .vehicle import GRAVITY, Vehicle
 
 __all__ = ["Plant", "PLANTS", "ControllerSpec", "default_specs", "build_controller", "nominal_vehicle",
-           "tilted_states", "attitude_error", "settling_time", "run_batch", "BatchRun", "BenchmarkError", "completed"]
+           "tilted_states", "attitude_error", "settling_time", "run_batch", "BatchRun", "BenchmarkError", "completed",
+           "nutation_pair", "open_loop_nutation"]
 
 
 class BenchmarkError(ValueError):
@@ -426,6 +427,20 @@ def _controller_blocks(plant: Plant, specs, n: int, goal, overrides):
         if s.key in overrides:
             blocks.append((overrides[s.key](plant), [s.key]))
     return blocks
+
+
+def nutation_pair(eigenvalues) -> complex:
+    """The complex eigenvalue with the largest positive imaginary part (the nutation mode of the reduced
+    attitude block ``A_S``) [1/s]; ``nan`` if there is none."""
+    cands = [complex(z) for z in np.ravel(eigenvalues) if complex(z).imag > 1e-9]
+    return max(cands, key=lambda z: z.imag) if cands else complex("nan")
+
+
+def open_loop_nutation(plant: Plant) -> complex:
+    """Nutation pair of the plant's reduced linearisation ``A_S`` (Zhang2019 (36), C frame) [1/s]."""
+    from .linearize import linearize
+
+    return nutation_pair(np.linalg.eigvals(linearize(plant.vehicle(), plant.hover(), reduced=True).A_S))
 
 
 def completed(res) -> np.ndarray:

@@ -10,6 +10,7 @@ Subcommands (``VEHICLE`` is a catalogue name or the path of a vehicle TOML file)
     spinlin simulate VEHICLE --controller C [...]         closed-loop simulation (SPEC §5-§7)
     spinlin saturation VEHICLE [--sigma-actuator S ...]   saturation probability per step (SPEC §5)
     spinlin sweep --study S --vehicle V --param NAME=a:b:n --seed N --out DIR   resumable grid / Monte Carlo sweep
+    spinlin benchmark [--scenario S] [--size smoke|quick|full]                LQR vs MNV benchmark scenarios (issue #5)
 
 ``simulate`` can also write the recorded arrays (``--out PATH.npz``) and a figure
 (``--figure PATH.png``); see ``spinlin simulate --help`` for the ``--initial`` keys.
@@ -44,6 +45,7 @@ from .hover import HoverSolution, solve_hover
 from .linearize import LinearModel, discretize, linearize
 from .lqr import LQRDesign, lqr_for_vehicle
 from .vehicle import FIELD_UNITS, GYRO_MODES, THRUST_SPEEDS, Vehicle
+from .report import md_table
 
 __all__ = ["build_parser", "parse_args", "main", "PROG"]
 
@@ -198,6 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "commands")
     _common_flags(p, argparse.SUPPRESS)
     _add_sweep_parsers(sub)
+    _add_benchmark_parser(sub)
     return parser
 
 
@@ -1023,6 +1026,51 @@ def _cmd_sweep(args: argparse.Namespace) -> tuple[dict, str]:
     return out, "\n".join(lines)
 
 
+def _add_benchmark_parser(sub) -> None:
+    """Parser of ``benchmark`` (LQR vs MNV, issue #5)."""
+    from .scenarios import SCENARIOS, SIZES
+
+    p = sub.add_parser("benchmark", help="LQR vs MNV closed-loop benchmark (seeded Monte Carlo scenarios)",
+                       description="Run benchmark scenarios (spinlin.scenarios) on the complete and reference-code "
+                                   "bernardes2023 plants (and the monospinner with its LQR) and print the summary "
+                                   "rows, every number with its 95 % interval. The full report with figures is "
+                                   "analyses/benchmark_lqr_vs_mnv.py.")
+    p.add_argument("--scenario", action="append", choices=list(SCENARIOS), default=None,
+                   help="scenario to run (repeatable; default: recovery)")
+    p.add_argument("--size", choices=list(SIZES), default="smoke",
+                   help="Monte Carlo size (default smoke: seconds; quick: the report's size)")
+    p.add_argument("--plant", action="append", choices=["complete", "reference", "monospinner"], default=None,
+                   help="plant (repeatable; default: complete and reference)")
+    p.add_argument("--seed", type=int, default=2026, metavar="N", help="master seed (default 2026)")
+    _common_flags(p, argparse.SUPPRESS)
+
+
+def _fmt_est(d: Any) -> str:
+    from .stats import Estimate
+
+    if isinstance(d, dict) and {"value", "low", "high", "n", "method"} <= set(d):
+        f = (lambda x: math.nan if x is None else float(x))
+        return Estimate(f(d["value"]), f(d["low"]), f(d["high"]), int(d["n"]), d["method"]).format(".3g")
+    if isinstance(d, float):
+        return f"{d:.4g}"
+    return str(d)
+
+
+def _cmd_benchmark(args: argparse.Namespace) -> tuple[dict, str]:
+    from .scenarios import run_scenarios
+
+    names = args.scenario or ["recovery"]
+    plants = tuple(dict.fromkeys(args.plant or ["complete", "reference"]))
+    res = run_scenarios(names, args.size, seed=args.seed, plants=plants)
+    out = {k: {"config": v["config"], "rows": v["rows"]} for k, v in res.items()}
+    lines = []
+    for k, v in res.items():
+        lines.append(f"scenario {k} (size {args.size}, seed {args.seed}); value [95 % interval]")
+        keys = list(dict.fromkeys(kk for r in v["rows"] for kk in r))
+        lines.append(md_table(keys, [[_fmt_est(r.get(kk, "")) for kk in keys] for r in v["rows"]]).rstrip())
+    return out, "\n".join(lines)
+
+
 _COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "vehicles": _cmd_vehicles,
     "hover": _cmd_hover,
@@ -1032,6 +1080,7 @@ _COMMANDS: dict[str, Callable[[argparse.Namespace], tuple[dict, str]]] = {
     "simulate": _cmd_simulate,
     "saturation": _cmd_saturation,
     "sweep": _cmd_sweep,
+    "benchmark": _cmd_benchmark,
 }
 
 

@@ -70,6 +70,8 @@ def plot_rate_vs_level(rows: Sequence[Mapping], path, *, level: str, metrics: Se
                         clip.get(key))
             if key in clip:
                 ax.axhline(clip[key], color="0.5", ls=":", lw=0.8)
+            if key == "success":
+                ax.set_ylim(-0.04, 1.04)
             ax.set_ylabel(ylabel, fontsize=9)
             ax.grid(True, alpha=0.3)
             ax.tick_params(labelsize=8)

@@ -252,3 +252,17 @@ def test_run_scenarios_is_reproducible_and_validates():
         S.run_scenarios(["recovery"], "huge")
     with pytest.raises(B.BenchmarkError, match="plant"):
         S.run_scenarios(["recovery"], "smoke", plants=("mars",))
+
+
+def test_mnv_spin_error_threshold_is_90_degrees(bern_hover):
+    """BernardesThesis (9.30): with a constant spin-angle error psi the MNV spiral decays at a rate
+    proportional to cos psi -- it converges for |psi| < 90 deg and diverges beyond (code gains, 45 deg start)."""
+    plant = B.PLANTS["complete"]
+    spec = B.ControllerSpec("mnv_code", "MNV κ=0, code gains", "mnv", kappa=0, P=bernardes2023().weight,
+                            K_p=0.5 / 0.083)
+    psi = np.radians([60.0, 80.0, 100.0, 120.0])
+    x0 = B.tilted_states(bern_hover, np.full(4, math.radians(45.0)), np.zeros(4), np.ones(4), np.zeros(4))
+    run = B.run_batch(plant, [spec], x0, 3.0, psi=psi)
+    final = np.degrees(run.attitude_error()[:, -1])
+    assert final[0] < 10.0 and final[1] < 45.0  # |psi| < 90: converging (slower for 80 deg)
+    assert final[2] > 45.0 and final[3] > 45.0  # |psi| > 90: diverging
