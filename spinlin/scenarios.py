@@ -89,6 +89,12 @@ def _specs_for(plant: Plant, specs: Sequence[ControllerSpec]) -> list[Controller
 def recovery_metrics(run: BatchRun, tol_deg: float = SETTLE_DEG) -> dict:
     """Per-member recovery metrics of a :class:`BatchRun`.
 
+    Parameters
+    ----------
+    run : BatchRun
+    tol_deg : float
+        Settling tolerance of the attitude error [deg].
+
     Returns
     -------
     dict of ndarray (N,)
@@ -119,7 +125,25 @@ def _summary(met: dict, sel: np.ndarray) -> dict:
 
 # --------------------------------------------------------------------------- 1. recovery
 def scenario_recovery(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
-    """Recovery from tilts 10..150 deg in random directions with a ±30 % spin-rate error (issue #5, 1)."""
+    """Recovery from tilts 10..150 deg in random directions with a ±30 % spin-rate error (issue #5, 1).
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
+    """
     tilts = np.asarray(size["recovery_tilts"], dtype=float)
     n = size["recovery_n"]
     T = size["recovery_T"]
@@ -171,6 +195,23 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
     the position step (1 m, random horizontal direction) flies the position-holding LQR.
     Overshoot of a tilt step: largest progress of the body axis along the great circle from the start to
     the goal beyond the goal, in % of the step.
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     seg = size["track_seg"]
     att = [s for s in specs if s.family in ("mnv", "lqr_att")]
@@ -273,7 +314,25 @@ def rejection_time(t: np.ndarray, y: np.ndarray, t0: float, frac: float = 0.9) -
 
 
 def scenario_disturbance(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
-    """Random torques up to 0.09 N m and one torque impulse up to 26 N m (Bernardes2023 Sim 2; issue #5, 3)."""
+    """Random torques up to 0.09 N m and one torque impulse up to 26 N m (Bernardes2023 Sim 2; issue #5, 3).
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
+    """
     n, T, t_imp = size["dist_n"], size["dist_T"], 0.5
     out = {"config": {"torque_max": SIM2_TORQUE_MAX, "impulse_max": SIM2_IMPULSE_MAX,
                       "impulse_duration": SIM2_IMPULSE_DURATION, "impulse_time": t_imp, "duration": T,
@@ -316,6 +375,25 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
 
     The position-holding LQR flies here as the discrete LQR + steady-state Kalman filter of the
     covariance analysis (1 kHz); MNV and the attitude-only LQR use the raw noisy measurements.
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+    scales : sequence of float
+        Multiples of the SPEC §5 noise levels [-].
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     n, T, t_skip = size["noise_n"], size["noise_T"], 0.5
     out = {"config": {"scales": list(scales), "base_noise": NoiseModel().as_dict(), "duration": T,
@@ -367,6 +445,25 @@ def scenario_perturbation(size: dict, seed: int, plants: Sequence[Plant], specs:
     """Recovery from 30 deg with inertia, mass, drag, k_f, h_P perturbed by U(±20 %) (issue #5, 5).
 
     Each group alone and all together; the controllers keep the nominal model.
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+    rel : float
+        Relative half-width of the uniform perturbation factors [-] (0.2 = ±20 %).
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     n, T = size["perturb_n"], size["perturb_T"]
     groups = list(PARAMETER_GROUPS) + ["all"]
@@ -403,6 +500,23 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
     MNV spiral decays at a rate proportional to cos psi, so it should diverge for |psi| > 90 deg); it
     *recovers* when the tilt settles below 2 deg.  Drift runs start at 10 and 45 deg; a run is *lost*
     when its tilt first exceeds 60 deg, and ``psi_at_loss`` is 25 deg/s times that time.
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     step, n, T = size["psi_step"], size["psi_n"], size["psi_T"]
     psis = np.arange(-180.0, 180.0 + 1e-9, step)
@@ -463,7 +577,8 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
 
 # --------------------------------------------------------------------------- 7. gain sweeps
 def gain_specs(size: dict) -> list[ControllerSpec]:
-    """The gain grid of the fairness sweep: MNV (kappa 0 and 1) over P x K_p, LQR over roll/pitch x input weights."""
+    """The gain grid of the fairness sweep: MNV (kappa 0 and 1) over P [1/s] x K_p [N s], LQR over
+    roll/pitch [1/rad^2] x input weights [1/N^2] (keys ``gain_P``, ``gain_K``, ``gain_rp``, ``gain_R`` of ``size``)."""
     out = []
     for k in (0, 1):
         for P in size["gain_P"]:
@@ -491,7 +606,25 @@ def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def scenario_gains(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
-    """Fairness: every gain of :func:`gain_specs` from a 60 deg tilt; settling time vs effort (issue #5, 7)."""
+    """Fairness: every gain of :func:`gain_specs` from a 60 deg tilt; settling time vs effort (issue #5, 7).
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
+    """
     grid = gain_specs(size)
     n, T = size["gain_n"], size["gain_T"]
     out = {"config": {"initial_tilt_deg": 60.0, "draws": n, "duration": T, "P": size["gain_P"],
