@@ -211,9 +211,19 @@ def build_controller(spec: ControllerSpec, plant: Plant, *, goal=None, period: f
 
 
 def _mnv_goal(n_bar: np.ndarray) -> np.ndarray:
-    """Goal middle normal vector ``m_bar = (n_bar + e_z)/|n_bar + e_z|`` for a goal axis (Bernardes2023 (54))."""
+    """Goal middle normal vector ``m_bar = (n_bar + e_z)/|n_bar + e_z|`` for a goal axis (Bernardes2023 (54)).
+
+    Raises
+    ------
+    BenchmarkError
+        For a goal axis within 1e-6 of ``-e_z`` (upside down: ``m_bar`` is any horizontal vector; give
+        it explicitly, e.g. :func:`spinlin.attitude.goal_mnv` of the goal angles).
+    """
     n = np.asarray(n_bar, dtype=float) / np.linalg.norm(n_bar)
     m = n + np.array([0.0, 0.0, 1.0])
+    if np.linalg.norm(m) < 1e-6:
+        raise BenchmarkError(f"goal axis {n.tolist()}: upside down, m_bar of (54) is ambiguous; pass m_bar "
+                             "(spinlin.attitude.goal_mnv of the goal angles)")
     return m / np.linalg.norm(m)
 
 
@@ -315,7 +325,8 @@ class BatchRun:
 
 
 def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, duration: float, *,
-              vehicles: Sequence[Vehicle] | None = None, goal=None, psi=None, drift: float = 0.0, rng=None,
+              vehicles: Sequence[Vehicle] | None = None, goal=None, m_bar=None, psi=None, drift: float = 0.0,
+              rng=None,
               sensor: SensorModel = SensorModel(), actuator: ActuatorModel = ActuatorModel(),
               disturbances: Disturbances = Disturbances(), record_every: int = 10,
               exit_radius: float = 1e6, max_rate: float = 500.0, controllers: dict | None = None,
@@ -335,6 +346,8 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
         nominal vehicle.  Controllers are always built for the nominal vehicle.
     goal : callable or ndarray, optional
         Attitude goal (:func:`build_controller`).
+    m_bar : callable or ndarray, optional
+        The MNV goal ``m_bar`` (default: from ``goal`` by Bernardes2023 (54); needed for an upside-down goal).
     psi : ndarray (n,), optional
         Per-draw spin-angle error of the measured attitude [rad] (BernardesThesis (9.21)); ``drift``
         [rad/s] adds ``drift * t``.
@@ -368,7 +381,7 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
     if vehicles is not None and len(vehicles) != n:
         raise BenchmarkError(f"run_batch: {len(vehicles)} vehicles for {n} draws")
     vnom, h = plant.vehicle(), plant.hover()
-    blocks = _controller_blocks(plant, specs, n, goal, controllers)  # [(controller, [spec keys])]
+    blocks = _controller_blocks(plant, specs, n, goal, controllers, m_bar)  # [(controller, [spec keys])]
     parts, meters, order = [], [], []
     for c, keys in blocks:
         size = n * len(keys)
@@ -395,7 +408,7 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
                     t_limit=np.concatenate([m.t_limit for m in meters]))
 
 
-def _controller_blocks(plant: Plant, specs, n: int, goal, overrides):
+def _controller_blocks(plant: Plant, specs, n: int, goal, overrides, m_bar=None):
     """Group the specs into as few controller evaluations per period as possible.
 
     All MNV specs share one :class:`GroupedMNV`, all LQR specs one :class:`GroupedLQR` (attitude-only
@@ -412,8 +425,7 @@ def _controller_blocks(plant: Plant, specs, n: int, goal, overrides):
     if mnv:
         if v.kind != "swashplateless":
             raise BenchmarkError(f"MNV needs a swashplateless vehicle; plant {plant.key!r} flies {v.name!r}")
-        m_bar = None
-        if goal is not None:
+        if m_bar is None and goal is not None:
             m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
         blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar), [s.key for s in mnv]))
     if lqr:

@@ -220,8 +220,13 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
     out = {"config": {"segment": seg, "waypoints_deg": TABLE3, "step_deg": 20.0, "position_step_m": 1.0,
                       "settle_deg": 5.0}, "rows": [], "raw": {}}
 
+    m_bars = [goal_mnv(math.radians(a), math.radians(b)) for a, b in TABLE3]  # (93): exact also for theta2 = 180
+
     def goal(t):
         return goals[min(int(t / seg + 1e-9), len(goals) - 1)]
+
+    def m_bar(t):
+        return m_bars[min(int(t / seg + 1e-9), len(goals) - 1)]
 
     for plant in plants:
         if plant.vehicle().kind != "swashplateless":
@@ -230,7 +235,7 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         h = plant.hover()
         n = size["track_n"]
         x0 = tilted_states(h, np.zeros(n), np.zeros(n), np.ones(n), rng.uniform(0, 2 * math.pi, n))
-        run = run_batch(plant, att, x0, seg * len(TABLE3), goal=goal)
+        run = run_batch(plant, att, x0, seg * len(TABLE3), goal=goal, m_bar=m_bar)
         t, nE = run.res.t, _body_axis(run.res.x)
         G = np.array([goal(tt) for tt in t])  # (T, 3)
         err_all = _angle_deg(nE, G[None])

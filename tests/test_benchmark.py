@@ -266,3 +266,17 @@ def test_mnv_spin_error_threshold_is_90_degrees(bern_hover):
     final = np.degrees(run.attitude_error()[:, -1])
     assert final[0] < 10.0 and final[1] < 45.0  # |psi| < 90: converging (slower for 80 deg)
     assert final[2] > 45.0 and final[3] > 45.0  # |psi| > 90: diverging
+
+
+def test_mnv_goal_from_axis_matches_goal_angles():
+    """Bernardes2023 (54) m_bar = (n_bar + e_z)/|n_bar + e_z| equals (93)'s goal_mnv(theta1, theta2) for every
+    Table 3 waypoint except the upside-down one, where (54) is undefined and the goal must be given."""
+    from spinlin.attitude import goal_mnv
+
+    for a, b in S.TABLE3:
+        n = S._axis(a, b)
+        if abs(b) == 180:
+            with pytest.raises(B.BenchmarkError, match="upside down"):
+                B._mnv_goal(np.array([0.0, 0.0, -1.0]))
+            continue
+        np.testing.assert_allclose(B._mnv_goal(n), goal_mnv(math.radians(a), math.radians(b)), atol=1e-15)
