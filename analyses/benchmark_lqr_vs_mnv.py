@@ -300,9 +300,11 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
         sc = data["tracking"]
         rw.section("2. Attitude waypoints (Bernardes2023 Table 3) and step responses")
         rw.para(f"Waypoints every {sc['config']['segment']:g} s; (θ₁, θ₂) = {sc['config']['waypoints_deg']} "
-                "(θ₂ is the polar angle of the goal axis, so waypoint 1 is upright). The attitude-only LQR tracks a "
+                "(θ₂ is the polar angle of the goal axis: the goals are upright, horizontal, upside down, horizontal, "
+                "upright, so every switch is a 90° step). The attitude-only LQR tracks a "
                 "goal by measuring in the world frame rotated to the goal (`GoalFrameController`); the MNV gets "
-                "m̄ of (54). Tilt step: goal 20° from upright; position step: start 1 m from the reference "
+                "m̄ of (93) from the waypoint angles ((54) is undefined for the upside-down waypoint 3). Tilt step: "
+                "goal 20° from upright; position step: start 1 m from the reference "
                 "(position-holding LQR only). Overshoot in % of the step.")
         rows = [[r["plant"], LABELS.get(r["controller"]), r["test"], cell(r.get("settle")), cell(r.get("error_end"), ".3g"),
                  cell(r.get("error_rms"), ".3g"), cell(r.get("overshoot_pct"), ".3g")] for r in sc["rows"]]
@@ -310,8 +312,8 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
                   "error at segment end [°]", "RMS error [°]", "overshoot [%]"], rows)
         panels = []
         for plant in ("complete", "reference"):
-            ser = {LABELS.get(k.split("/")[1]): v for k, v in sc["raw"].items()
-                   if k.startswith(plant + "/") and k.endswith("/waypoint_error")}
+            ser = {LABELS[c]: sc["raw"][f"{plant}/{c}/waypoint_error"] for c in LABELS
+                   if f"{plant}/{c}/waypoint_error" in sc["raw"]}
             if ser:
                 panels.append({"series": ser, "ylabel": "angle to goal [°]", "title": plant})
         if panels:
@@ -331,8 +333,8 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
         rows = [[r["plant"], LABELS.get(r["controller"]), cell(r["completed"], ".2f"), cell(r["peak_tilt"], ".3g"),
                  cell(r["t_90"], ".3g")] for r in sc["rows"]]
         rw.table(["plant", "controller", "completed", "peak tilt [°]", "t₉₀ [s]"], rows)
-        groups = {f"{k.split('/')[0]}/{k.split('/')[1]}": v["t_90"] for k, v in sc["raw"].items()
-                  if isinstance(v, dict) and "t_90" in v}
+        groups = {f"{p}/{c}": sc["raw"][f"{p}/{c}"]["t_90"] for p in PLANT_KEYS for c in LABELS
+                  if f"{p}/{c}" in sc["raw"]}  # fixed order (data.json sorts its keys)
         f = plot_strips(groups, rw.figure_path("disturbance_t90.png"), ylabel="t₉₀ [s]", logy=True,
                         title="90 % rejection time of the impulse (not rejected: not drawn)")
         rw.figure(f, "Disturbance rejection: t₉₀ per draw, median bar.")
@@ -370,7 +372,7 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
         rw.para(f"Each group scaled by factors U(1 ± {sc['config']['relative']:g}), alone and all together; "
                 f"{sc['config']['draws']} vehicles per group, recovery from {sc['config']['initial_tilt_deg']:g}° in "
                 f"{sc['config']['duration']:g} s; controllers keep the nominal model. Groups: " +
-                "; ".join(f"{k}: {v}" for k, v in sc["config"]["groups"].items()) + ".")
+                "; ".join(f"{k}: {v}" for k, v in sc["config"]["groups"]) + ".")
         rows = [[r["plant"], LABELS.get(r["controller"]), r["group"], cell(r["success"], ".2f"), cell(r["settle"])]
                 for r in sc["rows"]]
         rw.table(["plant", "controller", "perturbed", "success", "settling [s]"], rows)
@@ -397,13 +399,9 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
         rw.table(["plant", "controller", "test", "ψ recovered to 2° (all draws)", "smallest diverging |ψ|",
                   "observer |error| [°]", "lost fraction", "ψ at loss [°]"], rows)
         psis = sc["config"]["psi_deg"]
-        succ = {k.rsplit("/", 1)[0]: v for k, v in sc["raw"].items() if k.endswith("/diverged")}
-        succ = {k: [1 - x for x in v] for k, v in succ.items()}
-        obs = {}
-        for k, v in sc["raw"].items():
-            if k.endswith("/observer_deg"):
-                plant = k.split("/")[0]
-                obs[k.rsplit("/", 1)[0]] = (sc["raw"][f"{plant}/psi_deg"], v)
+        keys = [f"{p}/{c}" for p in PLANT_KEYS for c in LABELS if f"{p}/{c}/diverged" in sc["raw"]]  # fixed order
+        succ = {k: [1 - x for x in sc["raw"][f"{k}/diverged"]] for k in keys}
+        obs = {k: (sc["raw"][f"{k.split('/')[0]}/psi_deg"], sc["raw"][f"{k}/observer_deg"]) for k in keys}
         f = plot_psi_sweep(psis, succ, obs, rw.figure_path("spin_error.png"),
                            labels={k: f"{k.split('/')[0]} {LABELS.get(k.split('/')[1])}" for k in succ})
         rw.figure(f, "Left: fraction of runs that do not diverge against ψ (solid: complete, dashed: reference plant). "
@@ -442,8 +440,9 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
         rw.figure(f, "Settling time against control effort for every gain; Pareto fronts per controller family.")
 
     rw.section("Reproduce")
-    rw.code(f"python analyses/benchmark_lqr_vs_mnv.py --{mode} --seed {seed} --out {out.name}\n"
-            f"python analyses/benchmark_lqr_vs_mnv.py --from-data {out.name}/data.json --out {out.name}  # figures only")
+    rw.code(f"python analyses/benchmark_lqr_vs_mnv.py --{mode} --seed {seed} --out {DEFAULT_OUT}\n"
+            f"python analyses/benchmark_lqr_vs_mnv.py --from-data {DEFAULT_OUT}/data.json --out {DEFAULT_OUT}"
+            "  # report and figures only")
     if wall is not None:
         rw.para(f"Wall time of this run: {wall:.0f} s (not stored in data.json, which is identical for the same seed).")
     return rw

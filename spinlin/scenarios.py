@@ -59,6 +59,36 @@ SIZES = {
 }
 
 
+_PARAMS_DOC = """
+
+    Parameters
+    ----------
+    size : dict
+        Monte Carlo sizes (an entry of :data:`SIZES`).
+    seed : int
+        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
+    plants : sequence of Plant
+        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
+    specs : sequence of ControllerSpec
+        Controllers (:func:`spinlin.benchmark.default_specs`).{extra}
+
+    Returns
+    -------
+    dict
+        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
+        ``{{"value", "low", "high", "n", "method"}}``) and ``raw`` (per-draw arrays for the figures).
+"""
+
+
+def _scenario(extra: str = ""):
+    """Append the shared numpydoc Parameters/Returns of the scenario functions to a docstring."""
+    def deco(f):
+        if f.__doc__ is not None:  # None under python -OO
+            f.__doc__ = f.__doc__.rstrip() + _PARAMS_DOC.format(extra=extra)
+        return f
+    return deco
+
+
 def _nanmean(a: np.ndarray, axis: int = -1) -> np.ndarray:
     """Mean over the finite entries along ``axis`` (nan where there are none; no warning)."""
     a = np.asarray(a)
@@ -124,25 +154,9 @@ def _summary(met: dict, sel: np.ndarray) -> dict:
 
 
 # --------------------------------------------------------------------------- 1. recovery
+@_scenario()
 def scenario_recovery(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
     """Recovery from tilts 10..150 deg in random directions with a ±30 % spin-rate error (issue #5, 1).
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     tilts = np.asarray(size["recovery_tilts"], dtype=float)
     n = size["recovery_n"]
@@ -188,6 +202,7 @@ def _angle_deg(a, b):
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
 
 
+@_scenario()
 def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
     """Bernardes2023 Table 3 waypoints and tilt/position steps (issue #5, 2).
 
@@ -195,29 +210,12 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
     the position step (1 m, random horizontal direction) flies the position-holding LQR.
     Overshoot of a tilt step: largest progress of the body axis along the great circle from the start to
     the goal beyond the goal, in % of the step.
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     seg = size["track_seg"]
     att = [s for s in specs if s.family in ("mnv", "lqr_att")]
     pos = [s for s in specs if s.family == "lqr_pos"]
     goals = [_axis(a, b) for a, b in TABLE3]
-    out = {"config": {"segment": seg, "waypoints_deg": TABLE3, "step_deg": 20.0, "position_step_m": 1.0,
+    out = {"config": {"segment": seg, "waypoints_deg": [list(w) for w in TABLE3], "step_deg": 20.0, "position_step_m": 1.0,
                       "settle_deg": 5.0}, "rows": [], "raw": {}}
 
     m_bars = [goal_mnv(math.radians(a), math.radians(b)) for a, b in TABLE3]  # (93): exact also for theta2 = 180
@@ -318,25 +316,9 @@ def rejection_time(t: np.ndarray, y: np.ndarray, t0: float, frac: float = 0.9) -
     return peak, out
 
 
+@_scenario()
 def scenario_disturbance(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
     """Random torques up to 0.09 N m and one torque impulse up to 26 N m (Bernardes2023 Sim 2; issue #5, 3).
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     n, T, t_imp = size["dist_n"], size["dist_T"], 0.5
     out = {"config": {"torque_max": SIM2_TORQUE_MAX, "impulse_max": SIM2_IMPULSE_MAX,
@@ -373,6 +355,7 @@ def _noise(scale: float) -> NoiseModel:
                                                               "sigma_motor", "sigma_actuator")})
 
 
+@_scenario("\n    scales : sequence of float\n        Multiples of the SPEC §5 noise levels [-].")
 def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec],
                    scales: Sequence[float] = (1.0, 3.0)) -> dict:
     """Sensor and actuator noise at SPEC §5 levels and x3: tilt RMS and saturation frequency, observed
@@ -380,25 +363,6 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
 
     The position-holding LQR flies here as the discrete LQR + steady-state Kalman filter of the
     covariance analysis (1 kHz); MNV and the attitude-only LQR use the raw noisy measurements.
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-    scales : sequence of float
-        Multiples of the SPEC §5 noise levels [-].
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     n, T, t_skip = size["noise_n"], size["noise_T"], 0.5
     out = {"config": {"scales": list(scales), "base_noise": NoiseModel().as_dict(), "duration": T,
@@ -445,34 +409,17 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
 
 
 # --------------------------------------------------------------------------- 5. parameter perturbations
+@_scenario("\n    rel : float\n        Relative half-width of the uniform perturbation factors [-] (0.2 = ±20 %).")
 def scenario_perturbation(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec],
                           rel: float = 0.2) -> dict:
     """Recovery from 30 deg with inertia, mass, drag, k_f, h_P perturbed by U(±20 %) (issue #5, 5).
 
     Each group alone and all together; the controllers keep the nominal model.
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-    rel : float
-        Relative half-width of the uniform perturbation factors [-] (0.2 = ±20 %).
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     n, T = size["perturb_n"], size["perturb_T"]
     groups = list(PARAMETER_GROUPS) + ["all"]
-    out = {"config": {"relative": rel, "groups": {**PARAMETER_GROUPS, "all": "all of the above"}, "draws": n,
+    out = {"config": {"relative": rel, "groups": [[k, v] for k, v in PARAMETER_GROUPS.items()]
+                      + [["all", "all of the above"]], "draws": n,
                       "duration": T, "initial_tilt_deg": 30.0}, "rows": [], "raw": {}}
     for plant in plants:
         v = plant.vehicle()
@@ -497,6 +444,7 @@ def scenario_perturbation(size: dict, seed: int, plants: Sequence[Plant], specs:
 
 
 # --------------------------------------------------------------------------- 6. spin-angle error
+@_scenario()
 def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
     """Constant spin-angle errors psi in [-180, 180] deg and a 25 deg/s drift (BernardesThesis Sim 3-4),
     from a 45 deg tilt; the spin-drift observer (9.36) against the true psi (issue #5, 6).
@@ -505,23 +453,6 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
     MNV spiral decays at a rate proportional to cos psi, so it should diverge for |psi| > 90 deg); it
     *recovers* when the tilt settles below 2 deg.  Drift runs start at 10 and 45 deg; a run is *lost*
     when its tilt first exceeds 60 deg, and ``psi_at_loss`` is 25 deg/s times that time.
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     step, n, T = size["psi_step"], size["psi_n"], size["psi_T"]
     psis = np.arange(-180.0, 180.0 + 1e-9, step)
@@ -610,25 +541,9 @@ def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.array(front, dtype=int)
 
 
+@_scenario()
 def scenario_gains(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
     """Fairness: every gain of :func:`gain_specs` from a 60 deg tilt; settling time vs effort (issue #5, 7).
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.benchmark.default_specs`).
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{"value", "low", "high", "n", "method"}``) and ``raw`` (per-draw arrays for the figures).
     """
     grid = gain_specs(size)
     n, T = size["gain_n"], size["gain_T"]

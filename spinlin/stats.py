@@ -41,7 +41,12 @@ class Estimate:
     confidence: float = 0.95
 
     def as_dict(self) -> dict:
-        return {"value": self.value, "low": self.low, "high": self.high, "n": self.n, "method": self.method}
+        """JSON-ready dict; infinities become the strings ``"inf"``/``"-inf"`` (JSON has no infinity and
+        ``nan`` is written as ``null``), so ``float()`` of every entry restores the estimate exactly."""
+        def enc(x):
+            return ("inf" if x > 0 else "-inf") if math.isinf(x) else x
+        return {"value": enc(self.value), "low": enc(self.low), "high": enc(self.high), "n": self.n,
+                "method": self.method}
 
     def format(self, fmt: str = ".3g", scale: float = 1.0) -> str:
         """``value [low, high]`` for a table cell (``—`` for a missing value, ``∞`` for unbounded)."""

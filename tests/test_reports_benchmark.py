@@ -51,6 +51,13 @@ def test_figures_redraw_from_data_json(smoke_report, tmp_path, mplcleanup):
     assert mod.main(["--from-data", str(out / "data.json"), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "data.json").read_text(encoding="utf-8") == (out / "data.json").read_text(encoding="utf-8")
     assert sorted(p.name for p in tmp_path.glob("*.png")) == sorted(p.name for p in out.glob("*.png"))
+    for p in out.glob("*.png"):  # same pixels and bytes: nothing the figures show lives outside data.json
+        assert (tmp_path / p.name).read_bytes() == p.read_bytes(), p.name
+
+    def text(d):  # the report without the run's wall-time line (not in data.json by design)
+        return [ln for ln in (d / "report.md").read_text(encoding="utf-8").splitlines()
+                if ln.strip() and not ln.startswith("Wall time")]
+    assert text(tmp_path) == text(out)
 
 
 def test_script_bad_input_is_one_line(tmp_path, capsys):
