@@ -46,14 +46,11 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 # --------------------------------------------------------------------------- formatting helpers
-def _E(d) -> Estimate:
-    f = lambda x: math.nan if x is None else float(x)  # noqa: E731
-    return Estimate(f(d["value"]), f(d["low"]), f(d["high"]), int(d["n"]), d["method"])
-
-
 def cell(d, fmt=".3g", scale=1.0) -> str:
     """Table cell of an estimate dict: ``value [low, high]``."""
-    return _E(d).format(fmt, scale) if isinstance(d, dict) and "value" in d else ("—" if d is None else str(d))
+    if isinstance(d, dict) and "value" in d:
+        return Estimate.from_dict(d).format(fmt, scale)
+    return "—" if d is None else str(d)
 
 
 LABELS = {s.key: s.label for s in default_specs()}
@@ -202,7 +199,7 @@ def verdicts(data: dict) -> list[str]:
                 if rr:
                     worst = min(rr, key=lambda r: _v(r["success"]))
                     if _v(worst["success"]) == 1.0:
-                        lo = min(_v({"value": r["success"]["low"]}) for r in rr)
+                        lo = min(Estimate.from_dict(r["success"]).low for r in rr)
                         parts.append(f"{LABELS[k]} recovers every perturbed vehicle in every group (Wilson lower "
                                      f"bound {lo:.2f})")
                     else:
@@ -245,7 +242,6 @@ def verdicts(data: dict) -> list[str]:
 def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> ReportWriter:
     rw = ReportWriter(out, "LQR versus MNV: closed-loop benchmark (issue #5)")
     rw.data = data
-    cfg = data.get("meta", {})
     rw.para(
         f"Size **{mode}**, seed {seed}. Plants: **complete** = bernardes2023 with the full rotor gyro; **reference** = "
         "the same vehicle with the reference code's gyroscopic term (SPEC §7 item 1), both RK4 at 1 ms with 1 kHz "
@@ -468,8 +464,8 @@ def main(argv=None) -> int:
         data = run_scenarios(names, mode, seed=args.seed, plants=PLANT_KEYS, progress=progress)
         data["meta"] = {"mode": mode, "seed": args.seed, "scenarios": names, "sizes": SIZES[mode],
                         "controllers": [s.as_dict() for s in default_specs()],
-                        "nutation": {k: [open_loop_nutation(PLANTS[k]).real, open_loop_nutation(PLANTS[k]).imag]
-                                     for k in ("complete", "reference")}}
+                        "nutation": {k: [z.real, z.imag] for k in ("complete", "reference")
+                                     for z in [open_loop_nutation(PLANTS[k])]}}
         wall = time.perf_counter() - t0
         rw = render(data, Path(args.out), mode, args.seed, wall)
         rw.write()

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import spinlin
-from spinlin.attitude import middle_normal_vector, tilt_angle
+from spinlin.attitude import tilt_angle
 from spinlin.catalogue import bernardes2023
 from spinlin.benchmark import nutation_pair
 from spinlin.controllers import MNVController

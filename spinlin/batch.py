@@ -33,6 +33,7 @@ from .dynamics import ModelParams
 from .errors import NoHoverSolution
 from .hover import HoverSolution, _fibonacci_hemisphere, _newton
 from .linearize import FULL_STATES, cl_vector_field
+from .rotations import cross as _cross
 from .vehicle import GRAVITY, Vehicle
 
 __all__ = [
@@ -85,12 +86,6 @@ def _expand_params(params: ModelParams, k: int = 1) -> ModelParams:
 
 def _dot(a, b):
     return np.sum(a * b, axis=-1)
-
-
-def _cross(a, b):
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
 def _mT(a):

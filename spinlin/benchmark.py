@@ -23,7 +23,7 @@ Both LQRs are continuous designs applied at 1 kHz on the plant's own linearisati
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Sequence
 
@@ -39,7 +39,7 @@ from .hover import HoverSolution, solve_hover
 from .lqr import design_lqr, design_model, zhang_costs
 from .rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
 from .simulation import ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate
-from .vehicle import GRAVITY, Vehicle
+from .vehicle import Vehicle
 
 __all__ = ["Plant", "PLANTS", "ControllerSpec", "default_specs", "build_controller", "nominal_vehicle",
            "tilted_states", "attitude_error", "settling_time", "run_batch", "BatchRun", "BenchmarkError", "completed",

@@ -704,9 +704,7 @@ def _at_limit_fraction(v: Vehicle, res, ctrl) -> float:
         f = app[:, 0]
         hit = (f <= v.f_min * (1 + 1e-9)) | (f >= v.f_max * (1 - 1e-9))
     else:
-        from .vehicle import GRAVITY
-
-        oh = math.sqrt(v.mass * GRAVITY / v.k_f)
+        oh = v.hover_rotor_speed
         lo, hi = v.rotor_speed_band[0] * oh, v.rotor_speed_band[1] * oh
         hit = (app[:, 0] >= v.alpha_max - 1e-9) | (app[:, 2] <= lo * (1 + 1e-9)) | (app[:, 2] >= hi * (1 - 1e-9))
     return float(np.mean(hit))
@@ -1049,8 +1047,7 @@ def _fmt_est(d: Any) -> str:
     from .stats import Estimate
 
     if isinstance(d, dict) and {"value", "low", "high", "n", "method"} <= set(d):
-        f = (lambda x: math.nan if x is None else float(x))
-        return Estimate(f(d["value"]), f(d["low"]), f(d["high"]), int(d["n"]), d["method"]).format(".3g")
+        return Estimate.from_dict(d).format(".3g")
     if isinstance(d, float):
         return f"{d:.4g}"
     return str(d)

@@ -30,7 +30,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .rotations import quat_mul, quat_to_rotmat
+from .rotations import cross as _cross, quat_mul, quat_to_rotmat
 from .vehicle import GRAVITY, Vehicle
 
 __all__ = [
@@ -118,18 +118,6 @@ class ModelParams:
 
 def _dot(a, b):
     return np.sum(a * b, axis=-1)
-
-
-def _cross(a, b):
-    # np.cross is fine for complex arrays but slower for small shapes; write it out.
-    return np.stack(
-        [
-            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
-        ],
-        axis=-1,
-    )
 
 
 def _mv(M, v):

@@ -15,7 +15,7 @@ import types
 
 import numpy as np
 
-from .dynamics import G_E, ModelParams, state_derivative
+from .dynamics import G_E, ModelParams
 
 # The simulator alternates short parallel kernel calls with numpy work on the main thread;
 # OpenMP workers that spin-wait after each call (the default ACTIVE policy) steal the second

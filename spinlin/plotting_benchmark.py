@@ -6,7 +6,6 @@ Same conventions as :mod:`spinlin.plotting`: a :class:`matplotlib.figure.Figure`
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -14,6 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .plotting import _COLORS, _save
+from .stats import Estimate
 
 __all__ = ["plot_rate_vs_level", "plot_pareto", "plot_psi_sweep", "plot_saturation_check", "plot_strips"]
 
@@ -26,8 +26,8 @@ def _style(key: str, i: int):
 
 
 def _val(e) -> tuple[float, float, float]:
-    v = lambda x: math.nan if x is None else float(x)  # noqa: E731
-    return v(e["value"]), v(e["low"]), v(e["high"])
+    est = Estimate.from_dict(e)
+    return est.value, est.low, est.high
 
 
 def _errbar(ax, x, ests, color, marker, label, scale=1.0, clip_inf=None):

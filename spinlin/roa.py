@@ -45,7 +45,7 @@ from .frames import from_cl
 from .hover import HoverSolution
 from .linearize import FULL_STATES, LinearModel
 from .lqr import LQRDesign
-from .vehicle import GRAVITY, Vehicle
+from .vehicle import Vehicle
 
 __all__ = [
     "ROAInputError",
@@ -194,7 +194,7 @@ def input_box(vehicle: Vehicle, hover: HoverSolution, inputs: Sequence[str] | No
     if np.linalg.norm(n_P_C - e_z) > 1e-9 or np.linalg.norm(z_B_C - e_z) > 1e-9:
         raise ROAInputError("hover.n_P_C", n_P_C.tolist(),
                             "box derivation needs an upright hover (n_P^C = body z in C = e_z)")
-    omega_h = math.sqrt(vehicle.mass * GRAVITY / vehicle.k_f)
+    omega_h = vehicle.hover_rotor_speed
     band = np.asarray(vehicle.rotor_speed_band, float)
     f_lo = vehicle.k_f * (band[0] * omega_h) ** 2
     f_hi = vehicle.k_f * (band[1] * omega_h) ** 2 if np.isfinite(band[1]) else math.inf

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "cross",
     "skew",
     "quat_mul",
     "quat_conj",
@@ -35,6 +36,14 @@ def skew(a: np.ndarray) -> np.ndarray:
         ],
         axis=-2,
     )
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (broadcast), written out: ``np.cross`` has a large per-call
+    overhead for small batches and this form also works for complex (complex-step) arrays."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -44,9 +44,9 @@ import scipy.special
 
 from .estimation import kalman_gain, measured_states
 from .hover import HoverSolution, solve_hover
-from .linearize import LinearModel, discretize
+from .linearize import discretize
 from .lqr import design_lqr, design_model
-from .vehicle import GRAVITY, Vehicle
+from .vehicle import Vehicle
 
 __all__ = ["NoiseModel", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",
            "log_quadform_tail_2d", "swashplate_corrections"]
@@ -315,7 +315,7 @@ def saturation_analysis(
     else:
         n_hat = hover.n_P_C / np.linalg.norm(hover.n_P_C)
         var_par = float(n_hat @ P_u @ n_hat)
-        omega_h = np.sqrt(vehicle.weight / vehicle.k_f)
+        omega_h = vehicle.hover_rotor_speed
         lo_f = vehicle.k_f * (vehicle.rotor_speed_band[0] * omega_h) ** 2
         hi_f = vehicle.k_f * (vehicle.rotor_speed_band[1] * omega_h) ** 2
         l_lo, l_hi, _ = log_gaussian_tails(f_bar, np.sqrt(var_par), lo_f, hi_f)

@@ -25,7 +25,6 @@ from .lqr import lqr_for_vehicle
 from .perturb import PARAMETER_GROUPS, perturb_parameters
 from .saturation import NoiseModel, saturation_analysis
 from .simulation import ActuatorModel, Disturbances, SensorModel
-from .vehicle import GRAVITY
 
 __all__ = ["SIZES", "SCENARIOS", "run_scenarios", "recovery_metrics", "pareto_front", "scenario_recovery",
            "scenario_tracking", "scenario_disturbance", "scenario_noise", "scenario_perturbation",
@@ -239,8 +238,8 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         err_all = _angle_deg(nE, G[None])
         for s in att:
             idx = run.select(s.key)
+            err = err_all[idx]
             for k in range(len(goals)):
-                err = err_all[idx]
                 t0, t1 = k * seg, (k + 1) * seg
                 sel = (t >= t0 - 1e-12) & (t < t1 - 1e-12)
                 st = settling_time(t, err, 5.0, t0, t1)

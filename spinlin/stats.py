@@ -48,6 +48,13 @@ class Estimate:
         return {"value": enc(self.value), "low": enc(self.low), "high": enc(self.high), "n": self.n,
                 "method": self.method}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "Estimate":
+        """Inverse of :meth:`as_dict` (also for a dict read back from JSON: ``null`` -> nan, ``"inf"`` -> inf)."""
+        def dec(x):
+            return math.nan if x is None else float(x)
+        return cls(dec(d["value"]), dec(d["low"]), dec(d["high"]), int(d["n"]), d["method"])
+
     def format(self, fmt: str = ".3g", scale: float = 1.0) -> str:
         """``value [low, high]`` for a table cell (``—`` for a missing value, ``∞`` for unbounded)."""
         def f(x):

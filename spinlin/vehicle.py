@@ -269,6 +269,11 @@ class Vehicle:
         return self.mass * GRAVITY
 
     @property
+    def hover_rotor_speed(self) -> float:
+        """Rotor speed whose thrust equals the weight, ``Omega_h = sqrt(m g / k_f)`` [rad/s] (Bernardes2023 (79))."""
+        return math.sqrt(self.weight / self.k_f)
+
+    @property
     def spin_sign(self) -> float:
         """+1 for a left-handed propeller (body torque ``+kappa F``), -1 for right-handed."""
         return 1.0 if self.handedness == "left" else -1.0

@@ -16,7 +16,7 @@ from spinlin.catalogue import bernardes2023
 from spinlin.controllers import LQRController, MNVController, attitude_only_model
 from spinlin.controllers.lqr_control import GroupedLQR
 from spinlin.controllers.mnv import GroupedMNV
-from spinlin.controllers.wrappers import EffortMeter, GoalFrameController, StackedController, goal_frame_quaternion
+from spinlin.controllers.wrappers import EffortMeter, GoalFrameController, goal_frame_quaternion
 from spinlin.lqr import design_lqr, design_model, lqr_for_vehicle
 from spinlin.perturb import PARAMETER_GROUPS, perturb_parameters
 from spinlin.report import dumps_json

@@ -6,21 +6,19 @@ Small grids and short simulations only; the full maps are produced by
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from analysis_helpers import load_analysis
 from spinlin import design_maps as dm
 from spinlin.design import design_mass_properties, design_vehicle, load_design_geometry
 from spinlin.hover import solve_hover
 from spinlin.saturation import NoiseModel, saturation_analysis
 from spinlin.sweep import ProcessExecutor, SerialExecutor
 
-ROOT = Path(__file__).resolve().parents[1]
 CHOSEN = (-0.32, -0.03)  # Zhang2019 Sec. 5.2.3
 
 
@@ -257,11 +255,7 @@ def test_montecarlo_serial_equals_two_workers(tiny_hover_grid, tmp_path):
 
 # ---- end to end -------------------------------------------------------------------------------
 def _load_analysis():
-    spec = importlib.util.spec_from_file_location("_analysis_zhang2019_design_maps",
-                                                  ROOT / "analyses" / "zhang2019_design_maps.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_analysis("zhang2019_design_maps")
 
 
 def test_analysis_end_to_end_deterministic(tmp_path):

@@ -7,25 +7,19 @@ directories, twice each.  The paper-size runs (``--quick``, what ``make report``
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from analysis_helpers import load_analysis
 
 
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(f"_analysis_{name}", ROOT / "analyses" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses and pickling look the module up by name
-    spec.loader.exec_module(mod)
-    return mod
+
+_load = load_analysis
 
 
 def _strict_json(path: Path) -> dict:

@@ -8,15 +8,13 @@ report script (smoke size, determinism, error line).
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from analysis_helpers import load_analysis
 from spinlin import roa
 from spinlin.actuation import thrust_vector_to_actuator
 from spinlin.benchmark import settling_time
@@ -25,7 +23,6 @@ from spinlin.lqr import lqr_for_vehicle
 from spinlin.rotations import quat_to_rotmat
 from spinlin.vehicle import GRAVITY
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -248,12 +245,7 @@ def test_hand_launch_settling_matches_previous_measurement(mono_design, mono_ell
 
 # --------------------------------------------------------------------------- report script
 def _load_script():
-    spec = importlib.util.spec_from_file_location("_analysis_region_of_attraction",
-                                                  ROOT / "analyses" / "region_of_attraction.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_analysis("region_of_attraction")
 
 
 @pytest.fixture(scope="module")

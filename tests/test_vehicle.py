@@ -245,3 +245,12 @@ def test_get_vehicle_catalogue_names():
     for name in CATALOGUE:
         assert get_vehicle(name) == CATALOGUE[name]()
         assert get_vehicle(name).name == name
+
+
+def test_hover_rotor_speed_balances_the_weight():
+    """Bernardes2023 (79): k_f Omega_h^2 = m g."""
+    from spinlin.catalogue import bernardes2023, monospinner
+    from spinlin.vehicle import GRAVITY
+
+    for v in (bernardes2023(), monospinner()):
+        assert v.k_f * v.hover_rotor_speed**2 == pytest.approx(v.mass * GRAVITY, rel=1e-14)

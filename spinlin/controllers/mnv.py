@@ -22,12 +22,41 @@ from typing import Callable
 import numpy as np
 
 from ..attitude import middle_normal_vector
-from ..rotations import quat_to_rotmat
+from ..rotations import cross, quat_to_rotmat
 from ..vehicle import GRAVITY, Vehicle
 
 __all__ = ["MNVController", "GroupedMNV"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
+
+
+def _unit_goal(m_bar, t: float) -> np.ndarray:
+    """Goal ``m_bar`` (vector or callable of ``t`` [s]) at time ``t``, normalised."""
+    mb = np.asarray(m_bar(t) if callable(m_bar) else m_bar, dtype=float)
+    return mb / np.linalg.norm(mb)
+
+
+def _attitude_error_B(q: np.ndarray, m_bar: np.ndarray, kappa) -> np.ndarray:
+    """``R^T (m x m_bar) / (|m . m_bar|^kappa (m . m_bar))`` of (8.30) [-], shape (n, 3); ``kappa``
+    scalar or per member (n,)."""
+    m = middle_normal_vector(q)
+    R = quat_to_rotmat(q)
+    dot = np.sum(m * m_bar, axis=-1)
+    err_E = cross(m, m_bar) / (np.abs(dot) ** kappa * dot)[..., None]
+    return np.einsum("...ji,...j->...i", R, err_E)  # R^T (.)
+
+
+def _thesis_actuation(vehicle: Vehicle, Omega: float, Lambda: float, f_c: np.ndarray):
+    """(8.36), (9.6): ``alpha = min(atan(|f_c|/(k_f Omega^2)), alpha_max)``, ``beta = atan2(f_y, f_x)``,
+    rotor speed ``Omega min(1/sqrt(cos alpha), Lambda)``; returns the command (n, 3) and the clamp flags."""
+    f0 = vehicle.k_f * Omega**2
+    alpha_raw = np.arctan(np.linalg.norm(f_c, axis=-1) / f0)
+    alpha = np.minimum(alpha_raw, vehicle.alpha_max)
+    beta = np.arctan2(f_c[..., 1], f_c[..., 0])  # f = f_c + f0 e_z has the same x, y
+    ratio = 1.0 / np.sqrt(np.cos(alpha))
+    rotor = Omega * np.minimum(ratio, Lambda)
+    sat = (alpha_raw > vehicle.alpha_max) | (ratio > Lambda)
+    return np.stack([alpha, beta, rotor], axis=-1), sat
 
 
 @dataclass
@@ -81,7 +110,7 @@ class MNVController:
         if not self.period > 0:
             raise ValueError(f"MNVController: period = {self.period!r} must be > 0 s")
         self.kind = "swashplateless"
-        self.Omega_h = float(np.sqrt(v.mass * GRAVITY / v.k_f))
+        self.Omega_h = v.hover_rotor_speed
         if self.Omega is None:
             self.Omega = self.Omega_h
         if self.reference_code:
@@ -94,9 +123,7 @@ class MNVController:
 
     def goal(self, t: float) -> np.ndarray:
         """Goal ``m_bar`` at time ``t`` [s] (unit vector)."""
-        mb = self.m_bar(t) if callable(self.m_bar) else self.m_bar
-        mb = np.asarray(mb, dtype=float)
-        return mb / np.linalg.norm(mb)
+        return _unit_goal(self.m_bar, t)
 
     def initial_state(self, n: int):
         return {"prev_dw": np.full((n, 3), np.nan), "int_dw": np.zeros((n, 3)), "saturated": np.zeros(n, dtype=bool)}
@@ -112,12 +139,7 @@ class MNVController:
 
     def desired_rates(self, q: np.ndarray, m_bar: np.ndarray) -> np.ndarray:
         """``omega_r`` of (8.30) with ``omega_s`` dropped (8.38) [rad/s], shape (n, 3)."""
-        m = middle_normal_vector(q)
-        R = quat_to_rotmat(q)
-        dot = np.sum(m * m_bar, axis=-1)
-        err_E = np.cross(m, m_bar) / (np.abs(dot) ** self.kappa * dot)[..., None]
-        err_B = np.einsum("...ji,...j->...i", R, err_E)  # R^T (.)
-        return err_B @ self._P.T
+        return _attitude_error_B(q, m_bar, self.kappa) @ self._P.T
 
     def command(self, t: float, y: np.ndarray, state):
         q = y[..., 6:10]
@@ -140,23 +162,9 @@ class MNVController:
         ddw = np.where(np.isnan(prev), 0.0, (dw - np.nan_to_num(prev)) / self.period)
         integ = state["int_dw"] + dw * self.period
         tau_over_h = dw @ self._gains[0].T + ddw @ self._gains[1].T + integ @ self._gains[2].T  # (8.32)
-        f_c = np.cross(tau_over_h, _EZ)  # (8.35)
-        f0 = v.k_f * self.Omega**2
-        f = f_c + f0 * _EZ  # (8.36)
-        alpha_raw = np.arctan(np.linalg.norm(f_c, axis=-1) / f0)
-        alpha = np.minimum(alpha_raw, v.alpha_max)  # (9.6)
-        beta = np.arctan2(f[..., 1], f[..., 0])
-        ratio = 1.0 / np.sqrt(np.cos(alpha))
-        rotor = self.Omega * np.minimum(ratio, self.Lambda)
-        sat = (alpha_raw > v.alpha_max) | (ratio > self.Lambda)
-        return np.stack([alpha, beta, rotor], axis=-1), {"prev_dw": dw, "int_dw": integ, "saturated": sat}
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (n, 3) arrays (np.cross has a large per-call overhead)."""
-    return np.stack([a[:, 1] * b[..., 2] - a[:, 2] * b[..., 1],
-                     a[:, 2] * b[..., 0] - a[:, 0] * b[..., 2],
-                     a[:, 0] * b[..., 1] - a[:, 1] * b[..., 0]], axis=-1)
+        f_c = cross(tau_over_h, _EZ)  # (8.35)
+        cmd, sat = _thesis_actuation(v, self.Omega, self.Lambda, f_c)  # (8.36), (9.6)
+        return cmd, {"prev_dw": dw, "int_dw": integ, "saturated": sat}
 
 
 class GroupedMNV:
@@ -175,7 +183,7 @@ class GroupedMNV:
         One entry per group.
     per : int
         Members per group.
-    Omega, Lambda, h_P, m_bar, period :
+    Omega, Lambda, m_bar, period :
         As :class:`MNVController` (shared by the groups).
     """
 
@@ -197,9 +205,9 @@ class GroupedMNV:
         self.kappa = np.repeat([g[0] for g in gains], per).astype(float)
         self.P = np.repeat([g[1] for g in gains], per)
         self.K_p = np.repeat([g[2] for g in gains], per)
-        self.Omega = float(np.sqrt(vehicle.mass * GRAVITY / vehicle.k_f)) if Omega is None else float(Omega)
+        self.Omega = vehicle.hover_rotor_speed if Omega is None else float(Omega)
         self.Lambda = float(Lambda)
-        self._goal = MNVController(vehicle, m_bar=_EZ.copy() if m_bar is None else m_bar, period=period)
+        self.m_bar = _EZ.copy() if m_bar is None else m_bar
 
     def initial_state(self, n: int):
         if n != self.P.size:
@@ -212,20 +220,8 @@ class GroupedMNV:
 
     def command(self, t: float, y: np.ndarray, state):
         q, w = y[:, 6:10], y[:, 10:13]
-        mb = self._goal.goal(t)
-        m = middle_normal_vector(q)
-        R = quat_to_rotmat(q)
-        dot = m @ mb
-        err_E = _cross(m, mb) / (np.abs(dot) ** self.kappa * dot)[:, None]
-        err_B = np.einsum("nji,nj->ni", R, err_E)
+        err_B = _attitude_error_B(q, _unit_goal(self.m_bar, t), self.kappa)
         tau_over_h = self.K_p[:, None] * (self.P[:, None] * err_B - w)  # (8.30), (8.32)
-        f_c = _cross(tau_over_h, _EZ)  # (8.35)
-        v = self.vehicle
-        f0 = v.k_f * self.Omega**2
-        alpha_raw = np.arctan(np.sqrt(f_c[:, 0] ** 2 + f_c[:, 1] ** 2 + f_c[:, 2] ** 2) / f0)
-        alpha = np.minimum(alpha_raw, v.alpha_max)  # (9.6)
-        beta = np.arctan2(f_c[:, 1], f_c[:, 0])
-        ratio = 1.0 / np.sqrt(np.cos(alpha))
-        rotor = self.Omega * np.minimum(ratio, self.Lambda)
-        sat = (alpha_raw > v.alpha_max) | (ratio > self.Lambda)
-        return np.stack([alpha, beta, rotor], axis=-1), {"saturated": sat}
+        f_c = cross(tau_over_h, _EZ)  # (8.35)
+        cmd, sat = _thesis_actuation(self.vehicle, self.Omega, self.Lambda, f_c)  # (8.36), (9.6)
+        return cmd, {"saturated": sat}

@@ -210,9 +210,7 @@ class EffortMeter:
         self.t_stop = float(t_stop)
         self._band = None
         if vehicle.kind == "swashplateless":
-            from ..vehicle import GRAVITY
-            omega_h = float(np.sqrt(vehicle.mass * GRAVITY / vehicle.k_f))
-            self._band = np.asarray(vehicle.rotor_speed_band, dtype=float) * omega_h
+            self._band = np.asarray(vehicle.rotor_speed_band, dtype=float) * vehicle.hover_rotor_speed
 
     def initial_state(self, n):
         self._n = n
