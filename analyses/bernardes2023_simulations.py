@@ -28,14 +28,17 @@ from typing import NamedTuple
 import numpy as np
 
 import spinlin
-from spinlin.attitude import goal_mnv, spin_drift_estimate
+from spinlin.attitude import angle_between, body_axis, goal_axis, goal_mnv, spin_drift_estimate
+from spinlin.benchmark import settling_time
 from spinlin.catalogue import bernardes2023
 from spinlin.controllers import MNVController
 from spinlin.controllers.wrappers import SpinErrorController, StackedController
 from spinlin.hover import solve_hover
 from spinlin.plotting import plot_time_panels, plot_top_views
+from spinlin.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from spinlin.report import ReportWriter, add_size_modes, size_mode
-from spinlin.rotations import quat_from_axis_angle, quat_to_rotmat
+from spinlin.scenarios import SIM2_IMPULSE_DURATION
+from spinlin.rotations import quat_from_axis_angle
 from spinlin.simulation import ActuatorModel, Disturbances, ExitStatus, SimOptions, simulate
 from spinlin.vehicle import GRAVITY
 
@@ -54,13 +57,12 @@ SIZES = {
 }
 
 #: Bernardes2023 Table 3 (= thesis Table 9.3): goal (theta_1, theta_2) [deg] in sequence.
-TABLE3 = [(45.0, 0.0), (45.0, 90.0), (45.0, 180.0), (45.0, -90.0), (45.0, 0.0)]
+TABLE3 = list(BERNARDES2023_TABLE3)
 #: Bernardes2023 Table 2 (controller parameters as printed).
 TABLE2 = {"kappa": 1, "P": 1.0, "K_p": 0.7, "K_d": 0.0, "K_i": 0.0, "Omega": 945.0}
 #: Sim 2 disturbances (Bernardes2023 Sec. 7.3).
-SIM2_TORQUE_MAX = 0.09  # N m, uniform per body axis, every plant step
-SIM2_IMPULSE_MAX = 26.0  # N m, about a random axis in the body xy-plane (roll/pitch)
-SIM2_IMPULSE_DURATION = 1e-3  # s (not published; one 1 ms control period)
+SIM2_TORQUE_MAX = BERNARDES2023_SIM2["torque_max"]  # N m, uniform per body axis, every plant step
+SIM2_IMPULSE_MAX = BERNARDES2023_SIM2["impulse_max"]  # N m, about a random axis in the body xy-plane (roll/pitch)
 #: Sim 3 / Sim 4 (BernardesThesis Sec. 9.7).
 SIM3_SHOWN = {"ψ = 0° … 75° (thesis Fig. 9.6)": [0, 15, 30, 45, 60, 75], "ψ = 85° (Fig. 9.7)": [85],
               "ψ ≥ 95° (Fig. 9.8)": [95, 120, 150, 180]}
@@ -140,33 +142,23 @@ def _run(plant: Plant, make_ctrl, x0, duration, **kw):
 
 # --------------------------------------------------------------------------- derived signals
 def body_axis_E(x) -> np.ndarray:
-    """Body z-axis in E, ``n_E = R e_z`` (..., 3)."""
-    return quat_to_rotmat(x[..., 6:10])[..., :, 2]
+    """Body z-axis in E of the states ``x`` (..., 14)."""
+    return body_axis(x[..., 6:10])
 
 
 def angle_deg(a, b) -> np.ndarray:
     """Angle between unit vectors [deg] (broadcast)."""
-    c = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
-    return np.degrees(np.arccos(c))
+    return np.degrees(angle_between(a, b))
 
 
-def goal_axis(theta1_deg: float, theta2_deg: float) -> np.ndarray:
-    """Goal body axis n_E of (93)."""
-    t1, t2 = math.radians(theta1_deg), math.radians(theta2_deg)
-    return np.array([math.cos(t1) * math.sin(t2), math.sin(t1) * math.sin(t2), math.cos(t2)])
+def goal_axis_deg(theta1_deg: float, theta2_deg: float) -> np.ndarray:
+    """Goal body axis n_E of (93) for angles in degrees."""
+    return goal_axis(math.radians(theta1_deg), math.radians(theta2_deg))
 
 
 def settle_time(t, err, t_start, t_stop, tol) -> float:
-    """First time (after ``t_start``) from which ``err`` stays below ``tol`` until ``t_stop``, minus ``t_start``."""
-    sel = (t >= t_start - 1e-12) & (t < t_stop - 1e-12)
-    tt, ee = t[sel], err[sel]
-    if ee.size == 0 or not np.isfinite(ee).all() or ee[-1] >= tol:
-        return float("nan")
-    above = np.where(ee >= tol)[0]
-    if above.size == 0:
-        return 0.0
-    j = above[-1] + 1
-    return float(tt[j] - t_start) if j < tt.size else float("nan")
+    """:func:`spinlin.benchmark.settling_time` of one signal over ``[t_start, t_stop)`` [s]."""
+    return float(settling_time(t, np.asarray(err, dtype=float)[None], tol, t_start, t_stop)[0])
 
 
 def _fmt_s(seconds: float) -> str:
@@ -218,7 +210,7 @@ def sim1_metrics(run: dict, seg: float) -> list[dict]:
     n_E = body_axis_E(run["x"])
     rows = []
     for k, (a, b) in enumerate(TABLE3):
-        err = angle_deg(n_E, goal_axis(a, b))
+        err = angle_deg(n_E, goal_axis_deg(a, b))
         t0, t1 = k * seg, (k + 1) * seg
         sel = (t >= t0 - 1e-12) & (t < t1 - 1e-12)
         app = run["applied"][sel]
@@ -479,13 +471,13 @@ def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
     for key, lab in s1["variants"].items():
         run = s1["runs"][f"complete/{key}"]
         n_E = body_axis_E(run["x"])
-        goal = np.array([goal_axis(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
+        goal = np.array([goal_axis_deg(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
         err_series[lab] = angle_deg(n_E, goal)
     err_ref = {}
     for key in [k for k in s1["runs"] if not k.startswith("complete/")]:
         run = s1["runs"][key]
         n_E = body_axis_E(run["x"])
-        goal = np.array([goal_axis(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
+        goal = np.array([goal_axis_deg(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
         err_ref[(REF_EXACT if key.startswith("ref_exact") else REF_GYRO).label + ", as coded"] = angle_deg(n_E, goal)
     err_ref = {"complete plant, as coded": err_series[s1["variants"]["code"]], **err_ref}
     code_lab = s1["variants"]["code"]

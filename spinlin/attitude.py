@@ -7,14 +7,19 @@ observer (9.36).  All functions broadcast over leading axes.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .rotations import quat_mul
+from .rotations import quat_mul, quat_to_rotmat
 
 __all__ = [
     "middle_normal_vector",
     "spin_quaternion",
     "tilt_angle",
+    "body_axis",
+    "goal_axis",
+    "angle_between",
     "zyz_angles",
     "goal_mnv",
     "spin_error_quaternion",
@@ -74,6 +79,23 @@ def zyz_angles(q: np.ndarray) -> np.ndarray:
     th2 = tilt_angle(q)
     ths = np.angle(np.exp(2j * a))
     return np.stack([th1, th2, ths], axis=-1)
+
+
+def body_axis(q: np.ndarray) -> np.ndarray:
+    """Body z-axis in E, ``n_E = R e_z`` [-], shape (..., 3)."""
+    return quat_to_rotmat(q)[..., :, 2]
+
+
+def goal_axis(theta1: float, theta2: float) -> np.ndarray:
+    """Goal body axis ``n_E = (cos th1 sin th2, sin th1 sin th2, cos th2)`` of Bernardes2023 (93) for
+    precession ``theta1`` and nutation ``theta2`` [rad] (scalars), shape (3,)."""
+    t1, t2 = float(theta1), float(theta2)
+    return np.array([math.cos(t1) * math.sin(t2), math.sin(t1) * math.sin(t2), math.cos(t2)])
+
+
+def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between unit vectors ``a`` and ``b`` [rad] (broadcast over leading axes)."""
+    return np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0))
 
 
 def goal_mnv(theta1: float | np.ndarray, theta2: float | np.ndarray) -> np.ndarray:

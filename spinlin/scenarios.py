@@ -16,13 +16,14 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import stats
-from .attitude import goal_mnv, middle_normal_vector, spin_drift_estimate
+from .attitude import angle_between, body_axis, goal_axis, goal_mnv, middle_normal_vector, spin_drift_estimate
 from .benchmark import (PLANTS, BatchRun, BenchmarkError, ControllerSpec, Plant, completed, default_specs,
                         run_batch, settling_time, tilted_states)
 from .controllers import DiscreteLQRKalman
 from .estimation import measured_states
 from .lqr import lqr_for_vehicle
 from .perturb import PARAMETER_GROUPS, perturb_parameters
+from .published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from .saturation import NoiseModel, saturation_analysis
 from .simulation import ActuatorModel, Disturbances, SensorModel
 
@@ -31,9 +32,9 @@ __all__ = ["SIZES", "SCENARIOS", "run_scenarios", "recovery_metrics", "pareto_fr
            "scenario_spin_error", "scenario_gains"]
 
 SETTLE_DEG = 2.0  # issue #5: settling of the tilt to 2 deg
-TABLE3 = [(45.0, 0.0), (45.0, 90.0), (45.0, 180.0), (45.0, -90.0), (45.0, 0.0)]  # Bernardes2023 Table 3 (theta1, theta2) [deg]
-SIM2_TORQUE_MAX = 0.09  # N m, Bernardes2023 Sec. 7.3 random torques
-SIM2_IMPULSE_MAX = 26.0  # N m, Bernardes2023 Sec. 7.3 impulses
+TABLE3 = list(BERNARDES2023_TABLE3)  # (theta1, theta2) [deg]
+SIM2_TORQUE_MAX = BERNARDES2023_SIM2["torque_max"]  # N m
+SIM2_IMPULSE_MAX = BERNARDES2023_SIM2["impulse_max"]  # N m
 SIM2_IMPULSE_DURATION = 1e-3  # s (not published: one control period)
 SPIN_DRIFT_DEG_S = 25.0  # BernardesThesis Sim. 4
 
@@ -188,17 +189,11 @@ def scenario_recovery(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
 
 # --------------------------------------------------------------------------- 2. tracking
 def _axis(theta1_deg: float, theta2_deg: float) -> np.ndarray:
-    t1, t2 = math.radians(theta1_deg), math.radians(theta2_deg)
-    return np.array([math.cos(t1) * math.sin(t2), math.sin(t1) * math.sin(t2), math.cos(t2)])
-
-
-def _body_axis(x: np.ndarray) -> np.ndarray:
-    from .rotations import quat_to_rotmat
-    return quat_to_rotmat(x[..., 6:10])[..., :, 2]
+    return goal_axis(math.radians(theta1_deg), math.radians(theta2_deg))
 
 
 def _angle_deg(a, b):
-    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+    return np.degrees(angle_between(a, b))
 
 
 @_scenario()
@@ -233,7 +228,7 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         n = size["track_n"]
         x0 = tilted_states(h, np.zeros(n), np.zeros(n), np.ones(n), rng.uniform(0, 2 * math.pi, n))
         run = run_batch(plant, att, x0, seg * len(TABLE3), goal=goal, m_bar=m_bar)
-        t, nE = run.res.t, _body_axis(run.res.x)
+        t, nE = run.res.t, body_axis(run.res.x[..., 6:10])
         G = np.array([goal(tt) for tt in t])  # (T, 3)
         err_all = _angle_deg(nE, G[None])
         for s in att:
@@ -256,7 +251,7 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         step = math.radians(20.0)
         g = np.array([math.sin(step), 0.0, math.cos(step)])
         r = run_batch(plant, att, x0, size["step_T"], goal=g)
-        nE = _body_axis(r.res.x)
+        nE = body_axis(r.res.x[..., 6:10])
         prog_all = np.degrees(np.arctan2(nE[..., 0], nE[..., 2]))  # progress along the great circle e_z -> g
         for s in att:
             i = r.select(s.key)

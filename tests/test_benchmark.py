@@ -20,7 +20,7 @@ from spinlin.controllers.wrappers import EffortMeter, GoalFrameController, goal_
 from spinlin.lqr import design_lqr, design_model, lqr_for_vehicle
 from spinlin.perturb import PARAMETER_GROUPS, perturb_parameters
 from spinlin.report import dumps_json
-from spinlin.rotations import quat_from_axis_angle, quat_to_rotmat
+from spinlin.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
 from spinlin.simulation import Disturbances, simulate
 
 
@@ -280,3 +280,14 @@ def test_mnv_goal_from_axis_matches_goal_angles():
                 B._mnv_goal(np.array([0.0, 0.0, -1.0]))
             continue
         np.testing.assert_allclose(B._mnv_goal(n), goal_mnv(math.radians(a), math.radians(b)), atol=1e-15)
+
+
+def test_body_axis_and_goal_axis(rng):
+    """Bernardes2023 (89), (93): the body axis of q_z(th1) q_y(th2) is goal_axis(th1, th2), at the nutation
+    angle tilt_angle(q) from e_z."""
+    from spinlin.attitude import angle_between, body_axis, goal_axis, tilt_angle
+
+    for th1, th2 in rng.uniform([-np.pi, 0.0], [np.pi, np.pi], (10, 2)):
+        q = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), th1), quat_from_axis_angle(np.array([0, 1.0, 0]), th2))
+        np.testing.assert_allclose(body_axis(q), goal_axis(th1, th2), atol=1e-14)
+        assert angle_between(body_axis(q), np.array([0, 0, 1.0])) == pytest.approx(tilt_angle(q), abs=1e-7)
