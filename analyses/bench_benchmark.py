@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark of the LQR-vs-MNV batch machinery: one grouped controller evaluation per control period
-(:class:`spinlin.controllers.mnv.GroupedMNV`, :class:`spinlin.controllers.lqr_control.GroupedLQR`) against
-the per-gain controllers stacked in a :class:`spinlin.controllers.wrappers.StackedController`, on the gain
+(:class:`spinlin.sim.controllers.mnv.GroupedMNV`, :class:`spinlin.sim.controllers.lqr_control.GroupedLQR`) against
+the per-gain controllers stacked in a :class:`spinlin.sim.controllers.wrappers.StackedController`, on the gain
 grid of the fairness scenario.  Prints the ratios measured in this run (no assertions)::
 
     python analyses/bench_benchmark.py [--draws 4] [--duration 2.0]
@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from spinlin.benchmark import PLANTS, build_controller, run_batch, tilted_states
-from spinlin.controllers.wrappers import StackedController
-from spinlin.scenarios import SIZES, gain_specs
-from spinlin.simulation import SimOptions, simulate
+from spinlin.studies.benchmark import PLANTS, build_controller, run_batch, tilted_states
+from spinlin.sim.controllers.wrappers import StackedController
+from spinlin.studies.scenarios import SIZES, gain_specs
+from spinlin.sim.simulation import SimOptions, simulate
 
 
 def parse_args(argv=None):
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     # controller evaluation alone
     run_batch(plant, specs, x0, 0.002)  # builds the designs, compiles/loads the kernel
     stacked = StackedController([(build_controller(s, plant), n) for s in specs])
-    from spinlin.benchmark import _controller_blocks  # the same blocks run_batch uses
+    from spinlin.studies.benchmark import _controller_blocks  # the same blocks run_batch uses
 
     blocks = StackedController([(c, n * len(k)) for c, k in _controller_blocks(plant, specs, n, None, None)])
     res = {}

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Benchmark: the Fig. 7 Monte Carlo grid (Zhang2019 Sec. 5.2.2) at 15 x 15 points x 200 vehicles x 10 s.
 
-Runs :func:`spinlin.design_maps.hover_grid` and :func:`spinlin.design_maps.montecarlo_grid` over the
+Runs :func:`spinlin.studies.design_maps.hover_grid` and :func:`spinlin.studies.design_maps.montecarlo_grid` over the
 default design extent (one grouped simulation per grid row: ``GroupedDiscreteLQRKalman`` flies one
 nominal design per point, 200 perturbed vehicles each, RK4 at 1 ms, noise on) on local worker
 processes, and prints the wall times and the throughput in vehicle-steps per second.  Target:
@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
-from spinlin import design_maps as dm
-from spinlin.sweep import default_workers, make_executor
+from spinlin.studies import design_maps as dm
+from spinlin.studies.sweep import default_workers, make_executor
 
 TARGET_S = 300.0
 

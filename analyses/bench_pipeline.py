@@ -3,12 +3,12 @@ Sec. 3.2.1, Sec. 4).
 
 Three measurements in one run (so that their ratio is not distorted by a different machine load):
 
-1. **single**: one monospinner through the library path (``spinlin.lqr.lqr_for_vehicle``: hover,
+1. **single**: one monospinner through the library path (``spinlin.analysis.lqr.lqr_for_vehicle``: hover,
    reduced motor-augmented model (43), PBH, ``control.lqr``), repeated ``--single-repeats`` (>= 20)
    times, spread over the rounds below; target: median <= 5 ms.
 2. **loop**: ``--n-batch`` perturbed monospinners (inertia, mass, drag x U[1 - p, 1 + p]) through the
    same library path in a plain Python loop.
-3. **batch**: the same vehicles through ``spinlin.batch.design_batch`` (vectorised numpy).
+3. **batch**: the same vehicles through ``spinlin.analysis.batch.pipeline.design_batch`` (vectorised numpy).
 
 Loop and batch runs alternate (``--repeats`` each); medians are reported per vehicle, with the
 batch stage breakdown and the largest gain difference between both paths.
@@ -40,12 +40,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from spinlin import batch  # noqa: E402
-from spinlin.catalogue import monospinner  # noqa: E402
-from spinlin.dynamics import ModelParams  # noqa: E402
+from spinlin.analysis.batch import pipeline as batch  # noqa: E402
+from spinlin.model.catalogue import monospinner  # noqa: E402
+from spinlin.model.dynamics import ModelParams  # noqa: E402
 from spinlin.errors import SpinlinError  # noqa: E402
-from spinlin.lqr import lqr_for_vehicle  # noqa: E402
-from spinlin.perturb import perturb_vehicles  # noqa: E402
+from spinlin.analysis.lqr import lqr_for_vehicle  # noqa: E402
+from spinlin.studies.perturb import perturb_vehicles  # noqa: E402
 
 TARGET_SINGLE_MS = 5.0
 
@@ -70,7 +70,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def perturbed_monospinners(n: int, seed: int, rel: float):
-    """``n`` monospinners with inertia entries, mass and drag scaled by U[1-rel, 1+rel] (:func:`spinlin.perturb.perturb_vehicles`)."""
+    """``n`` monospinners with inertia entries, mass and drag scaled by U[1-rel, 1+rel] (:func:`spinlin.studies.perturb.perturb_vehicles`)."""
     return perturb_vehicles(monospinner(), n, rel, np.random.default_rng(seed))
 
 
@@ -86,7 +86,7 @@ def library_loop(vehicles):
 
 
 def batch_stages(vehicles) -> dict:
-    """One batch run (the steps of ``spinlin.batch.design_batch``) with the wall time of each stage [s].
+    """One batch run (the steps of ``spinlin.analysis.batch.pipeline.design_batch``) with the wall time of each stage [s].
 
     ``hover`` includes stacking the parameters (``ModelParams.from_vehicles``)."""
     t = [time.perf_counter()]
@@ -162,7 +162,7 @@ def main(argv=None) -> dict:
           f"[target <= {TARGET_SINGLE_MS:g} ms: {'PASS' if single_ms <= TARGET_SINGLE_MS else 'FAIL'}]")
     print(f"batch of {n} perturbed monospinners (+-{100 * args.perturbation:g} %), {args.repeats} alternating repeats:")
     print(f"  loop over library path : {loop_ms:.4f} ms per vehicle  (median total {1e3 * np.median(loop_t):.1f} ms)")
-    print(f"  spinlin.batch          : {batch_ms:.4f} ms per vehicle  (median total {1e3 * np.median(batch_t):.1f} ms)")
+    print(f"  spinlin.analysis.batch.pipeline          : {batch_ms:.4f} ms per vehicle  (median total {1e3 * np.median(batch_t):.1f} ms)")
     print("    stages per vehicle: " + ", ".join(f"{k} {val:.4f} ms" for k, val in stage_ms.items()))
     print(f"  ratio batch/loop       : {batch_ms / loop_ms:.4f}  (speed-up x{loop_ms / batch_ms:.1f})")
     print(f"  designs: {int(ok.sum())}/{n} in both paths, same failures: {same_fail}, "

@@ -3,10 +3,10 @@
 Two paths, measured in the same run and alternated (``--repeats`` rounds each), so that their
 ratio is not distorted by a different machine load:
 
-1. **batch**: ``spinlin.batch_saturation.saturation_batch`` on ``--n`` perturbed vehicles (hover ->
+1. **batch**: ``spinlin.analysis.batch.saturation.saturation_batch`` on ``--n`` perturbed vehicles (hover ->
    linearise -> ZOH -> discrete LQR -> Kalman filter -> Lyapunov -> log-probabilities, all
    vectorised; hand-written doubling solvers);
-2. **loop**: ``spinlin.saturation.saturation_analysis`` (python-control ``sample_system``, ``dlqr``,
+2. **loop**: ``spinlin.analysis.saturation.saturation_analysis`` (python-control ``sample_system``, ``dlqr``,
    ``dlqe``, ``dlyap``) vehicle by vehicle, on the first ``--loop-n`` of the same vehicles (the
    loop costs ~20-50 ms per point, so it is timed on a subset and reported per point).
 
@@ -40,11 +40,11 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from spinlin.batch_saturation import saturation_batch  # noqa: E402
-from spinlin.catalogue import bernardes2023, monospinner  # noqa: E402
+from spinlin.analysis.batch.saturation import saturation_batch  # noqa: E402
+from spinlin.model.catalogue import bernardes2023, monospinner  # noqa: E402
 from spinlin.errors import SpinlinError  # noqa: E402
-from spinlin.perturb import perturb_vehicles  # noqa: E402
-from spinlin.saturation import NoiseModel, saturation_analysis  # noqa: E402
+from spinlin.studies.perturb import perturb_vehicles  # noqa: E402
+from spinlin.analysis.saturation import NoiseModel, saturation_analysis  # noqa: E402
 
 TARGET_RATE = 2000.0  # design points per second
 TARGET_SPEEDUP = 10.0
@@ -77,7 +77,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def perturbed(base, n: int, seed: int, rel: float):
-    """``n`` copies of ``base`` with inertia entries, mass and drag x U[1-rel, 1+rel] (:func:`spinlin.perturb.perturb_vehicles`)."""
+    """``n`` copies of ``base`` with inertia entries, mass and drag x U[1-rel, 1+rel] (:func:`spinlin.studies.perturb.perturb_vehicles`)."""
     return perturb_vehicles(base, n, rel, np.random.default_rng(seed))
 
 

@@ -2,7 +2,7 @@
 
 Monospinner under the continuous LQR at 1 kHz, RK4 plant at 1 ms, noise off and on, for
 batches N = 1, 200, 2000 (default 10 s), with the compiled kernel
-(:mod:`spinlin.kernels`) and, for comparison, a per-vehicle Python loop over the
+(:mod:`spinlin.sim.kernels`) and, for comparison, a per-vehicle Python loop over the
 numpy backend of the same model (measured on a few vehicles over a shorter run and
 reported per vehicle-step).  Prints the ratios measured in this run.
 """
@@ -14,12 +14,12 @@ import time
 
 import numpy as np
 
-from spinlin.catalogue import monospinner
-from spinlin.controllers import LQRController
-from spinlin.frames import hover_state
-from spinlin.hover import solve_hover
-from spinlin.lqr import lqr_for_vehicle
-from spinlin.simulation import ActuatorModel, SensorModel, SimOptions, simulate
+from spinlin.model.catalogue import monospinner
+from spinlin.sim.controllers import LQRController
+from spinlin.analysis.frames import hover_state
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.lqr import lqr_for_vehicle
+from spinlin.sim.simulation import ActuatorModel, SensorModel, SimOptions, simulate
 
 
 def parse_args(argv=None):

@@ -1,6 +1,6 @@
 #!/usr/bin/env python
 """LQR versus MNV in closed loop on the swashplateless bernardes2023 vehicle (issue #5), with the
-monospinner flying its LQR alone.  Seven seeded Monte Carlo scenarios (:mod:`spinlin.scenarios`) on
+monospinner flying its LQR alone.  Seven seeded Monte Carlo scenarios (:mod:`spinlin.studies.scenarios`) on
 the complete plant and on the reference-code plant; writes ``OUT/report.md``, ``OUT/data.json`` and
 figures::
 
@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from spinlin.benchmark import PLANTS, BenchmarkError, default_specs, open_loop_nutation
-from spinlin.plotting import plot_time_panels
-from spinlin.plotting_benchmark import plot_pareto, plot_psi_sweep, plot_rate_vs_level, plot_saturation_check, plot_strips
+from spinlin.studies.benchmark import PLANTS, BenchmarkError, default_specs, open_loop_nutation
+from spinlin.report.plotting import plot_time_panels
+from spinlin.report.plotting_benchmark import plot_pareto, plot_psi_sweep, plot_rate_vs_level, plot_saturation_check, plot_strips
 from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
-from spinlin.scenarios import SCENARIOS, SIZES, pareto_front, run_scenarios
-from spinlin.stats import Estimate
+from spinlin.studies.scenarios import SCENARIOS, SIZES, pareto_front, run_scenarios
+from spinlin.studies.stats import Estimate
 
 DEFAULT_OUT = "reports/benchmark_lqr_vs_mnv"
 DEFAULT_SEED = 2026

@@ -25,19 +25,19 @@ from pathlib import Path
 import numpy as np
 
 import spinlin
-from spinlin.attitude import tilt_angle
-from spinlin.catalogue import bernardes2023
-from spinlin.benchmark import nutation_pair
-from spinlin.controllers import MNVController
-from spinlin.dynamics import ModelParams, angular_momentum_E, kinetic_energy
-from spinlin.hover import solve_hover
-from spinlin.linearize import linearize
-from spinlin.plotting import plot_eigenvalues, plot_time_panels
-from spinlin.reference import load_reference_csv
+from spinlin.model.attitude import tilt_angle
+from spinlin.model.catalogue import bernardes2023
+from spinlin.studies.benchmark import nutation_pair
+from spinlin.sim.controllers import MNVController
+from spinlin.model.dynamics import ModelParams, angular_momentum_E, kinetic_energy
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import linearize
+from spinlin.report.plotting import plot_eigenvalues, plot_time_panels
+from spinlin.data.reference import load_reference_csv
 from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
-from spinlin.rotations import quat_from_axis_angle, quat_to_rotmat
-from spinlin.simulation import ActuatorModel, ExitStatus, SimOptions, simulate
-from spinlin.vehicle import GRAVITY
+from spinlin.model.rotations import quat_from_axis_angle, quat_to_rotmat
+from spinlin.sim.simulation import ActuatorModel, ExitStatus, SimOptions, simulate
+from spinlin.model.vehicle import GRAVITY
 
 DEFAULT_OUT = "reports/reference_code_defects"
 
@@ -263,7 +263,7 @@ def render(c0, g1, m2, e3, out: Path, mode: str, sizes: dict) -> ReportWriter:
                   ["rotor speed vs the previous step's command", c0["max_err_rotor_previous_step"], "rad/s"]],
                  floatfmt=["s", ".2e", "s"],
                  caption=f"First {c0['duration']:g} s ({c0['n']} samples at 1 ms) of `bernardes_code_tilt45.csv` "
-                         "(`spinlin.reference.load_reference_csv()`) against "
+                         "(`spinlin.data.reference.load_reference_csv()`) against "
                          "`simulate(bernardes2023().replace(gyro='reference-code'), MNVController(v, reference_code=True, "
                          "period=1e-4), …, ActuatorModel(direction_delay=1), SimOptions(dt=1e-4, integrator='euler-body', "
                          "gravity_mirror=True))`")
@@ -322,7 +322,7 @@ def render(c0, g1, m2, e3, out: Path, mode: str, sizes: dict) -> ReportWriter:
     if sizes["gyro_exact"]:
         hdr += ["exact ref. numerics: tilt < 2° at [s]", f"tilt at {sizes['gyro_duration']:g} s [deg]"]
     rw.table(hdr, rows, floatfmt=["s", "s", "s", "s", ".2f", ".2f", ".3f"] + (["s", ".2f"] if sizes["gyro_exact"] else []),
-             caption="Closed loop (MNV as coded) and linearisation (spinlin.linearize, reduced 11-state C-frame model) "
+             caption="Closed loop (MNV as coded) and linearisation (spinlin.analysis.linearize, reduced 11-state C-frame model) "
                      "per gyro mode")
     rw.para(f"SPEC §7 (independent check): physical sign below 2° after ≈ {SPEC_TILT['t_below_2deg_full']} s as without "
             f"gyro; wrong sign grows to ≈ {SPEC_TILT['tilt_6s_wrong_sign']:g}° in 6 s "

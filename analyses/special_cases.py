@@ -20,14 +20,14 @@ from pathlib import Path
 import numpy as np
 
 import spinlin
-from spinlin.catalogue import case1, case2, case3
-from spinlin.controllability import pbh, reduced_tests
+from spinlin.model.catalogue import case1, case2, case3
+from spinlin.analysis.controllability import pbh, reduced_tests
 from spinlin.errors import NoHoverSolution
-from spinlin.hover import solve_hover
-from spinlin.linearize import linearize
-from spinlin.plotting import plot_margins, plot_sigma_min_panels
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import linearize
+from spinlin.report.plotting import plot_margins, plot_sigma_min_panels
 from spinlin.report import ReportWriter, fmt_complex, md_table
-from spinlin.vehicle import GRAVITY
+from spinlin.model.vehicle import GRAVITY
 
 DEFAULT_OUT = "reports/special_cases"
 DEFAULT_DRAWS = 50
@@ -361,7 +361,7 @@ def render(res: dict, out: Path, draws: int, seed: int) -> ReportWriter:
         "Inertia draws violating the triangle inequality of principal moments (not realisable by a rigid body) are "
         "rejected and redrawn (case 2: Φ ≤ 2Θ; case 3: each Θ ≤ sum of the other two). Case 1 is planar by "
         "construction (Θz = Θx + Θy).",
-        "Simplifying assumptions of Sec. 3.2.3, as built by `spinlin.catalogue.case1/2/3`: negligible propeller "
+        "Simplifying assumptions of Sec. 3.2.3, as built by `spinlin.model.catalogue.case1/2/3`: negligible propeller "
         "(I_P = 0), thrust f_P independent of the body rates (input δf_P directly), n_P^B = (0, 0, 1). The mass follows "
         "from (11) at the drawn hover thrust f̄ (case 1 with the corrected (B.7); case 2: m = f̄κ/(g√(l²+κ²)); "
         "case 3: m = f̄/g).",

@@ -9,7 +9,7 @@ Writes ``OUT/report.md``, ``OUT/data.json`` (deterministic), PNG maps and the sw
 
 Defaults (``make report``): Fig. 6 at 1 cm, Fig. 7 at 10 cm x 50 vehicles.  ``--full``: the
 paper's resolutions, Fig. 6 at 1 mm and Fig. 7 at 2 cm x 200 vehicles (hours on 2 cores).
-Everything numeric comes from :mod:`spinlin.design_maps` (through :mod:`spinlin.sweep`); this
+Everything numeric comes from :mod:`spinlin.studies.design_maps` (through :mod:`spinlin.studies.sweep`); this
 script only collects and renders.
 """
 
@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 
 import spinlin
-from spinlin import design_maps as dm
-from spinlin.design import design_mass_properties, design_vehicle, load_design_geometry
+from spinlin.studies import design_maps as dm
+from spinlin.model.design import design_mass_properties, design_vehicle, load_design_geometry
 from spinlin.report import ReportWriter, fmt_num
-from spinlin.saturation import NoiseModel
+from spinlin.analysis.saturation import NoiseModel
 
 DEFAULT_OUT = "reports/zhang2019_design_maps"
 DEFAULTS = {"fig6_step": 0.01, "fig7_step": 0.10, "vehicles": 50}
@@ -98,7 +98,7 @@ def compute(args, executor) -> dict:
     # chosen design (Zhang2019 Sec. 5.2.3), evaluated by the same functions as the maps
     cx, cy = geo.default_electronics
     on = hg.index_of(cx, cy)
-    from spinlin.hover import solve_hover
+    from spinlin.analysis.hover import solve_hover
 
     guess = hg.guess(*on) if on is not None and hg.exists[on] else solve_hover(design_vehicle(cx, cy)).omega_B.tolist()
     chosen_sat = dm.saturation_at(cx, cy, guess, noise, dm.DT)
@@ -234,8 +234,8 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
     rw.para(f"spinlin {spinlin.__version__}. Mode: **{mode}** — Fig. 6 grid {hg.shape[1]} × {hg.shape[0]} "
             f"points at {args.fig6_step * 1000:g} mm, Fig. 7 grid {mc.xs.size} × {mc.ys.size} points at "
             f"{args.fig7_step * 1000:g} mm with {args.vehicles} perturbed vehicles each (paper: 1 mm, 2 cm, 200 "
-            f"vehicles; `--full`). All numbers come from `spinlin.design_maps` run through the sweep runner "
-            f"`spinlin.sweep`; data in `data.json`, sweep records in `_work/sweeps/` (not tracked).")
+            f"vehicles; `--full`). All numbers come from `spinlin.studies.design_maps` run through the sweep runner "
+            f"`spinlin.studies.sweep`; data in `data.json`, sweep records in `_work/sweeps/` (not tracked).")
 
     # ---- geometry
     rw.section("Geometry (spinlin/data/design_geometry.toml)")
@@ -292,7 +292,7 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
     rw.para("Discrete LQR (Zhang2019 Sec. 4 costs) and steady-state Kalman filter on the motor-augmented reduced "
             "model, ZOH at 1 kHz (46)-(49), extended closed loop (51)-(53), discrete Lyapunov equation (54a), input "
             "variance (54b); P = probability that the true thrust leaves [f_min, f_max] in one step, computed as a "
-            "log-probability (`log_ndtr`, no underflow) by `spinlin.batch_saturation.saturation_batch`. Noise "
+            "log-probability (`log_ndtr`, no underflow) by `spinlin.analysis.batch.saturation.saturation_batch`. Noise "
             f"(SPEC §5 defaults; the paper's measured variances are unpublished): position σ = "
             f"{noise.sigma_position * 1e3:g} mm, roll/pitch σ = {np.degrees(noise.sigma_attitude):g}°, body rates "
             f"σ = {noise.sigma_rates:g} rad/s, motor force σ = {noise.sigma_motor:g} N, actuator σ = "
@@ -463,7 +463,7 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the analysis; returns the exit status (0)."""
-    from spinlin.sweep import make_executor
+    from spinlin.studies.sweep import make_executor
 
     args = parse_args(argv)
     executor = make_executor(args.workers, args.dask_scheduler)

@@ -5,8 +5,8 @@ Writes ``OUT/report.md``, ``OUT/data.json`` and PNG figures::
 
     python analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
 
-Everything numeric comes from the library (:mod:`spinlin.hover`, :mod:`spinlin.linearize`,
-:mod:`spinlin.controllability`, :mod:`spinlin.lqr`); this script only collects, compares
+Everything numeric comes from the library (:mod:`spinlin.analysis.hover`, :mod:`spinlin.analysis.linearize`,
+:mod:`spinlin.analysis.controllability`, :mod:`spinlin.analysis.lqr`); this script only collects, compares
 with the published numbers of Zhang2019 (55)-(61) and the independent values of SPEC §2.1,
 and renders.
 """
@@ -20,18 +20,18 @@ from pathlib import Path
 import numpy as np
 
 import spinlin
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.controllability import distance_to_uncontrollability, pbh, reduced_tests
-from spinlin.hover import solve_hover
-from spinlin.linearize import linearize
-from spinlin.lqr import lqr_for_vehicle, zhang_costs
-from spinlin.plotting import plot_eigenvalues, plot_matrix_comparison, plot_sigma_min
-from spinlin.published import ZHANG2019_A_C, ZHANG2019_EIG, ZHANG2019_EIG_TEXT, ZHANG2019_HOVER
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.analysis.controllability import distance_to_uncontrollability, pbh, reduced_tests
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import linearize
+from spinlin.analysis.lqr import lqr_for_vehicle, zhang_costs
+from spinlin.report.plotting import plot_eigenvalues, plot_matrix_comparison, plot_sigma_min
+from spinlin.data.published import ZHANG2019_A_C, ZHANG2019_EIG, ZHANG2019_EIG_TEXT, ZHANG2019_HOVER
 from spinlin.report import ReportWriter, fmt_complex, fmt_num
-from spinlin.vehicle import FIELD_UNITS, vehicle_to_dict
+from spinlin.model.vehicle import FIELD_UNITS, vehicle_to_dict
 
 DEFAULT_OUT = "reports/zhang2019_monospinner"
-PBH_TOL = 1e-9  # spinlin.controllability.pbh default (relative to |[A B]|)
+PBH_TOL = 1e-9  # spinlin.analysis.controllability.pbh default (relative to |[A B]|)
 DT = 1e-3  # Zhang2019 Sec. 7: controller at 1000 Hz; (46) ZOH
 
 # --------------------------------------------------------------------------- published data

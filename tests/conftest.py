@@ -7,8 +7,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import numpy as np
 import pytest
 
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.hover import solve_hover
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.analysis.hover import solve_hover
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""spinlin.batch: the vectorised pipeline equals the per-vehicle library path.
+"""spinlin.analysis.batch.pipeline: the vectorised pipeline equals the per-vehicle library path.
 
 Reference for every quantity is the library (``solve_hover``, ``linearize``, ``pbh``,
 ``control.lqr``) run vehicle by vehicle on the same seeded batch of perturbed monospinners
@@ -22,15 +22,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from spinlin import batch
-from spinlin.catalogue import CATALOGUE, bernardes2023, monospinner
-from spinlin.controllability import pbh
-from spinlin.dynamics import ModelParams
+from spinlin.analysis.batch import pipeline as batch
+from spinlin.model.catalogue import CATALOGUE, bernardes2023, monospinner
+from spinlin.analysis.controllability import pbh
+from spinlin.model.dynamics import ModelParams
 from spinlin.errors import NoHoverSolution
-from spinlin.hover import solve_hover
-from spinlin.linearize import cl_vector_field, linearize
-from spinlin.lqr import lqr_for_vehicle, zhang_costs
-from spinlin.perturb import perturb_vehicles
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import cl_vector_field, linearize
+from spinlin.analysis.lqr import lqr_for_vehicle, zhang_costs
+from spinlin.studies.perturb import perturb_vehicles
 
 N_VEH = 20
 SEED = 20190611

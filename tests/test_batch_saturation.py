@@ -1,9 +1,9 @@
-"""spinlin.batch_saturation: the batched saturation pipeline equals the per-point library path.
+"""spinlin.analysis.batch.saturation: the batched saturation pipeline equals the per-point library path.
 
 References, point by point on a seeded batch of 20 perturbed monospinners (inertia, mass and
 drag each x U[0.9, 1.1]): python-control (``sample_system``, ``dlqr``, ``dlqe``, ``dlyap``; no
 slycot here, so scipy's ``expm`` / ``solve_discrete_are`` / ``solve_discrete_lyapunov``) and
-:func:`spinlin.saturation.saturation_analysis`.
+:func:`spinlin.analysis.saturation.saturation_analysis`.
 
 Tolerances (relative Frobenius unless stated) and what is observed:
 
@@ -27,12 +27,12 @@ import pytest
 import scipy.linalg
 import scipy.special
 
-from spinlin import batch_saturation as bs
-from spinlin.batch import linearize_batch, solve_hover_batch
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.dynamics import ModelParams
-from spinlin.saturation import LOG10E, NoiseModel, extended_system, log_quadform_tail_2d, saturation_analysis
-from spinlin.perturb import perturb_vehicles
+from spinlin.analysis.batch import saturation as bs
+from spinlin.analysis.batch.pipeline import linearize_batch, solve_hover_batch
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.model.dynamics import ModelParams
+from spinlin.analysis.saturation import LOG10E, NoiseModel, extended_system, log_quadform_tail_2d, saturation_analysis
+from spinlin.studies.perturb import perturb_vehicles
 
 N_VEH = 20
 SEED = 20190612
@@ -109,7 +109,7 @@ def test_dlqe_batch_equals_control_dlqe(batched, noise_mats):
     worst = 0.0
     for i in range(N_VEH):
         L, Pc, _ = control.dlqe(A[i], B[i], C, QN, RN)
-        Kf_c = Pc @ C.T @ np.linalg.inv(C @ Pc @ C.T + RN)  # as spinlin.estimation.kalman_gain
+        Kf_c = Pc @ C.T @ np.linalg.inv(C @ Pc @ C.T + RN)  # as spinlin.analysis.estimation.kalman_gain
         assert _rel(P[i], Pc) <= RTOL
         assert _rel(K_f[i], Kf_c) <= RTOL
         assert _rel(A[i] @ K_f[i], L) <= RTOL  # dlqe's predictor gain L = A K_f

@@ -9,19 +9,19 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from spinlin import benchmark as B
-from spinlin import scenarios as S
-from spinlin import stats
-from spinlin.catalogue import bernardes2023
-from spinlin.controllers import LQRController, MNVController, attitude_only_model
-from spinlin.controllers.lqr_control import GroupedLQR
-from spinlin.controllers.mnv import GroupedMNV
-from spinlin.controllers.wrappers import EffortMeter, GoalFrameController, goal_frame_quaternion
-from spinlin.lqr import design_lqr, design_model, lqr_for_vehicle
-from spinlin.perturb import PARAMETER_GROUPS, perturb_parameters
+from spinlin.studies import benchmark as B
+from spinlin.studies import scenarios as S
+from spinlin.studies import stats
+from spinlin.model.catalogue import bernardes2023
+from spinlin.sim.controllers import LQRController, MNVController, attitude_only_model
+from spinlin.sim.controllers.lqr_control import GroupedLQR
+from spinlin.sim.controllers.mnv import GroupedMNV
+from spinlin.sim.controllers.wrappers import EffortMeter, GoalFrameController, goal_frame_quaternion
+from spinlin.analysis.lqr import design_lqr, design_model, lqr_for_vehicle
+from spinlin.studies.perturb import PARAMETER_GROUPS, perturb_parameters
 from spinlin.report import dumps_json
-from spinlin.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
-from spinlin.simulation import Disturbances, simulate
+from spinlin.model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+from spinlin.sim.simulation import Disturbances, simulate
 
 
 def _random_states(rng, n, h, tilt_max=2.0):
@@ -271,7 +271,7 @@ def test_mnv_spin_error_threshold_is_90_degrees(bern_hover):
 def test_mnv_goal_from_axis_matches_goal_angles():
     """Bernardes2023 (54) m_bar = (n_bar + e_z)/|n_bar + e_z| equals (93)'s goal_mnv(theta1, theta2) for every
     Table 3 waypoint except the upside-down one, where (54) is undefined and the goal must be given."""
-    from spinlin.attitude import goal_mnv
+    from spinlin.model.attitude import goal_mnv
 
     for a, b in S.TABLE3:
         n = S._axis(a, b)
@@ -285,7 +285,7 @@ def test_mnv_goal_from_axis_matches_goal_angles():
 def test_body_axis_and_goal_axis(rng):
     """Bernardes2023 (89), (93): the body axis of q_z(th1) q_y(th2) is goal_axis(th1, th2), at the nutation
     angle tilt_angle(q) from e_z."""
-    from spinlin.attitude import angle_between, body_axis, goal_axis, tilt_angle
+    from spinlin.model.attitude import angle_between, body_axis, goal_axis, tilt_angle
 
     for th1, th2 in rng.uniform([-np.pi, 0.0], [np.pi, np.pi], (10, 2)):
         q = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), th1), quat_from_axis_angle(np.array([0, 1.0, 0]), th2))

@@ -21,14 +21,14 @@ import pytest
 from spinlin import cli
 
 from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
-from spinlin.catalogue import CATALOGUE, bernardes2023, monospinner
-from spinlin.controllability import pbh, reduced_tests
+from spinlin.model.catalogue import CATALOGUE, bernardes2023, monospinner
+from spinlin.analysis.controllability import pbh, reduced_tests
 from spinlin.errors import (NoHoverSolution, NotStabilizableError, UnknownVehicleError,
                             VehicleValidationError)
-from spinlin.hover import solve_hover
-from spinlin.linearize import FULL_STATES, discretize, linearize
-from spinlin.lqr import lqr_for_vehicle
-from spinlin.vehicle import dump_toml
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import FULL_STATES, discretize, linearize
+from spinlin.analysis.lqr import lqr_for_vehicle
+from spinlin.model.vehicle import dump_toml
 
 ATOL = 1e-12
 

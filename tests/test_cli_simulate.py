@@ -1,6 +1,6 @@
 """Tests of ``spinlin simulate`` (:func:`spinlin.cli.main`, in-process; every run <= 1 s simulated).
 
-The JSON summary must agree with a direct :func:`spinlin.simulation.simulate` call, ``--out``
+The JSON summary must agree with a direct :func:`spinlin.sim.simulation.simulate` call, ``--out``
 must hold ``SimResult.as_arrays()``, the ``--reference-code`` configuration must reproduce the
 reference CSV of SPEC §7, and bad input must exit with status 2 and one ``spinlin: error:`` line.
 """
@@ -16,14 +16,14 @@ import pytest
 from spinlin import cli
 
 from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
-from spinlin.attitude import middle_normal_vector
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.controllers import MNVController
-from spinlin.frames import to_cl
-from spinlin.hover import solve_hover
-from spinlin.rotations import quat_from_axis_angle
-from spinlin.reference import load_reference_csv
-from spinlin.simulation import simulate
+from spinlin.model.attitude import middle_normal_vector
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.sim.controllers import MNVController
+from spinlin.analysis.frames import to_cl
+from spinlin.analysis.hover import solve_hover
+from spinlin.model.rotations import quat_from_axis_angle
+from spinlin.data.reference import load_reference_csv
+from spinlin.sim.simulation import simulate
 
 
 

@@ -21,9 +21,9 @@ import pytest
 from spinlin import cli
 
 from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
-from spinlin.catalogue import monospinner
-from spinlin.saturation import NoiseModel, saturation_analysis
-from spinlin.sweep import load_results, point_rng, saturation_point
+from spinlin.model.catalogue import monospinner
+from spinlin.analysis.saturation import NoiseModel, saturation_analysis
+from spinlin.studies.sweep import load_results, point_rng, saturation_point
 
 
 
@@ -144,7 +144,7 @@ def test_sweep_montecarlo_repeat_and_progress(tmp_path, capsys):
 
 
 def test_sweep_vehicle_toml(tmp_path, capsys):
-    from spinlin.vehicle import dump_toml
+    from spinlin.model.vehicle import dump_toml
 
     path = tmp_path / "mine.toml"
     dump_toml(monospinner().replace(name="mine"), path)

@@ -34,12 +34,12 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from spinlin.catalogue import CATALOGUE, case1, case2, case3
-from spinlin.controllability import distance_to_uncontrollability, pbh, reduced_tests
+from spinlin.model.catalogue import CATALOGUE, case1, case2, case3
+from spinlin.analysis.controllability import distance_to_uncontrollability, pbh, reduced_tests
 from spinlin.errors import NoHoverSolution
-from spinlin.hover import solve_hover
-from spinlin.linearize import linearize
-from spinlin.vehicle import Vehicle
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import linearize
+from spinlin.model.vehicle import Vehicle
 
 TOL = 1e-9  # PBH relative rank tolerance (spinlin default, SPEC §4)
 HYP = settings(max_examples=200, derandomize=True, deadline=None, database=None,

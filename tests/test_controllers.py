@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from spinlin.attitude import goal_mnv, spin_drift_estimate
-from spinlin.controllers import DiscreteLQRKalman, LQRController, MNVController, thrust_vector_to_actuator
-from spinlin.controllers.lqr_control import measured_deviation
-from spinlin.estimation import kalman_gain, measured_states
-from spinlin.frames import from_cl, hover_state, to_cl
-from spinlin.lqr import lqr_for_vehicle
-from spinlin.simulation import ExitStatus, SensorModel, simulate
+from spinlin.model.attitude import goal_mnv, spin_drift_estimate
+from spinlin.sim.controllers import DiscreteLQRKalman, LQRController, MNVController, thrust_vector_to_actuator
+from spinlin.sim.controllers.lqr_control import measured_deviation
+from spinlin.analysis.estimation import kalman_gain, measured_states
+from spinlin.analysis.frames import from_cl, hover_state, to_cl
+from spinlin.analysis.lqr import lqr_for_vehicle
+from spinlin.sim.simulation import ExitStatus, SensorModel, simulate
 
 G = 9.81
 EZ = np.array([0.0, 0.0, 1.0])
@@ -392,9 +392,9 @@ def test_spin_error_beyond_90_deg_does_not_converge(bern, psi_deg):
 def test_grouped_discrete_lqr_kalman_equals_separate_controllers():
     """A design sweep flies G designs in one batch (Zhang2019 Sec. 5.2.2, (46)-(50)): the grouped
     controller gives exactly (0 difference) the trajectories of G separate DiscreteLQRKalman runs."""
-    from spinlin.controllers import GroupedDiscreteLQRKalman
-    from spinlin.design import design_vehicle
-    from spinlin.simulation import simulate
+    from spinlin.sim.controllers import GroupedDiscreteLQRKalman
+    from spinlin.model.design import design_vehicle
+    from spinlin.sim.simulation import simulate
 
     vs = [design_vehicle(-0.32, -0.03), design_vehicle(-0.25, 0.0)]
     ds = [lqr_for_vehicle(v, dt=1e-3) for v in vs]
@@ -413,8 +413,8 @@ def test_zyz_precession_is_inclination_azimuth(rng):
     """Bernardes2023 (89)/(91)/(93): for q = q_z(a) q_y(b) q_z(c) the body z-axis is
     n_E = (cos a sin b, sin a sin b, cos b), so precession theta_1 = a (the azimuth of (93);
     ERRATUM: (89) as printed returns c), nutation theta_2 = b, spin theta_s = a + c (1e-12)."""
-    from spinlin.attitude import zyz_angles
-    from spinlin.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+    from spinlin.model.attitude import zyz_angles
+    from spinlin.model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
 
     for _ in range(20):
         a, c = rng.uniform(-np.pi, np.pi, 2)

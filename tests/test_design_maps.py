@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from analysis_helpers import load_analysis
-from spinlin import design_maps as dm
-from spinlin.design import design_mass_properties, design_vehicle, load_design_geometry
-from spinlin.hover import solve_hover
-from spinlin.saturation import NoiseModel, saturation_analysis
-from spinlin.sweep import ProcessExecutor, SerialExecutor
+from spinlin.studies import design_maps as dm
+from spinlin.model.design import design_mass_properties, design_vehicle, load_design_geometry
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.saturation import NoiseModel, saturation_analysis
+from spinlin.studies.sweep import ProcessExecutor, SerialExecutor
 
 CHOSEN = (-0.32, -0.03)  # Zhang2019 Sec. 5.2.3
 
@@ -108,7 +108,7 @@ def test_continuation_grid_no_isolated_failures_and_no_zeros(band_grid):
 def test_continuation_repairs_branch_jumps(band_grid):
     """Without continuation the independent solves leave a line of high-thrust (f > f_max) points inside
     the region of the low-thrust branch; continuation brings them back (smooth thrust map)."""
-    from spinlin.batch import solve_hover_batch
+    from spinlin.analysis.batch.pipeline import solve_hover_batch
 
     hg = band_grid
     pts = [(-0.28, 0.15), (-0.30, 0.16)]

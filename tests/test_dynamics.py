@@ -1,14 +1,14 @@
-"""Tests of the nonlinear model spinlin.dynamics (SPEC §2; Zhang2019 (1)-(7), Bernardes2023 (44)-(50))."""
+"""Tests of the nonlinear model spinlin.model.dynamics (SPEC §2; Zhang2019 (1)-(7), Bernardes2023 (44)-(50))."""
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.dynamics import ModelParams, angular_momentum_E, kinetic_energy, state_derivative
-from spinlin.frames import hover_state, to_cl
-from spinlin.hover import solve_hover
-from spinlin.linearize import linearize
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.model.dynamics import ModelParams, angular_momentum_E, kinetic_energy, state_derivative
+from spinlin.analysis.frames import hover_state, to_cl
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import linearize
 
 ZERO_G = np.zeros(3)
 

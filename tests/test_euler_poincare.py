@@ -1,8 +1,8 @@
-"""Cross-check of the CoM model (spinlin.dynamics) against Bernardes2023's Euler–Poincaré model.
+"""Cross-check of the CoM model (spinlin.model.dynamics) against Bernardes2023's Euler–Poincaré model.
 
 The Euler–Poincaré (EP) equations (44)-(46) of Bernardes2023 are written about the
-main-body origin F_B (``spinlin.euler_poincare``) from the three-body data of Table 1;
-``spinlin.dynamics`` works about the total CoM from the CoM-form vehicle of SPEC §2.1.
+main-body origin F_B (``spinlin.model.euler_poincare``) from the three-body data of Table 1;
+``spinlin.model.dynamics`` works about the total CoM from the CoM-form vehicle of SPEC §2.1.
 For random states both must give the same CoM acceleration in E and the same angular
 acceleration.
 
@@ -23,10 +23,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from spinlin import euler_poincare as ep
-from spinlin.catalogue import BERNARDES2023_TABLE1, bernardes2023
-from spinlin.dynamics import ModelParams, state_derivative
-from spinlin.vehicle import GRAVITY
+from spinlin.model import euler_poincare as ep
+from spinlin.model.catalogue import BERNARDES2023_TABLE1, bernardes2023
+from spinlin.model.dynamics import ModelParams, state_derivative
+from spinlin.model.vehicle import GRAVITY
 
 N_STATES = 60
 G_E = np.array([0.0, 0.0, -9.81])
@@ -36,7 +36,7 @@ def _random_case(rng, mass):
     """Random state: attitude, body rates, CoM velocity, thrust 0.5-1.5 m g, alpha <= 30 deg, any beta."""
     quat_xyzw = rng.normal(size=4)
     quat_xyzw /= np.linalg.norm(quat_xyzw)
-    # scipy (scalar last) gives R_B^E independently of spinlin.rotations
+    # scipy (scalar last) gives R_B^E independently of spinlin.model.rotations
     R_EB = Rotation.from_quat(quat_xyzw).as_matrix()
     q_wxyz = np.r_[quat_xyzw[3], quat_xyzw[:3]]
     omega = rng.uniform(-8.0, 8.0, 3) + np.array([0.0, 0.0, rng.uniform(-30.0, 30.0)])

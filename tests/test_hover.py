@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from spinlin.catalogue import case1, case3, monospinner
+from spinlin.model.catalogue import case1, case3, monospinner
 from spinlin.errors import NoHoverSolution
-from spinlin.hover import solve_hover
+from spinlin.analysis.hover import solve_hover
 
 G = 9.81
 
@@ -16,7 +16,7 @@ G = 9.81
 def euler_residual(v, w):
     """d omega/dt at body rates ``w`` with the hover thrust (11), written here from Zhang2019 (2)-(7).
 
-    Independent of spinlin.dynamics / spinlin.hover.  Fixed axis (or alpha = 0) ``n_P = e_z``, gyro
+    Independent of spinlin.model.dynamics / spinlin.analysis.hover.  Fixed axis (or alpha = 0) ``n_P = e_z``, gyro
     "full": ``w_PE^B = (p, q, -sqrt(f/k_f))`` ("inertial", Zhang2019 (3)-(5)) or
     ``(p, q, r - sqrt(f/k_f))`` ("relative", Bernardes2023 (24)); ``I_P = diag(I_Pd, I_Pd, I_Pz)``;
     left side ``(I_B + I_P) w'`` (SPEC §2: ``I_P w'_PE ~ I_P w'``).

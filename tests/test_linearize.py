@@ -26,17 +26,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from spinlin.published import ZHANG2019_A_C, ZHANG2019_EIG
+from spinlin.data.published import ZHANG2019_A_C, ZHANG2019_EIG
 import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
 from scipy.optimize import linear_sum_assignment
 
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.dynamics import ModelParams, state_derivative
-from spinlin.frames import from_cl, hover_state, to_cl, wrap_angle
-from spinlin.hover import solve_hover
-from spinlin.linearize import cl_vector_field, discretize, linearize
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.model.dynamics import ModelParams, state_derivative
+from spinlin.analysis.frames import from_cl, hover_state, to_cl, wrap_angle
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import cl_vector_field, discretize, linearize
 
 G = 9.81  # SPEC §1: g^E = (0, 0, -9.81) m/s^2
 G_E = np.array([0.0, 0.0, -G])
@@ -44,13 +44,13 @@ G_E = np.array([0.0, 0.0, -G])
 
 # --------------------------------------------------------------------------- helpers (independent)
 def skew(a) -> np.ndarray:
-    """[a x] written out here (independent of spinlin.rotations.skew)."""
+    """[a x] written out here (independent of spinlin.model.rotations.skew)."""
     a = np.asarray(a, dtype=float)
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def euler_rhs(v, w_B: np.ndarray, F_B: np.ndarray) -> np.ndarray:
-    """d omega^B/dt from SPEC §2 / Zhang2019 (2), written independently of spinlin.dynamics.
+    """d omega^B/dt from SPEC §2 / Zhang2019 (2), written independently of spinlin.model.dynamics.
 
     ``(I_B + I_P(a)) w' = r_P x F + kappa F + tau_d - w x h``, ``h = I_B w + I_P w_PE``,
     ``I_P w_PE = I_Pd (1 - a a^T) w + I_Pz (w_PE . a) a`` (transverse propeller rates are the
@@ -348,7 +348,7 @@ SPEC_B_S = np.array([-9.130, -66.041, 3.153])
 SPEC_EIGS = np.array([0, 0, 25.66j, 25.66j, 25.66j, -25.66j, -25.66j, -25.66j,
                       -1.114 + 20.068j, -1.114 - 20.068j, -1.568, -13.333])
 
-#: Zhang2019 (56) and its printed eigenvalues (states (58)), typed once in spinlin.published.
+#: Zhang2019 (56) and its printed eigenvalues (states (58)), typed once in spinlin.data.published.
 PUBLISHED_56 = ZHANG2019_A_C
 PUBLISHED_EIGS = ZHANG2019_EIG
 

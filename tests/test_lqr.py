@@ -12,11 +12,11 @@ import pytest
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
-from spinlin.catalogue import bernardes2023, case2, monospinner
+from spinlin.model.catalogue import bernardes2023, case2, monospinner
 from spinlin.errors import NotStabilizableError
-from spinlin.hover import solve_hover
-from spinlin.linearize import discretize, linearize
-from spinlin.lqr import design_lqr, lqr_for_vehicle, zhang_costs
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import discretize, linearize
+from spinlin.analysis.lqr import design_lqr, lqr_for_vehicle, zhang_costs
 
 
 def zhang_Q_R(model):

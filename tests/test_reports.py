@@ -184,7 +184,7 @@ def test_only_plotting_imports_matplotlib():
 
     (A runtime check is not possible: python-control, used by linearize/controllability/lqr,
     imports matplotlib on its own.)  One exception: the user-facing ``cli.py`` may import
-    ``spinlin.plotting`` lazily *inside a function* (``spinlin simulate --figure``); a
+    ``spinlin.report.plotting`` lazily *inside a function* (``spinlin simulate --figure``); a
     module-level import there is still an offence, so ``import spinlin.cli`` stays free of it.
     """
     import ast

@@ -134,9 +134,9 @@ def test_sims_structure(sims_runs, mplcleanup):
 def test_spin_error_wrapper_matches_sensor_model():
     """The per-member spin-error wrapper equals SensorModel(spin_error=psi) for one member."""
     mod = _load("bernardes2023_simulations")
-    from spinlin.catalogue import bernardes2023
-    from spinlin.controllers import MNVController
-    from spinlin.simulation import SensorModel, simulate
+    from spinlin.model.catalogue import bernardes2023
+    from spinlin.sim.controllers import MNVController
+    from spinlin.sim.simulation import SensorModel, simulate
 
     v = bernardes2023()
     x0 = mod._state(np.array([math.cos(0.4), 0.0, math.sin(0.4), 0.0]), np.array([0.0, 0.0, 5.0]), v)
@@ -151,9 +151,9 @@ def test_spin_error_wrapper_matches_sensor_model():
 
 def test_stacked_controller_matches_separate_runs():
     mod = _load("bernardes2023_simulations")
-    from spinlin.catalogue import bernardes2023
-    from spinlin.controllers import MNVController
-    from spinlin.simulation import simulate
+    from spinlin.model.catalogue import bernardes2023
+    from spinlin.sim.controllers import MNVController
+    from spinlin.sim.simulation import simulate
 
     v = bernardes2023()
     x0 = mod._state(np.array([math.cos(0.3), math.sin(0.3), 0.0, 0.0]), np.zeros(3), v)

@@ -1,4 +1,4 @@
-"""Region of attraction of the saturated LQR loop (spinlin.roa, analyses/region_of_attraction.py).
+"""Region of attraction of the saturated LQR loop (spinlin.studies.roa, analyses/region_of_attraction.py).
 
 Closed-form checks of the LMI certificate (Hu & Lin (2001) Thm 7.1.2) on scalar and decoupled
 plants, invariance and the linear-region condition on the catalogue vehicles, the nonlinear radius
@@ -15,13 +15,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from analysis_helpers import load_analysis
-from spinlin import roa
-from spinlin.actuation import thrust_vector_to_actuator
-from spinlin.benchmark import settling_time
-from spinlin.catalogue import bernardes2023, monospinner
-from spinlin.lqr import lqr_for_vehicle
-from spinlin.rotations import quat_to_rotmat
-from spinlin.vehicle import GRAVITY
+from spinlin.studies import roa
+from spinlin.model.actuation import thrust_vector_to_actuator
+from spinlin.studies.benchmark import settling_time
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.analysis.lqr import lqr_for_vehicle
+from spinlin.model.rotations import quat_to_rotmat
+from spinlin.model.vehicle import GRAVITY
 
 
 

@@ -1,4 +1,4 @@
-"""spinlin.saturation: the covariance analysis of Zhang2019 Sec. 5.2.1, eq. (46)-(54).
+"""spinlin.analysis.saturation: the covariance analysis of Zhang2019 Sec. 5.2.1, eq. (46)-(54).
 
 Checks, with the tolerance of each and where it comes from:
 
@@ -7,7 +7,7 @@ Checks, with the tolerance of each and where it comes from:
     sample size by the exact variance of a sample covariance of a Gaussian AR process, see
     ``_expected_cov_error``), input variance vs (54b), saturation frequency vs the predicted
     probability within 4 standard errors (batch means over independent chains).  The same run
-    verifies the ERRATUM of (52) documented in :mod:`spinlin.saturation`: the printed
+    verifies the ERRATUM of (52) documented in :mod:`spinlin.analysis.saturation`: the printed
     ``B_d w_act[k-1]`` gives a covariance outside the acceptance bound; one step of the
     recursions reproduces the corrected ``K_f C_d B_d w_act`` exactly.
 (b) log-probabilities: SPEC §5 numbers (default noise: log10 P ~ -12.0; actuator sigma 0.2 N:
@@ -28,12 +28,12 @@ import pytest
 import scipy.integrate
 import scipy.special
 
-from spinlin.controllers import DiscreteLQRKalman, thrust_vector_to_actuator
-from spinlin.estimation import measured_states
-from spinlin.frames import hover_state
-from spinlin.lqr import lqr_for_vehicle
-from spinlin.saturation import NoiseModel, extended_system, log_quadform_tail_2d, saturation_analysis
-from spinlin.simulation import ActuatorModel, SensorModel, SimOptions, simulate
+from spinlin.sim.controllers import DiscreteLQRKalman, thrust_vector_to_actuator
+from spinlin.analysis.estimation import measured_states
+from spinlin.analysis.frames import hover_state
+from spinlin.analysis.lqr import lqr_for_vehicle
+from spinlin.analysis.saturation import NoiseModel, extended_system, log_quadform_tail_2d, saturation_analysis
+from spinlin.sim.simulation import ActuatorModel, SensorModel, SimOptions, simulate
 
 LOG10E = np.log10(np.e)
 
@@ -146,7 +146,7 @@ def test_zhang2019_covariance_54a_matches_recursions(mono_sat, recursions):
 def test_zhang2019_52_erratum_printed_form_does_not_match(mono_sat, recursions):
     """ERRATUM Zhang2019 (52): the printed ``B_d w_act[k-1]`` term of the estimate row is what the
     filter would give if it were fed ``u_true`` (it cannot know ``w_act``); with the commanded
-    input of (49) the term is ``K_f C_d B_d w_act[k-1]`` (:func:`spinlin.saturation.extended_system`).
+    input of (49) the term is ``K_f C_d B_d w_act[k-1]`` (:func:`spinlin.analysis.saturation.extended_system`).
     """
     r = mono_sat
     M = r.matrices
@@ -306,7 +306,7 @@ def swash_mc(bern, bern_hover):
 def test_swashplateless_nonlinear_limits_within_10_percent(swash_mc):
     """Monte Carlo of the non-linear maps (2e6 samples, sigma_act = 0.6 N, every part >= 4.9e-4):
     each part of saturation.py's approximation (sphere and cone curvature corrections,
-    :func:`spinlin.saturation.swashplate_corrections`) within 10 %, the union within 10 %.
+    :func:`spinlin.analysis.saturation.swashplate_corrections`) within 10 %, the union within 10 %.
     Observed ratios MC / predicted: rotor_low 0.925, rotor_high 1.013, alpha_max 0.995 (the
     first-order planar limits gave 0.59, 1.50, 5.7)."""
     r, nonlin = swash_mc
@@ -322,7 +322,7 @@ def test_swashplate_corrections_isotropic_closed_form():
     (1 + tan^2)^(-1/2) exp(-f^2 sin^2(a) / (2 s^2)) exactly (Gaussian integral), i.e. threshold
     t = f^2 sin^2(a) and factor cos(a); the sphere factors are (1 + d/b)^(-1) and (1 - d/b)^(-1)
     for lam1 = lam2 = var_par (1e-12)."""
-    from spinlin.saturation import swashplate_corrections
+    from spinlin.analysis.saturation import swashplate_corrections
 
     f, s2, a = 4.0, 0.3, np.radians(30.0)
     c_lo, c_hi, t, c_a = swashplate_corrections(f, s2, s2, s2, 2.5, 5.9, a)

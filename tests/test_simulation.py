@@ -19,16 +19,16 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from spinlin.attitude import goal_mnv
-from spinlin.catalogue import bernardes2023
-from spinlin.controllers import DiscreteLQRKalman, LQRController, MNVController
-from spinlin.frames import from_cl, hover_state
-from spinlin.linearize import discretize
-from spinlin.lqr import lqr_for_vehicle
-from spinlin.reference import load_reference_csv
-from spinlin.rotations import quat_from_axis_angle
-from spinlin.simulation import (ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate)
-from spinlin.perturb import perturb_vehicles
+from spinlin.model.attitude import goal_mnv
+from spinlin.model.catalogue import bernardes2023
+from spinlin.sim.controllers import DiscreteLQRKalman, LQRController, MNVController
+from spinlin.analysis.frames import from_cl, hover_state
+from spinlin.analysis.linearize import discretize
+from spinlin.analysis.lqr import lqr_for_vehicle
+from spinlin.data.reference import load_reference_csv
+from spinlin.model.rotations import quat_from_axis_angle
+from spinlin.sim.simulation import (ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate)
+from spinlin.studies.perturb import perturb_vehicles
 
 
 G = 9.81
@@ -397,7 +397,7 @@ def test_bernardes_simulation1_thesis_gains(bern):
 # ----------------------------------------------------------------------------------------------
 
 def test_kernel_equals_numpy_monospinner_noise(mono, mono_hover, mono_lqr):
-    """The compiled plant kernel integrates exactly spinlin.dynamics.state_derivative: with sensor noise,
+    """The compiled plant kernel integrates exactly spinlin.model.dynamics.state_derivative: with sensor noise,
     actuator noise, random torques/forces and an impulse (same seed), 1 s, 3 members: the two
     backends agree to 1e-10 (observed 2.5e-14)."""
     x0 = from_cl(mono_hover, np.r_[np.zeros(6), np.radians([5.0, -3.0, 0.0]), np.zeros(4)], 0.0)
@@ -542,7 +542,7 @@ def test_block_rng_members_independent_of_batch_composition(mono, mono_hover, mo
     """A sequence of generators gives each contiguous block its own stream (design sweeps, issue
     'every point has its own seed'): block 2 of a 3-block batch equals that block simulated alone
     (exactly, 0 difference), with sensor, actuator and disturbance noise on."""
-    from spinlin.simulation import BlockRNG
+    from spinlin.sim.simulation import BlockRNG
 
     sens = SensorModel(sigma_position=1e-3, sigma_attitude=0.01, sigma_rates=0.02, sigma_motor=0.01)
     kw = dict(sensor=sens, actuator=ActuatorModel(sigma=0.1), disturbances=Disturbances(torque_sigma=1e-3))

@@ -1,4 +1,4 @@
-"""Tests of the sweep runner (:mod:`spinlin.sweep`).
+"""Tests of the sweep runner (:mod:`spinlin.studies.sweep`).
 
 * bit-identical tables for the serial, process-pool (2 workers, two chunk sizes) and dask
   (``LocalCluster`` on loopback, 2 worker processes) executors;
@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spinlin import sweep as sw
-from spinlin.sweep import (DaskExecutor, ProcessExecutor, SerialExecutor, Sweep, decode, encode, grid_points,
+from spinlin.studies import sweep as sw
+from spinlin.studies.sweep import (DaskExecutor, ProcessExecutor, SerialExecutor, Sweep, decode, encode, grid_points,
                            load_results, montecarlo_point, point_rng, point_seed, run_sweep, saturation_point)
 
 TESTS_DIR = Path(__file__).resolve().parent
@@ -187,7 +187,7 @@ def test_dask_executor_unreachable():
 _CHILD = textwrap.dedent("""
     import importlib, sys
     sys.path.insert(0, {tests!r})
-    from spinlin.sweep import ProcessExecutor, Sweep, run_sweep
+    from spinlin.studies.sweep import ProcessExecutor, Sweep, run_sweep
     mod = importlib.import_module({module!r})
     if __name__ == "__main__":
         spec = Sweep("sleepy", mod.sleepy_point, mod.draw_points({n}), seed={seed})

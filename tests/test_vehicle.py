@@ -7,10 +7,10 @@ import warnings
 import numpy as np
 import pytest
 
-from spinlin.catalogue import (BERNARDES2023_TABLE1, CATALOGUE, bernardes2023, get_vehicle, monospinner,
+from spinlin.model.catalogue import (BERNARDES2023_TABLE1, CATALOGUE, bernardes2023, get_vehicle, monospinner,
                                three_body_to_com)
 from spinlin.errors import UnknownVehicleError, VehicleValidationError
-from spinlin.vehicle import FIELD_DOCS, FIELD_UNITS, Vehicle, dump_toml, load_toml, vehicle_from_dict, vehicle_to_dict
+from spinlin.model.vehicle import FIELD_DOCS, FIELD_UNITS, Vehicle, dump_toml, load_toml, vehicle_from_dict, vehicle_to_dict
 
 FIELDS = [f.name for f in dataclasses.fields(Vehicle)]
 NUMERIC = {"mass", "inertia", "r_P", "n_P", "I_Pd", "I_Pz", "k_f", "kappa", "K_d", "tau_mot", "f_min", "f_max",
@@ -249,8 +249,8 @@ def test_get_vehicle_catalogue_names():
 
 def test_hover_rotor_speed_balances_the_weight():
     """Bernardes2023 (79): k_f Omega_h^2 = m g."""
-    from spinlin.catalogue import bernardes2023, monospinner
-    from spinlin.vehicle import GRAVITY
+    from spinlin.model.catalogue import bernardes2023, monospinner
+    from spinlin.model.vehicle import GRAVITY
 
     for v in (bernardes2023(), monospinner()):
         assert v.k_f * v.hover_rotor_speed**2 == pytest.approx(v.mass * GRAVITY, rel=1e-14)

@@ -1,0 +1,290 @@
+"""PBH controllability / stabilisability with margins (SPEC §4; Zhang2019 Sec. 3.2).
+
+Decisions are made on a balanced copy of the pair: ``A_b = D^-1 A D`` (LAPACK
+``gebal`` through :func:`scipy.linalg.matrix_balance`), ``B_b = D^-1 B`` with each
+input column scaled to ``|A_b|``.  A diagonal rescaling of the states (m -> mm,
+rad -> deg) changes ``D`` but not the balanced pair, so verdicts do not depend on
+units.  For each eigenvalue (clusters of numerically repeated eigenvalues are
+merged) the PBH matrix ``[lambda I - A_b, B_b]`` is tested with
+``sigma_min / |[A_b B_b]|_2 <= tol``.
+
+The reduced tests ``U_0`` (37), ``U_i`` (38), ``U_s(lambda)`` (39) are built from the
+blocks of the reduced 11-state model.  Hand-written parts: the PBH loop and the
+reduced tests (no library provides them); ranks use numpy's SVD and the
+controllability matrix comes from ``control.ctrb``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from .linearize import LinearModel
+
+__all__ = ["Mode", "ControllabilityReport", "pbh", "reduced_tests", "distance_to_uncontrollability", "analyse"]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue of A with its PBH test.
+
+    Attributes
+    ----------
+    eigenvalue : complex
+        [1/s] (mean of a numerically repeated cluster).
+    multiplicity : int
+        Algebraic multiplicity (cluster size).
+    sigma_min : float
+        ``sigma_min([lambda I - A, B]) / |[A B]|`` on the balanced pair [-].
+    controllable : bool
+        ``sigma_min > tol``.
+    stable : bool
+        ``Re(lambda) < -stab_tol |A|``.
+    """
+
+    eigenvalue: complex
+    multiplicity: int
+    sigma_min: float
+    controllable: bool
+    stable: bool
+
+    def as_dict(self) -> dict:
+        return {"eigenvalue": [float(self.eigenvalue.real), float(self.eigenvalue.imag)],
+                "multiplicity": self.multiplicity, "sigma_min": float(self.sigma_min),
+                "controllable": bool(self.controllable), "stable": bool(self.stable)}
+
+
+@dataclass(frozen=True)
+class ControllabilityReport:
+    """PBH verdicts of a pair (A, B).
+
+    Attributes
+    ----------
+    modes : tuple of Mode
+    controllable, stabilizable : bool
+    margin : float
+        Smallest relative ``sigma_min`` over the unstable-or-marginal modes [-]
+        (``inf`` if there are none); compare with ``tol``.
+    margin_decades : float
+        ``log10(margin / tol)``: decades to the decision threshold (negative: below it).
+    tol : float
+        Relative rank tolerance used.
+    offending : tuple of complex
+        Uncontrollable modes with ``Re >= 0`` (why the pair is not stabilisable).
+    uncontrollable : tuple of complex
+        All uncontrollable modes.
+    ctrb_rank : int
+        Numerical rank of the controllability matrix of the balanced, time-scaled pair
+        (a cross-check; ill-conditioned for widely spread eigenvalues).
+    ctrb_singular_values : ndarray
+        Its singular values, relative to the largest.
+    """
+
+    modes: tuple[Mode, ...]
+    controllable: bool
+    stabilizable: bool
+    margin: float
+    margin_decades: float
+    tol: float
+    offending: tuple[complex, ...]
+    uncontrollable: tuple[complex, ...]
+    ctrb_rank: int
+    ctrb_singular_values: np.ndarray = field(repr=False)
+    n_states: int = 0
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict with ``controllable``, ``stabilizable``, ``margin``, ``modes``."""
+        return {
+            "controllable": bool(self.controllable),
+            "stabilizable": bool(self.stabilizable),
+            "margin": float(self.margin) if np.isfinite(self.margin) else None,
+            "margin_decades": float(self.margin_decades) if np.isfinite(self.margin_decades) else None,
+            "tol": self.tol,
+            "ctrb_rank": int(self.ctrb_rank),
+            "n_states": int(self.n_states),
+            "offending_modes": [[float(l.real), float(l.imag)] for l in self.offending],
+            "modes": [m.as_dict() for m in self.modes],
+        }
+
+
+def _balance(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    Ab = A * (scale[None, :] / scale[:, None])
+    Bb = B / scale[:, None]
+    nA = np.linalg.norm(Ab, 2)
+    nb = np.linalg.norm(Bb, axis=0)
+    if nA > 0:
+        Bb = Bb * np.where(nb > 0, nA / np.where(nb > 0, nb, 1.0), 1.0)
+    return Ab, Bb
+
+
+def _cluster(eigs: np.ndarray, tol: float) -> list[tuple[complex, int]]:
+    """Group eigenvalues closer than ``tol``; return (mean, count) pairs."""
+    left = list(eigs)
+    out = []
+    while left:
+        l0 = left.pop(0)
+        grp = [l0]
+        rest = []
+        for l in left:
+            (grp if abs(l - l0) <= tol else rest).append(l)
+        left = rest
+        out.append((complex(np.mean(grp)), len(grp)))
+    return out
+
+
+def _sigma_min(lam: complex, A: np.ndarray, B: np.ndarray) -> float:
+    n = A.shape[0]
+    M = np.hstack([lam * np.eye(n) - A, B.astype(complex)])
+    return float(np.linalg.svd(M, compute_uv=False)[-1])
+
+
+def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e-9,
+        cluster_tol: float = 1e-4, discrete: bool = False) -> ControllabilityReport:
+    """PBH test of every eigenvalue of ``A`` (Zhang2019 Sec. 3.2.1, Corollary 12.6.19 of its [33]).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        State matrix [1/s] (any consistent units).
+    B : ndarray, shape (n, m)
+        Input matrix.
+    tol : float
+        Relative tolerance on ``sigma_min([lambda I - A, B]) / |[A B]|_2`` [-].
+    stab_tol : float
+        A mode is stable if ``Re(lambda) < -stab_tol |A|_2`` [-].
+    cluster_tol : float
+        Eigenvalues closer than ``cluster_tol |A|_2`` are one repeated eigenvalue [-]
+        (a defective k-fold eigenvalue splits by ~eps^(1/k) |A|, 6e-6 for k = 3).
+    discrete : bool
+        Discrete-time pair: a mode is stable if ``|lambda| < 1 - stab_tol``.
+
+    Returns
+    -------
+    ControllabilityReport
+    """
+    import control  # deferred: python-control imports matplotlib at import time
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"pbh: A must be square, got shape {A.shape}")
+    if B.ndim == 1:
+        B = B[:, None]
+    if B.shape[0] != A.shape[0]:
+        raise ValueError(f"pbh: B has {B.shape[0]} rows, A has {A.shape[0]}")
+    Ab, Bb = _balance(A, B)
+    nA = np.linalg.norm(Ab, 2)
+    nAB = np.linalg.norm(np.hstack([Ab, Bb]), 2)
+    eigs = np.linalg.eigvals(Ab)
+    modes = []
+    for lam, mult in _cluster(eigs, cluster_tol * max(nA, 1e-300)):
+        if abs(lam.imag) <= cluster_tol * nA:
+            lam = complex(lam.real, 0.0)
+        s = _sigma_min(lam, Ab, Bb) / nAB
+        stable = abs(lam) < 1 - stab_tol if discrete else lam.real < -stab_tol * nA
+        modes.append(Mode(lam, mult, float(s), bool(s > tol), bool(stable)))
+    modes.sort(key=lambda m: (m.eigenvalue.real, m.eigenvalue.imag))
+    unc = tuple(m.eigenvalue for m in modes if not m.controllable)
+    off = tuple(m.eigenvalue for m in modes if not m.controllable and not m.stable)
+    marg = [m.sigma_min for m in modes if not m.stable]
+    margin = min(marg) if marg else np.inf
+    # controllability-matrix cross-check on the time-scaled balanced pair
+    C = np.asarray(control.ctrb(Ab / nA, Bb / nA)) if nA > 0 else np.asarray(Bb)
+    sv = np.linalg.svd(C, compute_uv=False)
+    sv_rel = sv / sv[0] if sv[0] > 0 else sv
+    rank = int(np.sum(sv_rel > max(C.shape) * np.finfo(float).eps))
+    return ControllabilityReport(
+        modes=tuple(modes), controllable=not unc, stabilizable=not off, margin=float(margin),
+        margin_decades=float(np.log10(margin / tol)) if np.isfinite(margin) and margin > 0 else (-np.inf if margin == 0 else np.inf),
+        tol=tol, offending=off, uncontrollable=unc, ctrb_rank=rank, ctrb_singular_values=sv_rel,
+        n_states=A.shape[0],
+    )
+
+
+def distance_to_uncontrollability(A: np.ndarray, B: np.ndarray) -> tuple[float, complex]:
+    """Distance to uncontrollability ``min_lambda sigma_min([lambda I - A, B])`` (Eising), balanced pair.
+
+    Minimised over the complex plane with Nelder-Mead from every eigenvalue of A
+    (a local search; the value is an upper bound on the true distance).
+
+    Returns
+    -------
+    distance : float
+        Relative to ``|[A_b B_b]|_2`` [-].
+    lam : complex
+        Minimiser [1/s].
+    """
+    Ab, Bb = _balance(np.asarray(A, float), np.atleast_2d(np.asarray(B, float).T).T)
+    nAB = np.linalg.norm(np.hstack([Ab, Bb]), 2)
+    best = (np.inf, 0j)
+    for lam0 in np.linalg.eigvals(Ab):
+        res = scipy.optimize.minimize(lambda z: _sigma_min(complex(z[0], z[1]), Ab, Bb), [lam0.real, lam0.imag],
+                                      method="Nelder-Mead", options={"xatol": 1e-8 * nAB, "fatol": 1e-14 * nAB})
+        if res.fun < best[0]:
+            best = (float(res.fun), complex(res.x[0], res.x[1]))
+    return best[0] / nAB, best[1]
+
+
+@dataclass(frozen=True)
+class ReducedTests:
+    """The reduced tests of Zhang2019 (37)-(39) for a single-input fixed-axis vehicle.
+
+    ``*_sigma`` are ``sigma_min / |U|_2`` (relative) of each matrix.
+    """
+
+    U0: np.ndarray
+    Ui: np.ndarray
+    det_U0: float
+    det_Ui: complex
+    U0_sigma: float
+    Ui_sigma: float
+    Us: tuple[tuple[complex, float], ...]  # (lambda of A_S, relative sigma_min of U_s(lambda))
+
+    def as_dict(self) -> dict:
+        return {"det_U0": self.det_U0, "det_Ui": [self.det_Ui.real, self.det_Ui.imag],
+                "U0_sigma": self.U0_sigma, "Ui_sigma": self.Ui_sigma,
+                "Us": [{"eigenvalue": [l.real, l.imag], "sigma_min": s} for l, s in self.Us]}
+
+
+def reduced_tests(model: LinearModel) -> ReducedTests:
+    """U_0 (37), U_i (38) and U_s(lambda) (39) from a linear model with input ``delta f_P``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Fixed-axis model without motor state (12- or 11-state).
+    """
+    if model.motor or model.B.shape[1] != 1:
+        raise ValueError("reduced_tests: needs a single-input model without motor state")
+    A_S, B_S = model.A_S, model.B_S
+    h = model.hover
+    m = model.vehicle.mass
+    wb = h.omega_bar
+    U0 = np.zeros((4, 4))
+    U0[:3, 0] = [h.v_C[1], 0.0, 0.0]
+    U0[:3, 1:] = -A_S.T
+    U0[3, 0] = h.n_P_C[2] / m
+    U0[3, 1:] = B_S
+    Ui = np.zeros((4, 4), dtype=complex)
+    Ui[:3, 0] = [1.0, -1j, 0.0]
+    Ui[:3, 1:] = 1j * wb * np.eye(3) - A_S.T
+    Ui[3, 1:] = B_S
+
+    def rel_sigma(M):
+        s = np.linalg.svd(M, compute_uv=False)
+        return float(s[-1] / s[0])
+
+    Us = []
+    for lam in np.linalg.eigvals(A_S):
+        M = np.hstack([lam * np.eye(3) - A_S, B_S[:, None]])
+        Us.append((complex(lam), rel_sigma(M)))
+    return ReducedTests(U0=U0, Ui=Ui, det_U0=float(np.linalg.det(U0)), det_Ui=complex(np.linalg.det(Ui)),
+                        U0_sigma=rel_sigma(U0), Ui_sigma=rel_sigma(Ui), Us=tuple(Us))
+
+
+def analyse(model: LinearModel, **kw) -> ControllabilityReport:
+    """:func:`pbh` of a :class:`~spinlin.analysis.linearize.LinearModel`."""
+    return pbh(model.A, model.B, **kw)

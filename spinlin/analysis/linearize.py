@@ -1,0 +1,252 @@
+"""Jacobian linearisation about the relaxed hover in the C/L frames (SPEC §1, §4).
+
+The nonlinear model is rewritten in the coordinates of Zhang2019 (32):
+``x = (s^C, v^C, phi, theta, psi, p, q, r)`` [+ ``f_P``], using (21), (23), (31)
+and (2), and differentiated exactly by the complex-step method (all perturbation
+directions evaluated in one vectorised call).  Inputs: ``delta f_P`` (fixed-axis,
+or ``f_com - f_bar`` with the motor state, (42)-(43)) or the three components of
+the thrust vector in C (swashplateless, SPEC §4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..model.dynamics import G_E, ModelParams, body_angular_acceleration
+from .hover import HoverSolution, solve_hover
+from ..model.rotations import rotmat_from_euler_xyz_passive
+from ..model.vehicle import Vehicle
+
+__all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "FULL_STATES", "state_index"]
+
+FULL_STATES = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "psi", "p", "q", "r")
+_UNITS = {"s": "m", "v": "m/s", "phi": "rad", "theta": "rad", "psi": "rad", "p": "rad/s",
+          "q": "rad/s", "r": "rad/s", "f_P": "N"}
+
+
+def _unit(name: str) -> str:
+    return _UNITS.get(name, _UNITS.get(name.split("_")[0], "N"))
+
+
+@dataclass(frozen=True, eq=False)
+class LinearModel:
+    """A linear model ``x' = A x + B u`` (or ``x[k+1] = A x[k] + B u[k]`` when ``dt`` is set).
+
+    Attributes
+    ----------
+    A, B : ndarray
+        System matrices (SI units of ``states`` / ``inputs``).
+    states, inputs : tuple of str
+        Names (order of Zhang2019 (32), (36), (58)).
+    state_units, input_units : tuple of str
+    dt : float or None
+        Sample time [s] for a discrete model.
+    hover : HoverSolution
+        The equilibrium linearised about.
+    vehicle : Vehicle
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_units: tuple[str, ...]
+    hover: HoverSolution
+    vehicle: Vehicle
+    dt: float | None = None
+    motor: bool = False
+    reduced: bool = False
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def index(self, name: str) -> int:
+        """Position of state ``name``."""
+        return self.states.index(name)
+
+    def block(self, rows, cols=None) -> np.ndarray:
+        """Sub-matrix of A by state names."""
+        cols = rows if cols is None else cols
+        return self.A[np.ix_([self.index(r) for r in rows], [self.index(c) for c in cols])]
+
+    @property
+    def A_S(self) -> np.ndarray:
+        """``A_S^C``: body-rate block of (34) [1/s]."""
+        return self.block(["p", "q", "r"])
+
+    @property
+    def B_S(self) -> np.ndarray:
+        """``B_S^C``: body-rate rows of the thrust input (fixed-axis, without motor state)."""
+        if self.motor:
+            return self.A[np.ix_([self.index(n) for n in "pqr"], [self.index("f_P")])][:, 0]
+        return self.B[[self.index(n) for n in "pqr"], 0]
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict ``{"states", "inputs", "A", "B", ...}``."""
+        d = {"states": list(self.states), "inputs": list(self.inputs), "A": self.A.tolist(), "B": self.B.tolist(),
+             "state_units": list(self.state_units), "input_units": list(self.input_units)}
+        if self.dt is not None:
+            d["dt"] = self.dt
+        return d
+
+
+def state_index(names) -> list[int]:
+    """Indices into :data:`FULL_STATES` (plus ``f_P`` = 12)."""
+    full = FULL_STATES + ("f_P",)
+    return [full.index(n) for n in names]
+
+
+def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, motor: bool = False) -> np.ndarray:
+    """Nonlinear dynamics in the C/L coordinates of Zhang2019 (32) as deviations from hover.
+
+    Parameters
+    ----------
+    params : ModelParams
+        Vehicle parameters (may carry a batch shape that broadcasts with ``x``).
+    hover : HoverSolution or HoverArrays
+        Equilibrium; its arrays (``R_CB``, ``s_C``, ``v_C``, ``omega_bar``, ``thrust``,
+        ``n_P_C``) may carry a batch shape that broadcasts with ``x[..., :]``.
+    x : ndarray, shape (..., 12) or (..., 13) with ``motor``
+        Deviation ``(delta s^C [m], delta v^C [m/s], delta phi, theta, psi [rad], delta p, q, r [rad/s]
+        [, delta f_P [N]])``.
+    u : ndarray, shape (..., 1) or (..., 3)
+        ``delta f_P`` / ``f_com - f_bar`` [N] (fixed-axis) or ``delta F^C`` [N] (swashplateless).
+    motor : bool
+        Include the motor-force state (42).
+
+    Returns
+    -------
+    ndarray
+        ``dx/dt`` in the same coordinates (complex-safe; used for exact Jacobians).
+
+    Notes
+    -----
+    (21) ``s' = v - w x s``; (23) ``v' = F^C/m + R^CL g^E - w x v`` (``R^LE g^E = g^E``);
+    (31) Euler rates ``= W(phi, theta) (w - R^CL (0, 0, omega_bar))``; (2) for ``w'``.
+    """
+    R_CB = np.asarray(hover.R_CB)
+    wbar = np.asarray(hover.omega_bar, dtype=float)
+    fbar = np.asarray(hover.thrust, dtype=float)
+    s = x[..., 0:3] + hover.s_C
+    v = x[..., 3:6] + hover.v_C
+    phi, th, psi = x[..., 6], x[..., 7], x[..., 8]
+    w_C = x[..., 9:12] + wbar[..., None] * np.array([0.0, 0.0, 1.0])
+    R_CL = rotmat_from_euler_xyz_passive(phi, th, psi)
+    w_B = np.einsum("...ji,...j->...i", R_CB, w_C)
+    if params.kind == "fixed-axis":
+        if motor:
+            f = x[..., 12] + fbar
+            f_com = u[..., 0] + fbar
+        else:
+            f = u[..., 0] + fbar
+        a_B = np.broadcast_to(params.n_P, w_B.shape)
+    else:
+        if motor:
+            raise ValueError("motor-augmented model is defined for fixed-axis vehicles only")
+        F_C = u + fbar[..., None] * hover.n_P_C
+        F_B = np.einsum("...ji,...j->...i", R_CB, F_C)
+        f = np.sqrt(np.sum(F_B * F_B, axis=-1))
+        a_B = F_B / f[..., None]
+    wdot_B = body_angular_acceleration(params, w_B, f, a_B)
+    wdot_C = np.einsum("...ij,...j->...i", R_CB, wdot_B)
+    F_C_act = np.einsum("...ij,...j->...i", R_CB, f[..., None] * a_B)
+    sdot = v - np.cross(w_C, s)
+    g_C = np.einsum("...ij,j->...i", R_CL, G_E)
+    vdot = F_C_act / params.mass[..., None] + g_C - np.cross(w_C, v)
+    w_CL = w_C - wbar[..., None] * R_CL[..., :, 2]
+    sp, cp, tt, ct = np.sin(phi), np.cos(phi), np.tan(th), np.cos(th)
+    phidot = w_CL[..., 0] + sp * tt * w_CL[..., 1] + cp * tt * w_CL[..., 2]
+    thdot = cp * w_CL[..., 1] - sp * w_CL[..., 2]
+    psidot = (sp * w_CL[..., 1] + cp * w_CL[..., 2]) / ct
+    parts = [sdot, vdot, np.stack([phidot, thdot, psidot], axis=-1), wdot_C]
+    if motor:
+        parts.append(((f_com - f) / params.tau_mot)[..., None])
+    return np.concatenate(parts, axis=-1)
+
+
+def linearize(
+    vehicle: Vehicle,
+    hover: HoverSolution | None = None,
+    *,
+    reduced: bool = False,
+    motor: bool = False,
+    h: float = 1e-30,
+) -> LinearModel:
+    """Exact Jacobian linearisation about the relaxed hover (Zhang2019 (33)-(34), (36), (43)).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    hover : HoverSolution, optional
+        Solved with :func:`spinlin.analysis.hover.solve_hover` when omitted.
+    reduced : bool
+        Remove the yaw state ``psi`` (Zhang2019 (36)): 11 states (12 with ``motor``).
+    motor : bool
+        Append the motor-force state and use ``u = f_com - f_bar`` (Zhang2019 (42)-(43), (58)).
+        Requires a fixed-axis vehicle with ``tau_mot > 0``.
+    h : float
+        Complex-step size [-].
+
+    Returns
+    -------
+    LinearModel
+
+    Raises
+    ------
+    ValueError
+        For ``motor=True`` on a vehicle without motor lag or with a thrust vector input.
+    """
+    if motor and vehicle.kind != "fixed-axis":
+        raise ValueError(f"vehicle {vehicle.name!r}: motor-augmented model needs a fixed-axis vehicle (kind={vehicle.kind!r})")
+    if motor and vehicle.tau_mot <= 0:
+        raise ValueError(f"vehicle {vehicle.name!r}: motor-augmented model needs tau_mot > 0 (tau_mot={vehicle.tau_mot})")
+    if hover is None:
+        hover = solve_hover(vehicle)
+    params = ModelParams.from_vehicle(vehicle)
+    n = 13 if motor else 12
+    m = vehicle.n_inputs
+    E = np.eye(n + m) * (1j * h)
+    x = E[:, :n]
+    u = E[:, n:]
+    d = cl_vector_field(params, hover, x, u, motor=motor)  # (n+m, n)
+    J = d.imag.T / h
+    A, B = J[:, :n], J[:, n:]
+    names = FULL_STATES + (("f_P",) if motor else ())
+    if reduced:
+        keep = [i for i, nm in enumerate(names) if nm != "psi"]
+        A = A[np.ix_(keep, keep)]
+        B = B[keep]
+        names = tuple(names[i] for i in keep)
+    if vehicle.kind == "fixed-axis":
+        inputs = ("f_com",) if motor else ("f_P",)
+    else:
+        inputs = ("F_x^C", "F_y^C", "F_z^C")
+    return LinearModel(
+        A=A, B=B, states=tuple(names), inputs=inputs, state_units=tuple(_unit(s) for s in names),
+        input_units=("N",) * m, hover=hover, vehicle=vehicle, motor=motor, reduced=reduced,
+    )
+
+
+def discretize(model: LinearModel, dt: float) -> LinearModel:
+    """Zero-order-hold discretisation (Zhang2019 (46)) with ``control.sample_system``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Continuous model.
+    dt : float
+        Sample time [s] (> 0).
+    """
+    import control  # deferred: python-control imports matplotlib at import time
+    if not (dt > 0):
+        raise ValueError(f"discretize: dt = {dt!r} must be > 0 s")
+    if model.dt is not None:
+        raise ValueError("discretize: model is already discrete")
+    sysc = control.ss(model.A, model.B, np.eye(model.n_states), 0)
+    sysd = control.sample_system(sysc, dt, method="zoh")
+    return replace(model, A=np.asarray(sysd.A), B=np.asarray(sysd.B), dt=float(dt))

@@ -1,0 +1,140 @@
+"""LQR synthesis on the reduced (motor-augmented) model (Zhang2019 Sec. 4, (42)-(46)).
+
+Continuous ``control.lqr`` and discrete ``control.dlqr`` (ZOH at 1 kHz by default);
+both refuse a pair that is not stabilisable, naming the offending modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controllability import pbh
+from ..errors import NotStabilizableError
+from .hover import HoverSolution, solve_hover
+from .linearize import LinearModel, discretize, linearize
+from ..model.vehicle import Vehicle
+
+__all__ = ["LQRDesign", "zhang_costs", "design_lqr", "lqr_for_vehicle", "design_model"]
+
+
+@dataclass(frozen=True, eq=False)
+class LQRDesign:
+    """An LQR gain ``u = -K x`` and its closed loop.
+
+    Attributes
+    ----------
+    K : ndarray, shape (m, n)
+        Gain [input units / state units].
+    S : ndarray, shape (n, n)
+        Riccati solution.
+    closed_loop_eigenvalues : ndarray
+        Of ``A - B K`` [1/s] (continuous) or of ``A_d - B_d K`` [-] (discrete).
+    Q, R : ndarray
+        Weights.
+    model : LinearModel
+        The model designed on (discrete when ``model.dt`` is set).
+    """
+
+    K: np.ndarray
+    S: np.ndarray
+    closed_loop_eigenvalues: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    model: LinearModel
+
+    @property
+    def dt(self) -> float | None:
+        return self.model.dt
+
+    @property
+    def continuous_equivalent_eigenvalues(self) -> np.ndarray:
+        """``log(z)/dt`` for a discrete design, else the eigenvalues themselves [1/s]."""
+        if self.model.dt is None:
+            return self.closed_loop_eigenvalues
+        return np.log(self.closed_loop_eigenvalues.astype(complex)) / self.model.dt
+
+    def as_dict(self) -> dict:
+        ev = self.closed_loop_eigenvalues
+        d = {"K": self.K.tolist(), "closed_loop_eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
+             "states": list(self.model.states), "inputs": list(self.model.inputs)}
+        if self.model.dt is not None:
+            d["dt"] = self.model.dt
+        return d
+
+
+def zhang_costs(model: LinearModel, position: float = 1.0, roll_pitch: float = 10.0,
+                input_weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Weights of Zhang2019 Sec. 4: positions 1, roll and pitch 10, input 1, others 0.
+
+    Returns
+    -------
+    Q : ndarray, shape (n, n)
+    R : ndarray, shape (m, m)
+    """
+    q = np.zeros(model.n_states)
+    for name in ("s_x", "s_y", "s_z"):
+        q[model.index(name)] = position
+    for name in ("phi", "theta"):
+        q[model.index(name)] = roll_pitch
+    return np.diag(q), input_weight * np.eye(model.B.shape[1])
+
+
+def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | None = None) -> LQRDesign:
+    """LQR for a continuous or discrete :class:`LinearModel` via python-control.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Continuous (``dt is None``: ``control.lqr``) or discrete (``control.dlqr``).
+    Q, R : ndarray, optional
+        Weights; default :func:`zhang_costs`.
+
+    Raises
+    ------
+    NotStabilizableError
+        If the pair has uncontrollable modes with Re >= 0 (|z| >= 1 when discrete).
+    """
+    import control  # deferred: python-control imports matplotlib at import time
+    if Q is None or R is None:
+        Q0, R0 = zhang_costs(model)
+        Q = Q0 if Q is None else Q
+        R = R0 if R is None else R
+    if model.dt is None:
+        rep = pbh(model.A, model.B)
+        if not rep.stabilizable:
+            raise NotStabilizableError(rep.offending, what=f"{model.vehicle.name} ({model.n_states}-state)")
+        K, S, E = control.lqr(model.A, model.B, Q, R)
+    else:
+        rep = pbh(model.A, model.B, discrete=True)
+        if not rep.stabilizable:
+            raise NotStabilizableError(rep.offending, what=f"{model.vehicle.name} (discrete, dt={model.dt} s)")
+        K, S, E = control.dlqr(model.A, model.B, Q, R)
+    return LQRDesign(K=np.asarray(K), S=np.asarray(S), closed_loop_eigenvalues=np.asarray(E), Q=Q, R=R, model=model)
+
+
+def design_model(vehicle: Vehicle, hover: HoverSolution | None = None) -> LinearModel:
+    """The model the LQR is designed on: reduced + motor state for a fixed-axis vehicle with
+    ``tau_mot > 0`` (Zhang2019 (43)), otherwise the reduced 11-state model."""
+    hover = solve_hover(vehicle) if hover is None else hover
+    motor = vehicle.kind == "fixed-axis" and vehicle.tau_mot > 0
+    return linearize(vehicle, hover, reduced=True, motor=motor)
+
+
+def lqr_for_vehicle(vehicle: Vehicle, dt: float | None = None, hover: HoverSolution | None = None,
+                    Q: np.ndarray | None = None, R: np.ndarray | None = None) -> LQRDesign:
+    """Hover -> linearise (:func:`design_model`) -> [ZOH at ``dt``] -> LQR.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    dt : float, optional
+        Sample time [s] for a discrete design (Zhang2019 uses 1e-3 s, (46)).
+    hover : HoverSolution, optional
+    Q, R : ndarray, optional
+    """
+    model = design_model(vehicle, hover)
+    if dt is not None:
+        model = discretize(model, dt)
+    return design_lqr(model, Q, R)

@@ -1,0 +1,337 @@
+"""Input-saturation probability from the Lyapunov covariance analysis (Zhang2019 Sec. 5.2.1, (46)-(54)).
+
+Pipeline: hover -> reduced (motor-augmented) model -> ZOH at ``dt`` (46) -> discrete LQR ->
+steady-state Kalman filter (47)-(49) -> extended closed loop (51)-(53) -> discrete
+Lyapunov equation (54a) (``control.dlyap``) -> input covariance (54b) -> Gaussian tail
+probability per time step of leaving the actuator limits, kept as log-probabilities
+(``scipy.special.log_ndtr``) so that values of 1e-12 and far below never underflow.
+
+Extended system.  With ``u[k] = -K x_hat[k]`` (commanded), ``u_true = u + w_act`` (50),
+measurement ``z[k] = C x[k] + w_meas[k]`` (47) and the filter (49), the state
+``x_ext[k] = (x[k], x_hat[k])`` and noise ``w_ext[k] = (w_meas[k+1], w_act[k])`` obey::
+
+    x[k+1]     = A x[k] - B K x_hat[k] + B w_act[k]                                   (51)
+    x_hat[k+1] = K_f C A x[k] + ((I - K_f C) A - B K) x_hat[k] + K_f C B w_act[k] + K_f w_meas[k+1]
+
+ERRATUM: Zhang2019 (52) writes the actuator-noise term of the estimate as ``B_d w_act[k-1]``;
+substituting (51) into (47) and (49) gives ``K_f C_d B_d w_act[k-1]`` (the estimator sees
+the actuator noise only through the measurement).  The Monte Carlo test simulates the
+recursions (46)-(50) directly and confirms the corrected form.
+
+Swashplateless vehicles (input: thrust vector in C).  The limits are non-linear in
+``u = (u_par, u_perp)`` (components along and across the hover thrust direction): the
+rotor-speed band bounds ``|F| = sqrt((f_bar + u_par)^2 + |u_perp|^2)`` to
+``[k_f (lo Omega_h)^2, k_f (hi Omega_h)^2]`` (spheres) and ``alpha > alpha_max`` is the cone
+``|u_perp| > tan(alpha_max) (f_bar + u_par)``.  Approximation (:func:`swashplate_corrections`):
+``u_par`` and ``u_perp`` are treated as independent (their covariance vanishes at the
+upright hover by symmetry); the sphere is expanded to first order in ``|u_perp|^2`` about the
+nearest point on the axis, ``sqrt(b^2 - s) ~ b - s/(2b)``, and the Gaussian average over
+``s = |u_perp|^2`` done exactly, giving the axial Gaussian tail times
+``prod_i (1 +- lam_i d / (b sigma_par^2))^(-1/2)``; for the cone the average over ``u_par``
+is done by Laplace's method (exact when ``u_perp`` is isotropic), which moves the threshold
+from ``f_bar tan(alpha_max)`` to ``f_bar tan(alpha_max) / sqrt(1 + tan^2 sigma_par^2 / lam_1)``
+(``f_bar sin(alpha_max)`` when isotropic) times ``(1 + tan^2 sigma_par^2 / lam_1)^(-1/2)``.
+The 2-D tail of ``u_perp`` (a generalised chi-square) is integrated exactly in one dimension.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.integrate
+import scipy.special
+
+from .estimation import kalman_gain, measured_states
+from .hover import HoverSolution, solve_hover
+from .linearize import discretize
+from .lqr import design_lqr, design_model
+from ..model.vehicle import Vehicle
+
+__all__ = ["NoiseModel", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",
+           "log_quadform_tail_2d", "swashplate_corrections"]
+
+LOG10E = np.log10(np.e)
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Noise standard deviations of SPEC §5 (the paper's measured values are unpublished).
+
+    Parameters
+    ----------
+    sigma_position : float
+        [m] (default 1 mm).
+    sigma_attitude : float
+        Roll/pitch [rad] (default 0.5 deg).
+    sigma_rates : float
+        Body rates [rad/s] (default 0.02).
+    sigma_motor : float
+        Motor force [N] (default 0.01).
+    sigma_actuator : float
+        Actuator noise [N] (default 0.1), Zhang2019 (50).
+    """
+
+    sigma_position: float = 1e-3
+    sigma_attitude: float = float(np.radians(0.5))
+    sigma_rates: float = 0.02
+    sigma_motor: float = 0.01
+    sigma_actuator: float = 0.1
+
+    def __post_init__(self):
+        for k in ("sigma_position", "sigma_attitude", "sigma_rates", "sigma_motor", "sigma_actuator"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"NoiseModel.{k} = {v!r} must be a finite number > 0")
+
+    def sigma_of(self, state: str) -> float:
+        """Measurement sigma of a state name (units of the state)."""
+        if state.startswith("s_"):
+            return self.sigma_position
+        if state in ("phi", "theta", "psi"):
+            return self.sigma_attitude
+        if state in ("p", "q", "r"):
+            return self.sigma_rates
+        if state == "f_P":
+            return self.sigma_motor
+        raise ValueError(f"NoiseModel: no measurement noise for state {state!r}")
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in ("sigma_position", "sigma_attitude", "sigma_rates", "sigma_motor",
+                                              "sigma_actuator")}
+
+
+def extended_system(A: np.ndarray, B: np.ndarray, K: np.ndarray, K_f: np.ndarray, C: np.ndarray):
+    """Matrices of (53): ``x_ext[k+1] = A_e x_ext[k] + B_e w_ext[k]``, ``u_true = C_e x_ext + D_e w_ext``.
+
+    Noise order ``w_ext = (w_meas (p), w_act (m))``.
+
+    Returns
+    -------
+    A_e (2n, 2n), B_e (2n, p + m), C_e (m, 2n), D_e (m, p + m)
+    """
+    n, m = B.shape
+    p = C.shape[0]
+    I = np.eye(n)
+    A_e = np.block([[A, -B @ K], [K_f @ C @ A, (I - K_f @ C) @ A - B @ K]])
+    B_e = np.block([[np.zeros((n, p)), B], [K_f, K_f @ C @ B]])
+    C_e = np.hstack([np.zeros((m, n)), -K])
+    D_e = np.hstack([np.zeros((m, p)), np.eye(m)])
+    return A_e, B_e, C_e, D_e
+
+
+def log_gaussian_tails(mean: float, sigma: float, lo: float, hi: float) -> tuple[float, float, float]:
+    """Natural logs of ``P(X < lo)``, ``P(X > hi)`` and their sum for ``X ~ N(mean, sigma^2)``.
+
+    Uses ``log_ndtr`` so that tails far below 1e-300 stay finite.
+    """
+    if not sigma > 0:
+        raise ValueError(f"log_gaussian_tails: sigma = {sigma!r} must be > 0")
+    l_lo = float(scipy.special.log_ndtr((lo - mean) / sigma)) if np.isfinite(lo) else -np.inf
+    l_hi = float(scipy.special.log_ndtr((mean - hi) / sigma)) if np.isfinite(hi) else -np.inf
+    return l_lo, l_hi, float(np.logaddexp(l_lo, l_hi))
+
+
+def log_quadform_tail_2d(lam1: float, lam2: float, t: float) -> float:
+    """``log P(lam1 z1^2 + lam2 z2^2 > t)`` for independent standard normals (``lam1 >= lam2 >= 0``).
+
+    The dominant factor ``exp(-t / (2 lam1))`` is taken out analytically and the rest
+    integrated over ``z2`` with ``erfcx`` (no underflow).
+    """
+    lam1, lam2 = max(lam1, lam2), min(lam1, lam2)
+    if not lam1 > 0:
+        raise ValueError("log_quadform_tail_2d: need a positive variance")
+    if t <= 0:
+        return 0.0
+    if lam2 <= 1e-300:
+        return float(np.log(scipy.special.erfc(np.sqrt(t / (2 * lam1)))) if t / (2 * lam1) < 700
+                     else np.log(scipy.special.erfcx(np.sqrt(t / (2 * lam1)))) - t / (2 * lam1))
+    zmax = np.sqrt(t / lam2)
+
+    def g(z2):  # integrand times exp(t/(2 lam1)), for |z2| < zmax
+        y = (t - lam2 * z2 * z2) / (2 * lam1)
+        return np.exp(-0.5 * z2 * z2 * (1 - lam2 / lam1)) * scipy.special.erfcx(np.sqrt(max(y, 0.0))) / np.sqrt(2 * np.pi)
+
+    # the integrand is a Gaussian of width 1/sqrt(1 - lam2/lam1) in z2 (times a slowly varying
+    # erfcx): integrate over at most 40 widths so that quad cannot miss the peak at 0
+    width = 1.0 / np.sqrt(max(1.0 - lam2 / lam1, 1e-300))
+    zlim = min(zmax, 40.0 * width)
+    inner, _ = scipy.integrate.quad(g, -zlim, zlim, points=[0.0], epsabs=0.0, epsrel=1e-11, limit=200)
+    log_inner = np.log(inner) - t / (2 * lam1)
+    # |z2| > zmax: P = erfc(zmax / sqrt 2)
+    x = zmax / np.sqrt(2)
+    log_outer = np.log(scipy.special.erfcx(x)) - x * x
+    return float(np.logaddexp(log_inner, log_outer))
+
+
+def swashplate_corrections(f_bar, var_par, lam1, lam2, lo_f, hi_f, alpha_max):
+    """Curvature corrections of the swashplate limits (see the module docstring); elementwise.
+
+    Parameters
+    ----------
+    f_bar : array_like
+        Hover thrust [N].
+    var_par : array_like
+        Variance of the true input along the hover thrust [N^2].
+    lam1, lam2 : array_like
+        Eigenvalues (``lam1 >= lam2 >= 0``) of the across-thrust covariance [N^2].
+    lo_f, hi_f : array_like
+        Thrust-magnitude band [N].
+    alpha_max : array_like
+        [rad].
+
+    Returns
+    -------
+    corr_low, corr_high : ndarray
+        Natural-log factors added to the axial Gaussian tails below ``lo_f`` / above ``hi_f``
+        (``-inf`` for the upper one when the expansion breaks down, i.e. no finite bound).
+    t_alpha : ndarray
+        Threshold ``t`` for the 2-D tail ``P(lam1 z1^2 + lam2 z2^2 > t)`` of the cone [N^2].
+    corr_alpha : ndarray
+        Natural-log factor added to that tail.
+    """
+    f_bar, var_par, lam1, lam2, lo_f, hi_f, alpha_max = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (f_bar, var_par, lam1, lam2, lo_f, hi_f, alpha_max)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d_lo = f_bar - lo_f
+        d_hi = hi_f - f_bar
+        c_lo = d_lo / (lo_f * var_par)
+        c_hi = d_hi / (hi_f * var_par)
+        corr_low = -0.5 * (np.log1p(lam1 * c_lo) + np.log1p(lam2 * c_lo))
+        a1, a2 = 1.0 - lam1 * c_hi, 1.0 - lam2 * c_hi
+        corr_high = np.where((a1 > 0) & (a2 > 0), -0.5 * (np.log(np.abs(a1)) + np.log(np.abs(a2))), np.inf)
+        T2 = np.tan(alpha_max) ** 2
+        g = 1.0 + T2 * var_par / lam1
+        t_alpha = T2 * f_bar**2 / g
+        corr_alpha = -0.5 * np.log(g)
+    return corr_low, corr_high, t_alpha, corr_alpha
+
+
+@dataclass(frozen=True, eq=False)
+class SaturationResult:
+    """Covariance analysis of one design (Zhang2019 (54)).
+
+    Attributes
+    ----------
+    P_ext : ndarray (2n, 2n)
+        Steady-state covariance of ``(x, x_hat)``, (54a).
+    P_u : ndarray (m, m)
+        Covariance of the true input, (54b) [N^2].
+    sigma_u : ndarray (m,)
+        Its standard deviations [N].
+    log_p : float
+        Natural log of the per-step probability of saturating any limit.
+    log_p_parts : dict
+        Per limit (``'f_min'``, ``'f_max'`` or ``'rotor_low'``, ``'rotor_high'``, ``'alpha_max'``).
+    thrust : float
+        Mean thrust ``f_bar`` [N].
+    """
+
+    vehicle_name: str
+    dt: float
+    noise: NoiseModel
+    K: np.ndarray
+    K_f: np.ndarray
+    P_ext: np.ndarray
+    P_u: np.ndarray
+    sigma_u: np.ndarray
+    thrust: float
+    log_p: float
+    log_p_parts: dict
+    limits: dict
+    closed_loop_spectral_radius: float
+    matrices: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def log10_p(self) -> float:
+        """``log10`` of the per-step saturation probability."""
+        return self.log_p * LOG10E
+
+    @property
+    def probability(self) -> float:
+        """Per-step probability (may underflow to 0 below ~1e-308; use ``log_p``)."""
+        return float(np.exp(self.log_p))
+
+    def as_dict(self) -> dict:
+        return {"vehicle": self.vehicle_name, "dt": self.dt, "noise": self.noise.as_dict(),
+                "sigma_u": self.sigma_u.tolist(), "P_u": self.P_u.tolist(), "thrust": self.thrust,
+                "log_p": self.log_p, "log10_p": self.log10_p,
+                "log10_p_parts": {k: v * LOG10E for k, v in self.log_p_parts.items()},
+                "limits": self.limits, "closed_loop_spectral_radius": self.closed_loop_spectral_radius}
+
+
+def saturation_analysis(
+    vehicle: Vehicle,
+    noise: NoiseModel = NoiseModel(),
+    dt: float = 1e-3,
+    *,
+    hover: HoverSolution | None = None,
+    Q: np.ndarray | None = None,
+    R: np.ndarray | None = None,
+) -> SaturationResult:
+    """Per-step saturation probability of the discrete LQR + Kalman loop (Zhang2019 Sec. 5.2.1).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    noise : NoiseModel
+        Measurement and actuator noise (SPEC §5 defaults).
+    dt : float
+        Sample time [s] (1 kHz in Zhang2019).
+    hover : HoverSolution, optional
+    Q, R : ndarray, optional
+        LQR weights (default Zhang2019 Sec. 4).
+
+    Returns
+    -------
+    SaturationResult
+
+    Raises
+    ------
+    NoHoverSolution, NotStabilizableError
+        From the pipeline.
+    """
+    import control  # deferred: python-control imports matplotlib at import time
+
+    hover = solve_hover(vehicle) if hover is None else hover
+    model_d = discretize(design_model(vehicle, hover), dt)
+    design = design_lqr(model_d, Q, R)
+    meas = measured_states(model_d)
+    sig = np.array([noise.sigma_of(s) for s in meas])
+    K_f, C, _ = kalman_gain(model_d, sig, noise.sigma_actuator, meas)
+    A_e, B_e, C_e, D_e = extended_system(model_d.A, model_d.B, design.K, K_f, C)
+    m = model_d.B.shape[1]
+    W = np.diag(np.concatenate([sig**2, np.full(m, noise.sigma_actuator**2)]))
+    rho = float(np.max(np.abs(np.linalg.eigvals(A_e))))
+    P_ext = np.asarray(control.dlyap(A_e, B_e @ W @ B_e.T))  # (54a): A P A^T - P + B W B^T = 0
+    P_ext = 0.5 * (P_ext + P_ext.T)
+    P_u = C_e @ P_ext @ C_e.T + D_e @ W @ D_e.T  # (54b)
+    sigma_u = np.sqrt(np.diag(P_u))
+    f_bar = hover.thrust
+    if vehicle.kind == "fixed-axis":
+        l_lo, l_hi, l_tot = log_gaussian_tails(f_bar, sigma_u[0], vehicle.f_min, vehicle.f_max)
+        parts = {"f_min": l_lo, "f_max": l_hi}
+        limits = {"f_min": vehicle.f_min, "f_max": vehicle.f_max if np.isfinite(vehicle.f_max) else None}
+    else:
+        n_hat = hover.n_P_C / np.linalg.norm(hover.n_P_C)
+        var_par = float(n_hat @ P_u @ n_hat)
+        omega_h = vehicle.hover_rotor_speed
+        lo_f = vehicle.k_f * (vehicle.rotor_speed_band[0] * omega_h) ** 2
+        hi_f = vehicle.k_f * (vehicle.rotor_speed_band[1] * omega_h) ** 2
+        l_lo, l_hi, _ = log_gaussian_tails(f_bar, np.sqrt(var_par), lo_f, hi_f)
+        Pp = (np.eye(3) - np.outer(n_hat, n_hat)) @ P_u @ (np.eye(3) - np.outer(n_hat, n_hat))
+        lam = np.sort(np.linalg.eigvalsh(Pp))[::-1][:2]
+        lam2 = max(lam[1], 0.0)
+        c_lo, c_hi, t_alpha, c_alpha = swashplate_corrections(f_bar, var_par, lam[0], lam2, lo_f, hi_f,
+                                                              vehicle.alpha_max)
+        l_lo, l_hi = l_lo + float(c_lo), min(l_hi + float(c_hi), 0.0)
+        l_alpha = log_quadform_tail_2d(lam[0], lam2, float(t_alpha)) + float(c_alpha)
+        parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
+        l_tot = float(np.logaddexp.reduce([l_lo, l_hi, l_alpha]))
+        limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": vehicle.alpha_max}
+    return SaturationResult(
+        vehicle_name=vehicle.name, dt=dt, noise=noise, K=design.K, K_f=K_f, P_ext=P_ext, P_u=P_u,
+        sigma_u=sigma_u, thrust=f_bar, log_p=l_tot, log_p_parts=parts, limits=limits,
+        closed_loop_spectral_radius=rho,
+        matrices={"A_d": model_d.A, "B_d": model_d.B, "C_d": C, "A_e": A_e, "B_e": B_e, "C_e": C_e, "D_e": D_e, "W": W},
+    )

@@ -1,0 +1,59 @@
+"""Layout of the 14-entry E-frame state of the nonlinear model (SPEC §2).
+
+``x = (s^E [m], v^E [m/s], q_B^E [-], omega^B [rad/s], f_P [N])``: position and velocity of
+the CoM in E, the attitude quaternion (Hamilton, scalar first, body to E), the body rates in B
+and the motor (propeller) force.  Every module indexes states through these names instead of
+literal slices such as ``x[..., 10:13]``; the accessor functions take any leading batch shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "N_STATES", "POSITION", "VELOCITY", "QUATERNION", "RATES", "MOTOR", "NAMES", "UNITS",
+    "position", "velocity", "quaternion", "rates", "motor_force",
+]
+
+#: Number of entries of the E-frame state.
+N_STATES = 14
+#: ``s^E`` [m], CoM position in E.
+POSITION = slice(0, 3)
+#: ``v^E`` [m/s], CoM velocity in E.
+VELOCITY = slice(3, 6)
+#: ``q_B^E`` [-], unit quaternion, scalar first.
+QUATERNION = slice(6, 10)
+#: ``omega^B = (p, q, r)`` [rad/s], body rates in B.
+RATES = slice(10, 13)
+#: ``f_P`` [N], motor force (index, not a slice: ``x[..., MOTOR]`` has no trailing axis).
+MOTOR = 13
+
+#: Entry names in order.
+NAMES = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "q_w", "q_x", "q_y", "q_z", "p_B", "q_B", "r_B", "f_P")
+#: Entry units in order.
+UNITS = ("m",) * 3 + ("m/s",) * 3 + ("-",) * 4 + ("rad/s",) * 3 + ("N",)
+
+
+def position(x: np.ndarray) -> np.ndarray:
+    """``s^E`` [m] of states ``x`` (..., 14) -> (..., 3) (a view)."""
+    return x[..., POSITION]
+
+
+def velocity(x: np.ndarray) -> np.ndarray:
+    """``v^E`` [m/s] of states ``x`` (..., 14) -> (..., 3) (a view)."""
+    return x[..., VELOCITY]
+
+
+def quaternion(x: np.ndarray) -> np.ndarray:
+    """``q_B^E`` [-] of states ``x`` (..., 14) -> (..., 4) (a view)."""
+    return x[..., QUATERNION]
+
+
+def rates(x: np.ndarray) -> np.ndarray:
+    """``omega^B`` [rad/s] of states ``x`` (..., 14) -> (..., 3) (a view)."""
+    return x[..., RATES]
+
+
+def motor_force(x: np.ndarray) -> np.ndarray:
+    """``f_P`` [N] of states ``x`` (..., 14) -> (...) (a view)."""
+    return x[..., MOTOR]

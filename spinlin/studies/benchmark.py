@@ -1,0 +1,460 @@
+"""LQR versus MNV closed-loop benchmark: plants, controllers, initial conditions and metrics.
+
+Both controllers fly the same swashplateless vehicle (bernardes2023) on two plants: the
+physically complete model (rotor gyro "full") and the reference-code plant (rotor gyro as in the
+public simulator, SPEC §7 item 1; RK4 at 1 ms, 1 kHz control, no gravity mirror or direction
+delay, so that only the gyroscopic term differs).  The monospinner flies with its LQR alone.
+Each scenario builds one batch per plant in which every controller sees the same seeded draws
+(common random numbers, so differences between controllers are paired), and returns plain
+arrays; :mod:`spinlin.studies.stats` turns them into estimates with confidence intervals.
+
+Controllers (:func:`default_specs`):
+
+* ``mnv_k0`` / ``mnv_k1``: the MNV law (Bernardes2023 Sec. 6, BernardesThesis (8.30)-(8.36), (9.6))
+  with the BernardesThesis/Bernardes2023 Table 2 gains ``P = 1``, ``K_p = 0.7``, ``K_d = K_i = 0``,
+  for kappa = 0 and kappa = 1 (SPEC §6: the tables' "kappa = 1" may be the code's kappa = 0), and
+  ``Omega`` = the hover rotor speed ``sqrt(m g / k_f)`` (Table 2's 945 rad/s would give 1.14 m g).
+* ``lqr_att``: LQR on the attitude sub-model ``(phi, theta, p, q, r)`` of the reduced linearisation
+  (Zhang2019 Sec. 4 weights: roll/pitch 10, inputs 1), no position feedback.
+* ``lqr_pos``: LQR on the reduced 11-state system (positions 1, roll/pitch 10, inputs 1).
+Both LQRs are continuous designs applied at 1 kHz on the plant's own linearisation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Sequence
+
+import numpy as np
+
+from ..model.catalogue import bernardes2023, monospinner
+from ..sim.controllers import LQRController, MNVController, attitude_only_model
+from ..sim.controllers.lqr_control import GroupedLQR
+from ..sim.controllers.mnv import GroupedMNV
+from ..sim.controllers.wrappers import EffortMeter, GoalFrameController, SpinErrorController, StackedController
+from ..analysis.frames import hover_state
+from ..analysis.hover import HoverSolution, solve_hover
+from ..analysis.lqr import design_lqr, design_model, zhang_costs
+from ..model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+from ..sim.simulation import ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate
+from ..model.vehicle import Vehicle
+
+__all__ = ["Plant", "PLANTS", "ControllerSpec", "default_specs", "build_controller", "nominal_vehicle",
+           "tilted_states", "attitude_error", "settling_time", "run_batch", "BatchRun", "BenchmarkError", "completed",
+           "nutation_pair", "open_loop_nutation"]
+
+
+class BenchmarkError(ValueError):
+    """Invalid benchmark input (field, value and rule in the message)."""
+
+
+# --------------------------------------------------------------------------- plants
+@dataclass(frozen=True)
+class Plant:
+    """A simulated plant: vehicle model and numerics.
+
+    Attributes
+    ----------
+    key, label : str
+    vehicle_name : str
+        'bernardes2023' or 'monospinner'.
+    gyro : str
+        Rotor gyro mode of the vehicle ('full' or 'reference-code', SPEC §7 item 1).
+    dt : float
+        Plant step [s] (RK4).
+    """
+
+    key: str
+    label: str
+    vehicle_name: str = "bernardes2023"
+    gyro: str = "full"
+    dt: float = 1e-3
+
+    def vehicle(self) -> Vehicle:
+        """The nominal vehicle of this plant."""
+        return nominal_vehicle(self.vehicle_name, self.gyro)
+
+    def hover(self) -> HoverSolution:
+        return _hover(self.vehicle_name, self.gyro)
+
+
+PLANTS = {
+    "complete": Plant("complete", "complete (rotor gyro full)", "bernardes2023", "full"),
+    "reference": Plant("reference", "reference-code gyro", "bernardes2023", "reference-code"),
+    "monospinner": Plant("monospinner", "monospinner (complete)", "monospinner", "full"),
+}
+
+
+@lru_cache(maxsize=None)
+def nominal_vehicle(name: str, gyro: str = "full") -> Vehicle:
+    """Catalogue vehicle ``name`` with rotor gyro mode ``gyro`` (cached)."""
+    makers = {"bernardes2023": bernardes2023, "monospinner": monospinner}
+    if name not in makers:
+        raise BenchmarkError(f"vehicle = {name!r}: must be one of {sorted(makers)}")
+    v = makers[name]()
+    return v if v.gyro == gyro else v.replace(gyro=gyro)
+
+
+@lru_cache(maxsize=None)
+def _hover(name: str, gyro: str) -> HoverSolution:
+    return solve_hover(nominal_vehicle(name, gyro))
+
+
+# --------------------------------------------------------------------------- controllers
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller configuration of the benchmark.
+
+    Attributes
+    ----------
+    key, label : str
+    family : {'mnv', 'lqr_att', 'lqr_pos'}
+    kappa : int
+        MNV order (8.30).
+    P : float
+        MNV attitude gain [1/s] (thesis form).
+    K_p : float
+        MNV rate gain of (8.32), ``tau_c/h_P`` per rad/s [N s].
+    roll_pitch, position, input_weight : float
+        LQR weights (Zhang2019 Sec. 4 form: Q = diag(position on s, roll_pitch on phi, theta), R = input_weight I).
+    """
+
+    key: str
+    label: str
+    family: str
+    kappa: int = 1
+    P: float = 1.0
+    K_p: float = 0.7
+    roll_pitch: float = 10.0
+    position: float = 1.0
+    input_weight: float = 1.0
+
+    def __post_init__(self):
+        if self.family not in ("mnv", "lqr_att", "lqr_pos"):
+            raise BenchmarkError(f"ControllerSpec.family = {self.family!r}: must be 'mnv', 'lqr_att' or 'lqr_pos'")
+        for k in ("P", "K_p", "roll_pitch", "input_weight"):
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0):
+                raise BenchmarkError(f"ControllerSpec.{k} = {getattr(self, k)!r}: must be finite and > 0")
+
+    def as_dict(self) -> dict:
+        d = {"key": self.key, "label": self.label, "family": self.family}
+        if self.family == "mnv":
+            d.update(kappa=self.kappa, P=self.P, K_p=self.K_p)
+        else:
+            d.update(roll_pitch=self.roll_pitch, input_weight=self.input_weight)
+            if self.family == "lqr_pos":
+                d["position"] = self.position
+        return d
+
+
+#: BernardesThesis Table 9.2 / Bernardes2023 Table 2 gains (Omega replaced by the hover speed).
+THESIS_GAINS = {"P": 1.0, "K_p": 0.7}
+
+
+def default_specs() -> list[ControllerSpec]:
+    """The four benchmark controllers (module docstring)."""
+    return [
+        ControllerSpec("mnv_k0", "MNV κ=0 (P=1, K_p=0.7)", "mnv", kappa=0, **THESIS_GAINS),
+        ControllerSpec("mnv_k1", "MNV κ=1 (P=1, K_p=0.7)", "mnv", kappa=1, **THESIS_GAINS),
+        ControllerSpec("lqr_att", "attitude-only LQR", "lqr_att"),
+        ControllerSpec("lqr_pos", "position-holding LQR (11-state)", "lqr_pos"),
+    ]
+
+
+@lru_cache(maxsize=None)
+def _lqr_design(name: str, gyro: str, family: str, roll_pitch: float, position: float, input_weight: float):
+    v = nominal_vehicle(name, gyro)
+    model = design_model(v, _hover(name, gyro))
+    if family == "lqr_att":
+        if v.kind != "swashplateless":
+            raise BenchmarkError(f"family = 'lqr_att' needs a swashplateless vehicle, got {v.name!r}")
+        model = attitude_only_model(model)
+        Q = np.diag([roll_pitch, roll_pitch, 0.0, 0.0, 0.0])
+        R = input_weight * np.eye(model.B.shape[1])
+    else:
+        Q, R = zhang_costs(model, position=position, roll_pitch=roll_pitch, input_weight=input_weight)
+    return design_lqr(model, Q, R)
+
+
+def build_controller(spec: ControllerSpec, plant: Plant, *, goal=None, period: float = 1e-3):
+    """Controller of ``spec`` for ``plant`` (LQR designed on the plant's own linearisation).
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    plant : Plant
+    goal : ndarray (3,) or callable t -> (3,), optional
+        Goal body z-axis in E [-] (attitude tracking): the MNV goal becomes ``m_bar`` of
+        Bernardes2023 (54); the attitude-only LQR measures in the goal frame
+        (:class:`~spinlin.sim.controllers.wrappers.GoalFrameController`).  Not for ``lqr_pos``.
+    period : float
+        Control period [s].
+    """
+    v = plant.vehicle()
+    if spec.family == "mnv":
+        if v.kind != "swashplateless":
+            raise BenchmarkError(f"MNV needs a swashplateless vehicle; plant {plant.key!r} flies {v.name!r}")
+        kw = {}
+        if goal is not None:
+            kw["m_bar"] = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
+        return MNVController(v, kappa=spec.kappa, P=spec.P, K_p=spec.K_p, period=period, **kw)
+    design = _lqr_design(v.name, v.gyro, spec.family, spec.roll_pitch, spec.position, spec.input_weight)
+    ctrl = LQRController(design, period=period)
+    if goal is not None:
+        if spec.family == "lqr_pos":
+            raise BenchmarkError("goal: the position-holding LQR regulates the hover; attitude goals are for "
+                                 "'mnv' and 'lqr_att'")
+        ctrl = GoalFrameController(ctrl, goal)
+    return ctrl
+
+
+def _mnv_goal(n_bar: np.ndarray) -> np.ndarray:
+    """Goal middle normal vector ``m_bar = (n_bar + e_z)/|n_bar + e_z|`` for a goal axis (Bernardes2023 (54)).
+
+    Raises
+    ------
+    BenchmarkError
+        For a goal axis within 1e-6 of ``-e_z`` (upside down: ``m_bar`` is any horizontal vector; give
+        it explicitly, e.g. :func:`spinlin.model.attitude.goal_mnv` of the goal angles).
+    """
+    n = np.asarray(n_bar, dtype=float) / np.linalg.norm(n_bar)
+    m = n + np.array([0.0, 0.0, 1.0])
+    if np.linalg.norm(m) < 1e-6:
+        raise BenchmarkError(f"goal axis {n.tolist()}: upside down, m_bar of (54) is ambiguous; pass m_bar "
+                             "(spinlin.model.attitude.goal_mnv of the goal angles)")
+    return m / np.linalg.norm(m)
+
+
+# --------------------------------------------------------------------------- initial conditions, metrics
+def tilted_states(hover: HoverSolution, tilt: np.ndarray, azimuth: np.ndarray, spin_factor: np.ndarray,
+                  spin_angle: np.ndarray) -> np.ndarray:
+    """Hover states with the reduced attitude tilted and the angular velocity scaled.
+
+    Parameters
+    ----------
+    hover : HoverSolution
+    tilt : ndarray (N,)
+        Rotation of the hover attitude about the horizontal axis ``(-sin a, cos a, 0)`` [rad]
+        (the C-frame z axis tips towards azimuth ``a``; for bernardes2023 C = B, the body tilt).
+    azimuth : ndarray (N,)
+        Direction ``a`` of the tilt in E [rad].
+    spin_factor : ndarray (N,)
+        Angular velocity = factor x hover body rates [-] (e.g. 0.7 ... 1.3 for ±30 %).
+    spin_angle : ndarray (N,)
+        Phase of the hover spin at the start [rad] (``hover_state`` at ``t = angle/omega_bar``).
+
+    Returns
+    -------
+    ndarray (N, 14)
+    """
+    tilt, azimuth, spin_factor, spin_angle = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, float))
+                                                                     for a in (tilt, azimuth, spin_factor, spin_angle)))
+    x = hover_state(hover, spin_angle / hover.omega_bar)
+    axis = np.stack([-np.sin(azimuth), np.cos(azimuth), np.zeros_like(azimuth)], axis=-1)
+    x[:, 6:10] = quat_mul(quat_from_axis_angle(axis, tilt), x[:, 6:10])
+    x[:, 10:13] *= spin_factor[:, None]
+    return x
+
+
+def attitude_error(hover: HoverSolution, x: np.ndarray) -> np.ndarray:
+    """Angle between the C-frame z axis and ``e_z^E`` [rad] (reduced-attitude error from hover), (...)."""
+    R_EB = quat_to_rotmat(x[..., 6:10])
+    zc = R_EB @ np.asarray(hover.R_CB).T[:, 2]
+    return np.arccos(np.clip(zc[..., 2], -1.0, 1.0))
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float, t0: float = 0.0, t1: float | None = None) -> np.ndarray:
+    """First time after which ``err`` stays below ``tol`` until ``t1`` (per row), minus ``t0`` [s].
+
+    ``nan`` where the error is above ``tol`` (or not finite) at the last sample of the window.
+
+    Parameters
+    ----------
+    t : ndarray (T,) [s]
+    err : ndarray (N, T)
+    tol : float
+    t0, t1 : float
+        Window [s] (default the whole record).
+    """
+    t = np.asarray(t, dtype=float)
+    t1 = t[-1] + 1e-9 if t1 is None else t1
+    sel = (t >= t0 - 1e-12) & (t < t1 - 1e-12)
+    tt, ee = t[sel], np.asarray(err, dtype=float)[:, sel]
+    above = ~(ee < tol)  # nan counts as above
+    any_above = above.any(axis=1)
+    last = np.where(any_above, tt.size - 1 - np.argmax(above[:, ::-1], axis=1), -1)
+    out = np.where(last + 1 < tt.size, tt[np.minimum(last + 1, tt.size - 1)] - t0, np.nan)
+    return np.where(any_above, out, 0.0)
+
+
+@dataclass
+class BatchRun:
+    """Result of :func:`run_batch` on one plant: the simulation and per-member labels.
+
+    Attributes
+    ----------
+    res : SimResult
+    plant : Plant
+    hover : HoverSolution
+        Nominal hover of the plant.
+    controller : ndarray (N,) of str
+        Spec key of each member (blocks of ``n`` consecutive members).
+    case : ndarray (N,) of int
+        Index of the member's draw within its controller block.
+    effort, t_limit : ndarray (N,)
+        ``int |f_c|^2 dt`` [N^2 s] and time at ``alpha_max`` [s] (:class:`EffortMeter`).
+    """
+
+    res: object
+    plant: Plant
+    hover: HoverSolution
+    controller: np.ndarray
+    case: np.ndarray
+    effort: np.ndarray
+    t_limit: np.ndarray
+
+    def select(self, controller: str) -> np.ndarray:
+        """Member indices of one controller block, in draw order."""
+        return np.where(self.controller == controller)[0]
+
+    def attitude_error(self) -> np.ndarray:
+        """Reduced-attitude error from hover [rad], (N, T) (:func:`attitude_error`)."""
+        return attitude_error(self.hover, self.res.x)
+
+
+def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, duration: float, *,
+              vehicles: Sequence[Vehicle] | None = None, goal=None, m_bar=None, psi=None, drift: float = 0.0,
+              rng=None,
+              sensor: SensorModel = SensorModel(), actuator: ActuatorModel = ActuatorModel(),
+              disturbances: Disturbances = Disturbances(), record_every: int = 10,
+              exit_radius: float = 1e6, max_rate: float = 500.0, controllers: dict | None = None,
+              progress: bool = False) -> BatchRun:
+    """Fly every controller of ``specs`` on ``plant`` from the same ``n`` initial states, in one batch.
+
+    Parameters
+    ----------
+    plant : Plant
+    specs : sequence of ControllerSpec
+    x0 : ndarray (n, 14)
+        Initial states (the same draws for every controller: paired comparisons).
+    duration : float
+        [s]
+    vehicles : sequence of n Vehicle, optional
+        Per-draw plant vehicles (parameter perturbations; same rotor gyro mode); default the plant's
+        nominal vehicle.  Controllers are always built for the nominal vehicle.
+    goal : callable or ndarray, optional
+        Attitude goal (:func:`build_controller`).
+    m_bar : callable or ndarray, optional
+        The MNV goal ``m_bar`` (default: from ``goal`` by Bernardes2023 (54); needed for an upside-down goal).
+    psi : ndarray (n,), optional
+        Per-draw spin-angle error of the measured attitude [rad] (BernardesThesis (9.21)); ``drift``
+        [rad/s] adds ``drift * t``.
+    rng : int or Generator, optional
+        Noise/disturbance seed (one stream for the whole batch).
+    sensor, actuator, disturbances :
+        As :func:`spinlin.sim.simulation.simulate`.  Per-draw impulse torques (n, 3) are tiled over the
+        controller blocks.
+    record_every : int
+        Record every this many plant steps.
+    exit_radius, max_rate : float
+        Stop members beyond this distance [m] or body rate [rad/s] (they count as failures).  The
+        MNV law has no position loop, so a tilted MNV flight travels far: the default radius (1000 km)
+        only guards against numerical blow-up.
+    controllers : dict spec key -> callable(plant) -> Controller, optional
+        Override :func:`build_controller` (e.g. the discrete LQR + Kalman of the noise scenario).
+    progress : bool
+        tqdm progress bar.
+
+    Returns
+    -------
+    BatchRun
+    """
+    specs = list(specs)
+    if not specs:
+        raise BenchmarkError("run_batch: specs is empty; need at least one controller")
+    X0 = np.atleast_2d(np.asarray(x0, dtype=float))
+    if X0.ndim != 2 or X0.shape[1] != 14:
+        raise BenchmarkError(f"run_batch: x0 has shape {X0.shape}; must be (n, 14)")
+    n = X0.shape[0]
+    if vehicles is not None and len(vehicles) != n:
+        raise BenchmarkError(f"run_batch: {len(vehicles)} vehicles for {n} draws")
+    vnom, h = plant.vehicle(), plant.hover()
+    blocks = _controller_blocks(plant, specs, n, goal, controllers, m_bar)  # [(controller, [spec keys])]
+    parts, meters, order = [], [], []
+    for c, keys in blocks:
+        size = n * len(keys)
+        if psi is not None:
+            c = SpinErrorController(c, np.tile(np.broadcast_to(np.asarray(psi, float), (n,)), len(keys)), drift)
+        m = EffortMeter(c, vnom, f_bar=h.thrust, t_stop=duration)
+        meters.append(m)
+        parts.append((m, size))
+        order += keys
+    k = len(order)
+    if disturbances.impulses:
+        imps = []
+        for t0, tq, d in disturbances.impulses:
+            tq = np.asarray(tq, dtype=float)
+            imps.append((t0, np.tile(tq, (k, 1)) if tq.shape == (n, 3) else tq, d))
+        disturbances = replace(disturbances, impulses=tuple(imps))
+    vs = list(vehicles) * k if vehicles is not None else vnom
+    opts = SimOptions(dt=plant.dt, record_every=record_every, record_measured=False,
+                      exit_radius=exit_radius, max_rate=max_rate)
+    res = simulate(vs, StackedController(parts), np.tile(X0, (k, 1)), duration, rng=rng, sensor=sensor,
+                   actuator=actuator, disturbances=disturbances, options=opts, progress=progress)
+    return BatchRun(res=res, plant=plant, hover=h, controller=np.repeat(order, n),
+                    case=np.tile(np.arange(n), k), effort=np.concatenate([m.effort for m in meters]),
+                    t_limit=np.concatenate([m.t_limit for m in meters]))
+
+
+def _controller_blocks(plant: Plant, specs, n: int, goal, overrides, m_bar=None):
+    """Group the specs into as few controller evaluations per period as possible.
+
+    All MNV specs share one :class:`GroupedMNV`, all LQR specs one :class:`GroupedLQR` (attitude-only
+    gains embedded with zero position columns); overrides stay separate.
+    """
+    overrides = overrides or {}
+    keys = [s.key for s in specs]
+    if len(set(keys)) != len(keys):
+        raise BenchmarkError(f"run_batch: duplicate controller keys {keys}")
+    v = plant.vehicle()
+    mnv = [s for s in specs if s.family == "mnv" and s.key not in overrides]
+    lqr = [s for s in specs if s.family != "mnv" and s.key not in overrides]
+    blocks = []
+    if mnv:
+        if v.kind != "swashplateless":
+            raise BenchmarkError(f"MNV needs a swashplateless vehicle; plant {plant.key!r} flies {v.name!r}")
+        if m_bar is None and goal is not None:
+            m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
+        blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar), [s.key for s in mnv]))
+    if lqr:
+        if goal is not None and any(s.family == "lqr_pos" for s in lqr):
+            raise BenchmarkError("goal: the position-holding LQR regulates the hover; attitude goals are for "
+                                 "'mnv' and 'lqr_att'")
+        designs = [_lqr_design(v.name, v.gyro, s.family, s.roll_pitch, s.position, s.input_weight) for s in lqr]
+        c = GroupedLQR(designs, n)
+        blocks.append((GoalFrameController(c, goal) if goal is not None else c, [s.key for s in lqr]))
+    for s in specs:
+        if s.key in overrides:
+            blocks.append((overrides[s.key](plant), [s.key]))
+    return blocks
+
+
+def nutation_pair(eigenvalues) -> complex:
+    """The complex eigenvalue with the largest positive imaginary part (the nutation mode of the reduced
+    attitude block ``A_S``) [1/s]; ``nan`` if there is none."""
+    cands = [complex(z) for z in np.ravel(eigenvalues) if complex(z).imag > 1e-9]
+    return max(cands, key=lambda z: z.imag) if cands else complex("nan")
+
+
+def open_loop_nutation(plant: Plant) -> complex:
+    """Nutation pair of the plant's reduced linearisation ``A_S`` (Zhang2019 (36), C frame) [1/s]."""
+    from ..analysis.linearize import linearize
+
+    return nutation_pair(np.linalg.eigvals(linearize(plant.vehicle(), plant.hover(), reduced=True).A_S))
+
+
+def completed(res) -> np.ndarray:
+    """Members that ran to the end (no divergence, exit or over-spin), (N,) bool."""
+    return np.array([s == ExitStatus.COMPLETED for s in res.status])
