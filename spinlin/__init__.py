@@ -1,23 +1,62 @@
 """spinlin: analysis toolbox for spinning single-rotor aircraft.
 
-Pipeline (modules in this order): :mod:`~spinlin.model.vehicle` / :mod:`~spinlin.model.catalogue`
--> :mod:`~spinlin.model.dynamics` -> :mod:`~spinlin.analysis.hover` -> :mod:`~spinlin.analysis.linearize`
--> :mod:`~spinlin.analysis.controllability` -> :mod:`~spinlin.analysis.lqr`.
+The package is laid out as its pipeline, each layer importing only the ones before it:
+
+``spinlin.model``     vehicle parameters, catalogue, nonlinear dynamics, rotations, state layout
+``spinlin.analysis``  relaxed hover -> linearisation -> PBH controllability -> LQR -> Kalman ->
+                      saturation probability (``analysis.batch``: the same for N vehicles at once)
+``spinlin.sim``       closed-loop nonlinear simulation, compiled kernels, controllers
+``spinlin.studies``   LQR-vs-MNV benchmark, region of attraction, design maps, sweeps
+``spinlin.report``    tables, JSON and figures of the reports
+``spinlin.cli``       the ``spinlin`` command
+
+The names below are the public API; they are loaded on first use (``import spinlin`` itself is
+cheap, and ``import spinlin.studies.sweep`` in a worker process loads only what the sweep needs).
 """
 
-from .model.catalogue import bernardes2023, case1, case2, case3, get_vehicle, monospinner
-from .analysis.controllability import analyse, pbh, reduced_tests
-from .errors import NoHoverSolution, NotStabilizableError, SpinlinError, UnknownVehicleError, VehicleValidationError
-from .analysis.hover import HoverSolution, solve_hover
-from .analysis.linearize import LinearModel, discretize, linearize
-from .analysis.lqr import LQRDesign, design_lqr, lqr_for_vehicle
-from .model.vehicle import Vehicle, dump_toml, load_toml
+from __future__ import annotations
+
+import importlib
 
 from ._version import __version__
 
-__all__ = [
-    "Vehicle", "load_toml", "dump_toml", "get_vehicle", "monospinner", "bernardes2023", "case1", "case2", "case3",
-    "solve_hover", "HoverSolution", "linearize", "discretize", "LinearModel", "pbh", "analyse", "reduced_tests",
-    "design_lqr", "lqr_for_vehicle", "LQRDesign", "SpinlinError", "VehicleValidationError", "UnknownVehicleError",
-    "NoHoverSolution", "NotStabilizableError",
-]
+#: public name -> module that defines it (relative to the package)
+_EXPORTS = {
+    # model
+    "Vehicle": "model.vehicle", "load_toml": "model.vehicle", "dump_toml": "model.vehicle",
+    "get_vehicle": "model.catalogue", "monospinner": "model.catalogue", "bernardes2023": "model.catalogue",
+    "case1": "model.catalogue", "case2": "model.catalogue", "case3": "model.catalogue",
+    "quat_from_axis_angle": "model.rotations",
+    # analysis
+    "solve_hover": "analysis.hover", "HoverSolution": "analysis.hover",
+    "hover_state": "analysis.frames", "from_cl": "analysis.frames",
+    "linearize": "analysis.linearize", "discretize": "analysis.linearize", "LinearModel": "analysis.linearize",
+    "pbh": "analysis.controllability", "analyze": "analysis.controllability",
+    "reduced_tests": "analysis.controllability",
+    "design_lqr": "analysis.lqr", "lqr_for_vehicle": "analysis.lqr", "LQRDesign": "analysis.lqr",
+    "NoiseModel": "analysis.saturation", "saturation_analysis": "analysis.saturation",
+    # simulation
+    "simulate": "sim.simulation", "SimOptions": "sim.simulation", "SimResult": "sim.simulation",
+    "SensorModel": "sim.simulation", "ActuatorModel": "sim.simulation", "ExitStatus": "sim.simulation",
+    "LQRController": "sim.controllers", "DiscreteLQRKalman": "sim.controllers", "MNVController": "sim.controllers",
+    # errors
+    "SpinlinError": "errors", "VehicleValidationError": "errors", "UnknownVehicleError": "errors",
+    "NoHoverSolution": "errors", "NotStabilizableError": "errors",
+}
+
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    """Load a public name from its module on first use (PEP 562)."""
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'spinlin' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -30,8 +30,10 @@ import numpy as np
 import pytest
 
 from spinlin.studies import sweep as sw
+from spinlin.studies import sweep_studies
 from spinlin.studies.sweep import (DaskExecutor, ProcessExecutor, SerialExecutor, Sweep, decode, encode, grid_points,
-                           load_results, montecarlo_point, point_rng, point_seed, run_sweep, saturation_point)
+                                   load_results, point_rng, point_seed, run_sweep)
+from spinlin.studies.sweep_studies import montecarlo_point, saturation_point
 
 TESTS_DIR = Path(__file__).resolve().parent
 
@@ -392,7 +394,7 @@ def test_saturation_point_spec5():
 
 
 def test_point_overrides_components():
-    v, noise, dt = sw._point_setup({"vehicle": "monospinner", "inertia_xy": 2e-4, "r_P_y": -0.03, "dt": 2e-3,
+    v, noise, dt = sweep_studies._point_setup({"vehicle": "monospinner", "inertia_xy": 2e-4, "r_P_y": -0.03, "dt": 2e-3,
                                     "sigma_rates": 0.05})
     assert v.inertia[0, 1] == v.inertia[1, 0] == 2e-4 and v.r_P[1] == -0.03
     assert dt == 2e-3 and noise.sigma_rates == 0.05 and noise.sigma_actuator == 0.1

@@ -24,7 +24,7 @@ import scipy.optimize
 
 from .linearize import LinearModel
 
-__all__ = ["Mode", "ControllabilityReport", "pbh", "reduced_tests", "distance_to_uncontrollability", "analyse"]
+__all__ = ["Mode", "ControllabilityReport", "pbh", "reduced_tests", "distance_to_uncontrollability", "analyze"]
 
 
 @dataclass(frozen=True)
@@ -285,6 +285,21 @@ def reduced_tests(model: LinearModel) -> ReducedTests:
                         U0_sigma=rel_sigma(U0), Ui_sigma=rel_sigma(Ui), Us=tuple(Us))
 
 
-def analyse(model: LinearModel, **kw) -> ControllabilityReport:
-    """:func:`pbh` of a :class:`~spinlin.analysis.linearize.LinearModel`."""
+def analyze(model: LinearModel, **kw) -> ControllabilityReport:
+    """PBH test (:func:`pbh`) of a :class:`~spinlin.analysis.linearize.LinearModel`.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Continuous model, or discrete when ``model.dt`` is set (then the stability region
+        is the unit disc: ``discrete=True`` is passed unless given).
+    **kw
+        Passed to :func:`pbh` (``tol``, ``stab_tol``, ``cluster_tol``, ``discrete``).
+
+    Returns
+    -------
+    ControllabilityReport
+        The same report as ``pbh(model.A, model.B, discrete=model.dt is not None, **kw)``.
+    """
+    kw.setdefault("discrete", model.dt is not None)
     return pbh(model.A, model.B, **kw)

@@ -825,7 +825,7 @@ _SWEEP_STRING_PARAMS = ("gyro", "thrust_speed", "analysis")
 def _add_sweep_parsers(sub) -> None:
     """Parsers of ``saturation`` and ``sweep``."""
     from ..analysis.saturation import NoiseModel
-    from ..studies.sweep import STUDIES
+    from ..studies.sweep_studies import STUDIES
 
     d = NoiseModel()
     p = sub.add_parser("saturation", help="per-step input-saturation probability (Zhang2019 (46)-(54), SPEC §5)",
@@ -964,7 +964,8 @@ def _parse_sweep_param(item: str, allowed: Sequence[str]) -> tuple[str, list]:
 
 
 def _sweep_from_args(args: argparse.Namespace):
-    from ..studies.sweep import STUDIES, STUDY_PARAMS, Sweep, grid_points
+    from ..studies.sweep import Sweep, grid_points
+    from ..studies.sweep_studies import STUDIES, STUDY_PARAMS
 
     if args.repeat < 1:
         raise ValueError(f"--repeat = {args.repeat} must be >= 1")
