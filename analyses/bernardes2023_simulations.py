@@ -23,13 +23,12 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
 import spinlin
 from spinlin.model.attitude import angle_between, body_axis, goal_axis, goal_mnv, spin_drift_estimate
-from spinlin.studies.benchmark import settling_time
+from spinlin.studies.benchmark import Plant, settling_time
 from spinlin.model.catalogue import bernardes2023
 from spinlin.sim.controllers import MNVController
 from spinlin.sim.controllers.wrappers import SpinErrorController, StackedController
@@ -39,7 +38,8 @@ from spinlin.data.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from spinlin.report import ReportWriter, add_size_modes, size_mode
 from spinlin.studies.scenarios import SIM2_IMPULSE_DURATION
 from spinlin.model.rotations import quat_from_axis_angle
-from spinlin.sim.simulation import ActuatorModel, Disturbances, ExitStatus, SimOptions, simulate
+from spinlin.sim.simulation import Disturbances, ExitStatus, simulate
+from spinlin.model.state import MOTOR, N_STATES, QUATERNION, RATES
 from spinlin.model.vehicle import GRAVITY
 
 DEFAULT_OUT = "reports/bernardes2023_simulations"
@@ -74,37 +74,15 @@ CIRCLES = ((1.0, "k", "θ₂ = π"), (math.sin(math.pi / 4), "0.55", "θ₂ = π
 
 
 # --------------------------------------------------------------------------- plants and controllers
-class Plant(NamedTuple):
-    """A plant configuration (vehicle gyro mode, integrator, controller rate)."""
-
-    key: str
-    label: str
-    gyro: str
-    dt: float
-    integrator: str
-    gravity_mirror: bool
-    direction_delay: int
-    ctrl_period: float
-
-    def vehicle(self):
-        return bernardes2023().replace(gyro=self.gyro)
-
-    def options(self) -> SimOptions:
-        return SimOptions(dt=self.dt, integrator=self.integrator, gravity_mirror=self.gravity_mirror,
-                          record_every=max(1, int(round(1e-3 / self.dt))))
-
-    def actuator(self) -> ActuatorModel:
-        return ActuatorModel(direction_delay=self.direction_delay)
-
-    def as_dict(self) -> dict:
-        return {k: getattr(self, k) for k in ("label", "gyro", "dt", "integrator", "gravity_mirror",
-                                              "direction_delay", "ctrl_period")}
-
-
-COMPLETE = Plant("complete", "complete plant (gyro full, RK4 1 ms, 1 kHz)", "full", 1e-3, "rk4", False, 0, 1e-3)
-REF_GYRO = Plant("ref_gyro", "reference-code gyro (RK4 1 ms, 1 kHz)", "reference-code", 1e-3, "rk4", False, 0, 1e-3)
+#: The three plants (:class:`spinlin.studies.benchmark.Plant`; defaults: RK4 at 1 ms, controller at 1 kHz,
+#: no gravity mirror, no direction delay).
+COMPLETE = Plant("complete", "complete plant (gyro full, RK4 1 ms, 1 kHz)", gyro="full")
+REF_GYRO = Plant("ref_gyro", "reference-code gyro (RK4 1 ms, 1 kHz)", gyro="reference-code")
 REF_EXACT = Plant("ref_exact", "reference code exact (SPEC §7: Euler 0.1 ms, 10 kHz, mirror, delay)",
-                  "reference-code", 1e-4, "euler-body", True, 1, 1e-4)
+                  gyro="reference-code", dt=1e-4, integrator="euler-body", gravity_mirror=True, direction_delay=1,
+                  ctrl_period=1e-4)
+#: Plant fields recorded in data.json.
+PLANT_FIELDS = ("label", "gyro", "dt", "integrator", "gravity_mirror", "direction_delay", "ctrl_period")
 
 
 def controller_variants(v, h_P: float = 0.083) -> dict:
@@ -128,7 +106,10 @@ def controller_variants(v, h_P: float = 0.083) -> dict:
 
 
 def _state(q, omega, v) -> np.ndarray:
-    return np.concatenate([np.zeros(6), q, omega, [v.mass * GRAVITY]])
+    """E-frame state at the origin, at rest, with attitude ``q``, body rates ``omega`` [rad/s] and hover thrust."""
+    x = np.zeros(N_STATES)
+    x[QUATERNION], x[RATES], x[MOTOR] = q, omega, v.mass * GRAVITY
+    return x
 
 
 def _run(plant: Plant, make_ctrl, x0, duration, **kw):
@@ -136,14 +117,15 @@ def _run(plant: Plant, make_ctrl, x0, duration, **kw):
     v = plant.vehicle()
     ctrl = make_ctrl(v, plant.ctrl_period)
     t0 = time.perf_counter()
-    res = simulate(v, ctrl, x0, duration, actuator=plant.actuator(), options=plant.options(), **kw)
+    opts = plant.sim_options(record_every=max(1, int(round(1e-3 / plant.dt))))  # records every 1 ms
+    res = simulate(v, ctrl, x0, duration, actuator=plant.actuator(), options=opts, **kw)
     return res, time.perf_counter() - t0
 
 
 # --------------------------------------------------------------------------- derived signals
 def body_axis_E(x) -> np.ndarray:
     """Body z-axis in E of the states ``x`` (..., 14)."""
-    return body_axis(x[..., 6:10])
+    return body_axis(x[..., QUATERNION])
 
 
 def angle_deg(a, b) -> np.ndarray:
@@ -219,7 +201,7 @@ def sim1_metrics(run: dict, seg: float) -> list[dict]:
                      "error_end_deg": float(err[j_end]), "theta2_end_deg": float(np.degrees(run["zyz"][j_end, 1])),
                      "alpha_max_deg": float(np.degrees(np.nanmax(app[:, 0]))),
                      "rotor_min": float(np.nanmin(app[:, 2])), "rotor_max": float(np.nanmax(app[:, 2])),
-                     "omega_z_end": float(run["x"][j_end, 12])})
+                     "omega_z_end": float(run["x"][j_end, RATES][2])})
     return rows
 
 
@@ -286,7 +268,8 @@ def rejection_metrics(run: dict, impulses: list[dict], window: float = 1.5) -> l
     medians, and the times (from the pulse) until 90 % of each excursion is rejected."""
     t = run["t"]
     tilt = np.degrees(np.arccos(np.clip(body_axis_E(run["x"])[:, 2], -1.0, 1.0)))
-    wxy = np.hypot(run["x"][:, 10], run["x"][:, 11])
+    w = run["x"][:, RATES]
+    wxy = np.hypot(w[:, 0], w[:, 1])
     rows = []
     for k, imp in enumerate(impulses):
         t0 = imp["t"]
@@ -416,7 +399,8 @@ def inclination_angles(x) -> np.ndarray:
     n = body_axis_E(x)
     th2 = np.degrees(np.arccos(np.clip(n[..., 2], -1.0, 1.0)))
     th1 = np.where(th2 > 2.0, np.degrees(np.arctan2(n[..., 1], n[..., 0])), np.nan)
-    ths = np.degrees(np.angle(np.exp(2j * np.arctan2(x[..., 9], x[..., 6]))))
+    q = x[..., QUATERNION]
+    ths = np.degrees(np.angle(np.exp(2j * np.arctan2(q[..., 3], q[..., 0]))))
     return np.stack([th1, th2, ths], axis=-1)
 
 
@@ -424,6 +408,7 @@ def _fig8_panels(run: dict, title: str, legend: bool = True, small: bool = False
     """Panels a)-d) of Bernardes2023 Figs. 8/9; ``small``: m_x, m_y only, autoscaled (m_z ~ 1 in Sim 2)."""
     m, x, app = run["m"], run["x"], run["applied"]
     ang = inclination_angles(x)
+    w = x[:, RATES]
     mser = {"m_x": m[:, 0], "m_y": m[:, 1]} if small else {"m_x": m[:, 0], "m_y": m[:, 1], "m_z": m[:, 2]}
     return [
         {"series": mser, "ylabel": "m  [-]", "title": f"{title}\na) m(t)" + (" (m_z ≈ 1 not shown)" if small else ""),
@@ -432,7 +417,7 @@ def _fig8_panels(run: dict, title: str, legend: bool = True, small: bool = False
          "ylabel": "angle  [deg]", "title": "b) precession, nutation, spin", "wrap": 360.0, "ylim": (-185, 185),
          "styles": {"θ_s spin (91)": {"lw": 0.5, "alpha": 0.6}, "θ₁ precession (93)": {"lw": 1.6}}, "legend": legend,
          "legend_loc": "lower left"},
-        {"series": {"ω_x": x[:, 10], "ω_y": x[:, 11], "ω_z": x[:, 12]}, "ylabel": "ω^B  [rad/s]",
+        {"series": {"ω_x": w[:, 0], "ω_y": w[:, 1], "ω_z": w[:, 2]}, "ylabel": "ω^B  [rad/s]",
          "title": "c) body rates", "legend": legend},
         {"series": {"α": np.degrees(app[:, 0])}, "ylabel": "α  [deg]", "title": "d) swashplate inclination α",
          "hlines": [(30.0, "α_max")], "legend": legend, "ylim": (-1, 33)},
@@ -448,8 +433,8 @@ def _interleave(left: list, right: list) -> list:
     return out
 
 
-def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
-    figs = {}
+def _figs_sim1(rw: ReportWriter, s1: dict, figs: dict) -> None:
+    """Sim 1: Fig. 8 analogue, top view, tracking error per MNV reading and plant, motor phase (Fig. 7)."""
     seg = s1["segment"]
     vl = [seg * k for k in range(1, len(TABLE3))]
     ref_key = "ref_exact/code" if "ref_exact/code" in s1["runs"] else "ref_gyro/code"
@@ -466,20 +451,7 @@ def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
         top[lab] = {"m (0–%g s)" % s1["duration"]: (run["t"], run["m"][:, :2])}
     figs["sim1_top"] = plot_top_views(top, rw.figure_path("sim1_top_view.png"), circles=CIRCLES,
                                       goal=None, title="Sim 1: top view of m (cf. Bernardes2023 Fig. 10, thesis Fig. 9.3)")
-    # controller variants on the complete plant: tracking error of the body axis
-    err_series = {}
-    for key, lab in s1["variants"].items():
-        run = s1["runs"][f"complete/{key}"]
-        n_E = body_axis_E(run["x"])
-        goal = np.array([goal_axis_deg(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
-        err_series[lab] = angle_deg(n_E, goal)
-    err_ref = {}
-    for key in [k for k in s1["runs"] if not k.startswith("complete/")]:
-        run = s1["runs"][key]
-        n_E = body_axis_E(run["x"])
-        goal = np.array([goal_axis_deg(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
-        err_ref[(REF_EXACT if key.startswith("ref_exact") else REF_GYRO).label + ", as coded"] = angle_deg(n_E, goal)
-    err_ref = {"complete plant, as coded": err_series[s1["variants"]["code"]], **err_ref}
+    err_series, err_ref = _sim1_tracking_errors(s1)
     code_lab = s1["variants"]["code"]
     figs["sim1_variants"] = plot_time_panels(
         c["t"], [{"series": err_series, "ylabel": "∠(n_E, n̄_E)  [deg]", "title": "complete plant: MNV parameterisations",
@@ -498,7 +470,30 @@ def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
                   "title": "b) spin θ_s"}],
         rw.figure_path("sim1_phase.png"), vlines=[x for x in vl if t[sel][0] <= x <= t[sel][-1]], panel_size=(8.0, 2.3),
         title="Sim 1, complete plant: β turns opposite to the spin (cf. Bernardes2023 Fig. 7)")
-    # Sim 2
+
+
+def _sim1_tracking_errors(s1: dict) -> tuple[dict, dict]:
+    """Body-axis tracking error [deg] per MNV reading (complete plant) and per plant (MNV as coded)."""
+    seg = s1["segment"]
+    # controller variants on the complete plant: tracking error of the body axis
+    err_series = {}
+    for key, lab in s1["variants"].items():
+        run = s1["runs"][f"complete/{key}"]
+        n_E = body_axis_E(run["x"])
+        goal = np.array([goal_axis_deg(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
+        err_series[lab] = angle_deg(n_E, goal)
+    err_ref = {}
+    for key in [k for k in s1["runs"] if not k.startswith("complete/")]:
+        run = s1["runs"][key]
+        n_E = body_axis_E(run["x"])
+        goal = np.array([goal_axis_deg(*TABLE3[min(int(tt / seg + 1e-9), len(TABLE3) - 1)]) for tt in run["t"]])
+        err_ref[(REF_EXACT if key.startswith("ref_exact") else REF_GYRO).label + ", as coded"] = angle_deg(n_E, goal)
+    err_ref = {"complete plant, as coded": err_series[s1["variants"]["code"]], **err_ref}
+    return err_series, err_ref
+
+
+def _figs_sim2(rw: ReportWriter, s2: dict, figs: dict) -> None:
+    """Sim 2: Fig. 9 analogue and the tilt after each pulse."""
     imp_t = [d["t"] for d in s2["impulses"]]
     c2 = s2["runs"]["complete/code"]
     r2 = s2["runs"]["ref_gyro/code"]
@@ -513,7 +508,10 @@ def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
     figs["sim2_tilt"] = plot_time_panels(c2["t"], [{"series": tilt_series, "ylabel": "tilt θ₂  [deg]",
                                                     "title": "tilt after each pulse (dotted)"}],
                                          rw.figure_path("sim2_tilt.png"), vlines=imp_t, panel_size=(10.0, 3.2))
-    # Sim 3
+
+
+def _figs_sim3(rw: ReportWriter, s3: dict, figs: dict) -> None:
+    """Sim 3: top views of m per ψ, ln r and φ (thesis Figs. 9.9-9.10)."""
     psis = list(s3["psi_deg"])
     panels = {}
     for key, lab in (("complete", "complete"), ("ref_gyro", "ref.-code gyro")):
@@ -539,6 +537,10 @@ def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
                                                    {"series": ph, "ylabel": "φ  [deg]",
                                                     "title": "phase φ = atan2(m_y, m_x), unwrapped (Fig. 9.10)"}],
                                         rw.figure_path("sim3_lnr_phi.png"), panel_size=(8.0, 2.8))
+
+
+def _figs_sim3_fit(rw: ReportWriter, s3: dict, figs: dict) -> None:
+    """Sim 3: spiral slopes a, b and atan2(b, a) against ψ (thesis Fig. 9.11)."""
     met = s3["metrics"]
     ser = {}
     for key, lab in (("complete", "complete plant"), ("ref_gyro", "reference-code gyro")):
@@ -558,32 +560,50 @@ def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
         {"series": ser, "ylabel": "atan2(b, a)  [deg]", "title": "d) atan2(b, a) vs ψ (thesis (9.30), Fig. 9.11d)",
          "styles": sty}], rw.figure_path("sim3_spiral_fit.png"), xlabel="spin error ψ  [deg]", ncols=3,
         panel_size=(4.6, 3.4), title="Sim 3: spiral slopes from ln r and φ")
-    # Sim 4
+
+
+def _sim4_panels(run: dict, lab: str) -> list[dict]:
+    """The m(t) panel and the (9.36) estimate panel of one plant's Sim 4 run."""
+    p4 = []
+    t = run["t"]
+    m = run["m"]
+    true = np.degrees(run["psi_true"])
+    est = np.degrees(run["psi_hat"])
+    safe = np.where(np.abs(true) < 90, est, np.nan)
+    unsafe = np.where(np.abs(true) >= 90, est, np.nan)
+    small = np.where(run["r"] < 1e-3, np.degrees(spin_drift_estimate(t, m, np.array([0, 0, 1.0]), r_min=0.0)),
+                     np.nan)
+    p4.append({"series": {"m_x": m[:, 0], "m_y": m[:, 1], "m_z": m[:, 2], "tilt/180°": run["tilt"] / 180.0},
+               "ylabel": "m  [-]", "title": f"{lab}\nm(t) (thesis Fig. 9.13)", "ylim": (-1.05, 1.05),
+               "styles": {"tilt/180°": {"color": "k", "ls": "--", "lw": 0.9}}})
+    p4.append({"series": {"true ψ": true, "(9.36), |ψ| < 90° (safe)": safe, "(9.36), |ψ| ≥ 90° (unsafe)": unsafe,
+                          "(9.36) where r < 1e-3": small},
+               "ylabel": "ψ  [deg]", "title": "spin-error estimate (thesis Fig. 9.14)", "wrap": 360.0,
+               "ylim": (-185, 185),
+               "styles": {"true ψ": {"color": "k", "lw": 1.6}, "(9.36), |ψ| < 90° (safe)": {"color": "tab:green"},
+                          "(9.36), |ψ| ≥ 90° (unsafe)": {"color": "tab:blue"},
+                          "(9.36) where r < 1e-3": {"color": "tab:red", "lw": 0.6}},
+               "legend_loc": "lower left"})
+    return p4
+
+
+def _fig_sim4(rw: ReportWriter, s4: dict, figs: dict) -> None:
     p4 = []
     for key, lab in (("complete", COMPLETE.label), ("ref_gyro", REF_GYRO.label)):
-        run = s4["runs"][key]
-        t = run["t"]
-        m = run["m"]
-        true = np.degrees(run["psi_true"])
-        est = np.degrees(run["psi_hat"])
-        safe = np.where(np.abs(true) < 90, est, np.nan)
-        unsafe = np.where(np.abs(true) >= 90, est, np.nan)
-        small = np.where(run["r"] < 1e-3, np.degrees(spin_drift_estimate(t, m, np.array([0, 0, 1.0]), r_min=0.0)),
-                         np.nan)
-        p4.append({"series": {"m_x": m[:, 0], "m_y": m[:, 1], "m_z": m[:, 2], "tilt/180°": run["tilt"] / 180.0},
-                   "ylabel": "m  [-]", "title": f"{lab}\nm(t) (thesis Fig. 9.13)", "ylim": (-1.05, 1.05),
-                   "styles": {"tilt/180°": {"color": "k", "ls": "--", "lw": 0.9}}})
-        p4.append({"series": {"true ψ": true, "(9.36), |ψ| < 90° (safe)": safe, "(9.36), |ψ| ≥ 90° (unsafe)": unsafe,
-                              "(9.36) where r < 1e-3": small},
-                   "ylabel": "ψ  [deg]", "title": "spin-error estimate (thesis Fig. 9.14)", "wrap": 360.0,
-                   "ylim": (-185, 185),
-                   "styles": {"true ψ": {"color": "k", "lw": 1.6}, "(9.36), |ψ| < 90° (safe)": {"color": "tab:green"},
-                              "(9.36), |ψ| ≥ 90° (unsafe)": {"color": "tab:blue"},
-                              "(9.36) where r < 1e-3": {"color": "tab:red", "lw": 0.6}},
-                   "legend_loc": "lower left"})
+        p4 += _sim4_panels(s4["runs"][key], lab)
     figs["sim4"] = plot_time_panels(s4["runs"]["complete"]["t"], _reorder(p4), rw.figure_path("sim4_drift.png"),
                                     ncols=2, panel_size=(6.6, 3.0),
                                     title=f"Sim 4: spin error drifting at {SIM4_DRIFT_DEG_S:g}°/s from θ = (0°, 150°), goal e_z")
+
+
+def figures(rw: ReportWriter, s1, s2, s3, s4, sizes) -> dict:
+    """Every figure of the report (paths by key), drawn in a fixed order."""
+    figs = {}
+    _figs_sim1(rw, s1, figs)
+    _figs_sim2(rw, s2, figs)
+    _figs_sim3(rw, s3, figs)
+    _figs_sim3_fit(rw, s3, figs)
+    _fig_sim4(rw, s4, figs)
     return figs
 
 
@@ -593,18 +613,12 @@ def _reorder(p4):
 
 
 # --------------------------------------------------------------------------- report
-def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> ReportWriter:
-    rw = ReportWriter(out, "Bernardes2023 simulations 1–4 (MNV controller, complete and reference-code plants)")
-    figs = figures(rw, s1, s2, s3, s4, sizes)
+# Each ``_section_*`` writes one report section into ``rw`` and its numbers into ``rw.data``.
+def _section_setup(rw: ReportWriter, s1: dict) -> None:
     v = bernardes2023()
     h = solve_hover(v)
     mg = v.mass * GRAVITY
     omega_h = math.sqrt(mg / v.k_f)
-    rw.para(f"Generated by `analyses/bernardes2023_simulations.py --{mode}` (seed {seed}). Bernardes2023 Sec. 7 "
-            "(Simulations 1–2, Tables 2–3, Figs. 7–10) and BernardesThesis Sec. 9.7 (Simulations 3–4, Figs. 9.6–9.14), "
-            "re-run with `spinlin.sim.simulation.simulate` and `spinlin.sim.controllers.MNVController`. "
-            + ("Quick sizes (what `make report` runs); `--full` gives paper-length runs." if mode == "quick" else
-               "Full (paper-length) sizes." if mode == "full" else "Smoke-test sizes: the numbers are not meaningful."))
     rw.section("Set-up")
     rw.table(["plant", "gyro term", "integrator, step", "controller", "gravity", "swashplate direction"],
              [[COMPLETE.label.split(" (")[0], "full (γ̇ J_pz ω × r, physical sign)", "RK4, 1 ms", "1 kHz, ZOH", "R^T g^E",
@@ -629,6 +643,12 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
         f"(the reference code's ω₀ = (0, 0, 0.3·0.02·Ω_h) = (0, 0, {0.006 * omega_h:.3f}) rad/s), the pulse shape of "
         f"Sim 2 (a {SIM2_IMPULSE_DURATION * 1e3:g} ms torque pulse).",
     ])
+
+
+def _section_ambiguity(rw: ReportWriter) -> None:
+    v = bernardes2023()
+    mg = v.mass * GRAVITY
+    omega_h = math.sqrt(mg / v.k_f)
     rw.section("Ambiguity of κ, P and Ω (SPEC §6)")
     rw.para("Bernardes2023 Table 2 prints κ = 1, P = diag(1, 1, 1), K_p = 0.7, Ω = 945 rad/s. The public code that made "
             "the figures uses `order = 1`, i.e. (m·m̄)¹ in the denominator, which is the thesis' (8.30) with **κ = 0**; it "
@@ -639,15 +659,10 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
             f"weaker in the attitude loop and {0.5 / 0.083 / 0.7:.1f}× weaker in the rate loop than the code. The two "
             "forms also differ when α saturates: the code keeps √(|f|/k_f) (up to 1.2 Ω_h) while (9.6) uses the clamped "
             "α (γ̇ ≤ Ω/√cos 30° = 1.075 Ω). Sim 1 runs all readings on the complete plant.")
-    data = rw.data
-    data["meta"] = {"generator": "analyses/bernardes2023_simulations.py", "spinlin_version": spinlin.__version__,
-                    "mode": mode, "sizes": sizes, "seed": seed,
-                    "plants": {p.key: p.as_dict() for p in (COMPLETE, REF_GYRO, REF_EXACT)},
-                    "controller_code": {"kappa": 0, "P": mg, "K_p_torque": 0.5, "Omega_h": omega_h},
-                    "table2": TABLE2, "table3_deg": TABLE3}
 
-    # ---- Sim 1
-    rw.section("Simulation 1: orientation tracking without noise (Table 3)")
+
+def _sim1_waypoint_table(rw: ReportWriter, s1: dict) -> dict:
+    """Per-waypoint table of the MNV as coded on each plant and its saturation frequencies; returns the metrics."""
     seg = s1["segment"]
     rows, d1 = [], {}
     order = ["complete/code"] + [k for k in s1["runs"] if not k.startswith("complete/")]
@@ -669,6 +684,14 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
                      "at the end of the segment, and the actuator peaks (MNV as coded)")
     rw.para("Saturation frequency (fraction of control periods with α or γ̇ on a limit): " + ", ".join(
         f"{lab[k]} {s1['runs'][k]['saturation_frequency']:.3f}" for k in order) + ".")
+    return d1
+
+
+def _section_sim1(rw: ReportWriter, s1: dict, figs: dict, h) -> None:
+    data = rw.data
+    rw.section("Simulation 1: orientation tracking without noise (Table 3)")
+    seg = s1["segment"]
+    d1 = _sim1_waypoint_table(rw, s1)
     rw.figure(figs["sim1"], "Sim 1 (cf. Bernardes2023 Fig. 8): left complete plant, right reference-code plant. a) m, "
                              "b) ZYZ angles, c) body rates, d) α and γ̇ (dotted: goal changes)")
     rw.figure(figs["sim1_top"], "Sim 1: top view (m_x, m_y) (cf. Bernardes2023 Fig. 10 / thesis Fig. 9.3); dashed "
@@ -687,7 +710,7 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
     rw.figure(figs["sim1_variants"], "Sim 1: body-axis tracking error for the MNV readings (top) and for the plants "
                                       "with the MNV as coded (bottom)")
     rw.figure(figs["sim1_phase"], "Sim 1, complete plant: motor phase β and spin θ_s (cf. Bernardes2023 Fig. 7)")
-    c_end = s1["runs"]["complete/code"]["x"][-1, 12]
+    c_end = s1["runs"]["complete/code"]["x"][-1, RATES][2]
     rw.para(f"The spin ω_z approaches ω̄ = {h.omega_bar:.2f} rad/s whenever the body is upright (complete plant at "
             f"the end: {c_end:.2f} rad/s) and the transverse rates return to zero; α and γ̇ peak at their limits at "
             "each goal change, as in Fig. 8 d). The upside-down goal (θ₂ = 180°) sits on the θ₂ = π circle of the top "
@@ -699,15 +722,9 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
                     "status": {k: r["status"] for k, r in s1["runs"].items()},
                     "saturation_frequency": {k: r["saturation_frequency"] for k, r in s1["runs"].items()}}
 
-    # ---- Sim 2
-    rw.section("Simulation 2: random and impulsive disturbance torques")
-    rw.para(f"Random torques uniform in ±{SIM2_TORQUE_MAX:g} N m per body axis, redrawn every plant step, and "
-            f"{len(s2['impulses'])} torque pulses (seeded, `numpy.random.default_rng({seed})`) of "
-            f"{SIM2_IMPULSE_DURATION * 1e3:g} ms about random axes in the body xy-plane with magnitudes up to "
-            f"{SIM2_IMPULSE_MAX:g} N m (angular impulse ≤ {SIM2_IMPULSE_MAX * SIM2_IMPULSE_DURATION:.3f} N m s). "
-            "'Rejected 90 %' = time from the pulse until the tilt is back within 10 % of its peak excursion above the "
-            "pre-pulse median (Bernardes2023: ≈ 500 ms). The random torque is white per plant step, so its effect "
-            "depends on the step (kept at 1 ms here on both plants).")
+
+def _sim2_rejection_table(rw: ReportWriter, s2: dict) -> dict:
+    """Per-pulse rejection table; returns the metrics per run."""
     d2 = {}
     rows = []
     for key, labr in (("complete/code", "complete, as coded"), ("complete/thesis_k1_code_gains", "complete, thesis κ=1"),
@@ -721,12 +738,34 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
               "|ω_xy| excursion [rad/s]", "rate 90 % rejected after [s]"], rows,
              floatfmt=["s", "d", ".3f", ".1f", ".2f", ".3f", "s", ".2f", "s"],
              caption="Disturbance rejection per pulse (window: 1.5 s or until the next pulse; — = not within it)")
+    return d2
+
+
+def _median_t90(d2: dict) -> dict:
+    """Median 90 % rejection time [s] of the tilt and of the transverse rate per run (pulses rejected in time)."""
     med = {}
     for k, v_ in d2.items():
         med[k] = {}
         for what in ("tilt", "rate"):
             vals = [m_[what]["t_90"] for m_ in v_ if math.isfinite(m_[what]["t_90"])]
             med[k][what] = float(np.median(vals)) if vals else float("nan")
+    return med
+
+
+def _section_sim2(rw: ReportWriter, s2: dict, s3: dict, figs: dict, seed: int) -> None:
+    data = rw.data
+    v = bernardes2023()
+    mg = v.mass * GRAVITY
+    rw.section("Simulation 2: random and impulsive disturbance torques")
+    rw.para(f"Random torques uniform in ±{SIM2_TORQUE_MAX:g} N m per body axis, redrawn every plant step, and "
+            f"{len(s2['impulses'])} torque pulses (seeded, `numpy.random.default_rng({seed})`) of "
+            f"{SIM2_IMPULSE_DURATION * 1e3:g} ms about random axes in the body xy-plane with magnitudes up to "
+            f"{SIM2_IMPULSE_MAX:g} N m (angular impulse ≤ {SIM2_IMPULSE_MAX * SIM2_IMPULSE_DURATION:.3f} N m s). "
+            "'Rejected 90 %' = time from the pulse until the tilt is back within 10 % of its peak excursion above the "
+            "pre-pulse median (Bernardes2023: ≈ 500 ms). The random torque is white per plant step, so its effect "
+            "depends on the step (kept at 1 ms here on both plants).")
+    d2 = _sim2_rejection_table(rw, s2)
+    med = _median_t90(d2)
     rw.para("Median time to reject 90 % of the tilt / transverse-rate excursion: " + "; ".join(
         f"{k.replace('/', ', ')} {_fmt_s(vv['tilt'])} s / {_fmt_s(vv['rate'])} s" for k, vv in med.items())
         + f". Bernardes2023 reports ≈ 0.5 s without defining the measure; neither reading gives it. The rate loop "
@@ -752,14 +791,9 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
                     "status": {k: r["status"] for k, r in s2["runs"].items()},
                     "saturation_frequency": {k: r["saturation_frequency"] for k, r in s2["runs"].items()}}
 
-    # ---- Sim 3
-    rw.section("Simulation 3: constant spin-angle errors")
-    rw.para(f"Start tilted 90° about y with ω₀ = (0, 0, {s3['omega0'][2]:.3f}) rad/s, goal θ = (0, 0) (m̄ = e_z), "
-            f"measured attitude q' = q ⊗ q_ψ (thesis (9.21)); ψ from −180° to 180° in steps of {sizes['sim3_step_deg']}° "
-            f"run as one batch per plant for {s3['duration']:g} s. a = −d ln r/dt and b = dφ/dt are least-squares slopes "
-            "of ln r and of the unwrapped phase φ of m_xy for t ≥ 0.3 s and 1e-4 < r < 0.9 (thesis (9.26)–(9.30)); the "
-            "observer column is the median of (9.36) over the second half of the run (where r > 1e-3).")
-    met = s3["metrics"]
+
+def _sim3_table(rw: ReportWriter, met: dict) -> None:
+    """Selected rows of the spin-error sweep, both plants side by side."""
     rows = []
     shown = [p for ps in SIM3_SHOWN.values() for p in ps] + [-45, -85]
     for p in sorted(set(shown), key=lambda z: (abs(z), z)):
@@ -777,6 +811,10 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
               "(9.36) median [deg]"], rows,
              floatfmt=[".0f", "s", ".2f", "s", ".1f", ".1f", "s", ".2f", "s", ".1f", ".1f"],
              caption="Spin-error sweep (selected ψ; all in data.json)")
+
+
+def _sim3_bounds(met: dict) -> dict:
+    """Per plant: the largest |ψ| up to which every ±ψ converges, the first failing |ψ|, the converging ψ [deg]."""
     bounds = {}
     for key in met:
         conv_by_psi = {abs(r["psi_deg"]): [] for r in met[key]}
@@ -787,6 +825,20 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
         contiguous = max((p for p in ok_all if all(q in ok_all for q in conv_by_psi if q <= p)), default=float("nan"))
         bounds[key] = {"all_converge_up_to_abs_psi": contiguous, "first_failure_abs_psi": first_bad,
                        "converging_psi_deg": [r["psi_deg"] for r in met[key] if r["converges"]]}
+    return bounds
+
+
+def _section_sim3(rw: ReportWriter, s3: dict, sizes: dict, figs: dict) -> None:
+    data = rw.data
+    rw.section("Simulation 3: constant spin-angle errors")
+    rw.para(f"Start tilted 90° about y with ω₀ = (0, 0, {s3['omega0'][2]:.3f}) rad/s, goal θ = (0, 0) (m̄ = e_z), "
+            f"measured attitude q' = q ⊗ q_ψ (thesis (9.21)); ψ from −180° to 180° in steps of {sizes['sim3_step_deg']}° "
+            f"run as one batch per plant for {s3['duration']:g} s. a = −d ln r/dt and b = dφ/dt are least-squares slopes "
+            "of ln r and of the unwrapped phase φ of m_xy for t ≥ 0.3 s and 1e-4 < r < 0.9 (thesis (9.26)–(9.30)); the "
+            "observer column is the median of (9.36) over the second half of the run (where r > 1e-3).")
+    met = s3["metrics"]
+    _sim3_table(rw, met)
+    bounds = _sim3_bounds(met)
     rw.para("'Converges' = the fitted a > 0 (ln r decreasing) and the tilt at the end below the start (or below 5°). "
             "Both ψ and −ψ converge for |ψ| ≤ " + ", ".join(
                 f"{bounds[k]['all_converge_up_to_abs_psi']:g}° ({k}; first failure at |ψ| = "
@@ -799,7 +851,9 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
     rw.figure(figs["sim3_fit"], "Sim 3: spiral slopes a, b and atan2(b, a) against ψ (thesis Fig. 9.11)")
     data["sim3"] = {"psi_deg": s3["psi_deg"], "duration": s3["duration"], "metrics": met, "bounds": bounds}
 
-    # ---- Sim 4
+
+def _section_sim4(rw: ReportWriter, s4: dict, figs: dict) -> None:
+    data = rw.data
     rw.section("Simulation 4: drifting spin error and the observer (9.36)")
     rw.para(f"Start at θ = (0°, 150°) (150° about y) with the same ω₀, goal e_z, ψ(t) = {SIM4_DRIFT_DEG_S:g}°/s · t "
             f"from 0, {s4['duration']:g} s. The estimate (9.36) uses the recorded m (the spin error does not change m, "
@@ -823,6 +877,8 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
                              "against the true ψ (bottom); green safe |ψ| < 90°, blue unsafe, red r < 1e-3")
     data["sim4"] = {"duration": s4["duration"], "drift_deg_s": SIM4_DRIFT_DEG_S, "metrics": d4}
 
+
+def _section_notes(rw: ReportWriter) -> None:
     rw.section("Notes")
     rw.bullets([
         "ZYZ angles: Bernardes2023 (89) (= thesis (9.15)) gives θ₁ = atan2(q_z, q_r) − atan2(−q_x, q_y), which for the "
@@ -837,6 +893,33 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
         "is identical to `SensorModel(spin_error=ψ, spin_drift=ψ̇)`. `StackedController` runs several controllers in "
         "one batch (each member sees only its own controller).",
     ])
+
+
+def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> ReportWriter:
+    rw = ReportWriter(out, "Bernardes2023 simulations 1–4 (MNV controller, complete and reference-code plants)")
+    figs = figures(rw, s1, s2, s3, s4, sizes)
+    v = bernardes2023()
+    h = solve_hover(v)
+    mg = v.mass * GRAVITY
+    omega_h = math.sqrt(mg / v.k_f)
+    rw.para(f"Generated by `analyses/bernardes2023_simulations.py --{mode}` (seed {seed}). Bernardes2023 Sec. 7 "
+            "(Simulations 1–2, Tables 2–3, Figs. 7–10) and BernardesThesis Sec. 9.7 (Simulations 3–4, Figs. 9.6–9.14), "
+            "re-run with `spinlin.sim.simulation.simulate` and `spinlin.sim.controllers.MNVController`. "
+            + ("Quick sizes (what `make report` runs); `--full` gives paper-length runs." if mode == "quick" else
+               "Full (paper-length) sizes." if mode == "full" else "Smoke-test sizes: the numbers are not meaningful."))
+    _section_setup(rw, s1)
+    _section_ambiguity(rw)
+    data = rw.data
+    data["meta"] = {"generator": "analyses/bernardes2023_simulations.py", "spinlin_version": spinlin.__version__,
+                    "mode": mode, "sizes": sizes, "seed": seed,
+                    "plants": {p.key: {k: getattr(p, k) for k in PLANT_FIELDS} for p in (COMPLETE, REF_GYRO, REF_EXACT)},
+                    "controller_code": {"kappa": 0, "P": mg, "K_p_torque": 0.5, "Omega_h": omega_h},
+                    "table2": TABLE2, "table3_deg": TABLE3}
+    _section_sim1(rw, s1, figs, h)
+    _section_sim2(rw, s2, s3, figs, seed)
+    _section_sim3(rw, s3, sizes, figs)
+    _section_sim4(rw, s4, figs)
+    _section_notes(rw)
     return rw
 
 

@@ -131,6 +131,25 @@ def test_sims_structure(sims_runs, mplcleanup):
     assert set(d["sim4"]["metrics"]) == {"complete", "ref_gyro"}
 
 
+def test_sims_plants_are_the_library_plant():
+    """The script's three plants are spinlin.studies.benchmark.Plant; their numerics become SimOptions/ActuatorModel."""
+    from spinlin.sim.simulation import ActuatorModel, SimOptions
+    from spinlin.studies.benchmark import PLANTS, BenchmarkError, Plant
+
+    mod = _load("bernardes2023_simulations")
+    assert all(isinstance(p, Plant) for p in (mod.COMPLETE, mod.REF_GYRO, mod.REF_EXACT))
+    assert mod.COMPLETE.sim_options() == SimOptions(dt=1e-3) == PLANTS["complete"].sim_options()
+    assert mod.COMPLETE.actuator() == ActuatorModel() and mod.REF_GYRO.vehicle().gyro == "reference-code"
+    ex = mod.REF_EXACT
+    assert ex.sim_options(record_every=10) == SimOptions(dt=1e-4, integrator="euler-body", gravity_mirror=True,
+                                                        record_every=10)
+    assert ex.actuator(ActuatorModel(sigma=0.1)) == ActuatorModel(sigma=0.1, direction_delay=1)
+    assert (ex.ctrl_period, ex.vehicle().gyro) == (1e-4, "reference-code")
+    for bad in ({"ctrl_period": 1.5e-3}, {"dt": 0.0}, {"integrator": "rk45"}, {"direction_delay": 2}):
+        with pytest.raises(BenchmarkError, match=next(iter(bad))):
+            Plant("x", "x", **bad)
+
+
 def test_spin_error_wrapper_matches_sensor_model():
     """The per-member spin-error wrapper equals SensorModel(spin_error=psi) for one member."""
     mod = _load("bernardes2023_simulations")

@@ -55,6 +55,13 @@ class BenchmarkError(ValueError):
 class Plant:
     """A simulated plant: vehicle model and numerics.
 
+    The defaults are the benchmark's numerics (RK4 at 1 ms, controller at 1 kHz, no gravity mirror,
+    no direction delay); the reference code's exact numerics (SPEC §7 items 2-3) are
+    ``dt=1e-4, integrator='euler-body', gravity_mirror=True, direction_delay=1, ctrl_period=1e-4``.
+    :func:`run_batch` and the scenarios use ``dt`` and fly controllers at 1 kHz; build a direct
+    :func:`~spinlin.sim.simulation.simulate` call from :meth:`sim_options` and :meth:`actuator`
+    to get the other fields.
+
     Attributes
     ----------
     key, label : str
@@ -63,7 +70,16 @@ class Plant:
     gyro : str
         Rotor gyro mode of the vehicle ('full' or 'reference-code', SPEC §7 item 1).
     dt : float
-        Plant step [s] (RK4).
+        Plant step [s].
+    integrator : {'rk4', 'euler', 'euler-body'}
+        Integrator of :class:`~spinlin.sim.simulation.SimOptions` ('euler-body': the reference code's
+        explicit Euler on the body-frame velocity, SPEC §7 item 3).
+    gravity_mirror : bool
+        The reference code's ``R g^E`` gravity in body axes (SPEC §7 item 2).
+    direction_delay : int
+        Swashplate direction applied this many commands late (0 or 1; 1 in the reference code).
+    ctrl_period : float
+        Controller period [s] (a multiple of ``dt``).
     """
 
     key: str
@@ -71,13 +87,49 @@ class Plant:
     vehicle_name: str = "bernardes2023"
     gyro: str = "full"
     dt: float = 1e-3
+    integrator: str = "rk4"
+    gravity_mirror: bool = False
+    direction_delay: int = 0
+    ctrl_period: float = 1e-3
+
+    def __post_init__(self):
+        for k in ("dt", "ctrl_period"):
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0):
+                raise BenchmarkError(f"Plant.{k} = {getattr(self, k)!r}: must be finite and > 0 s")
+        ratio = self.ctrl_period / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise BenchmarkError(f"Plant.ctrl_period = {self.ctrl_period!r} s: must be a multiple of dt = {self.dt!r} s")
+        if self.integrator not in ("rk4", "euler", "euler-body"):
+            raise BenchmarkError(f"Plant.integrator = {self.integrator!r}: must be 'rk4', 'euler' or 'euler-body'")
+        if self.direction_delay not in (0, 1):
+            raise BenchmarkError(f"Plant.direction_delay = {self.direction_delay!r}: must be 0 or 1")
 
     def vehicle(self) -> Vehicle:
         """The nominal vehicle of this plant."""
         return nominal_vehicle(self.vehicle_name, self.gyro)
 
     def hover(self) -> HoverSolution:
+        """Relaxed hover of the nominal vehicle (cached)."""
         return _hover(self.vehicle_name, self.gyro)
+
+    def sim_options(self, **overrides) -> SimOptions:
+        """:class:`~spinlin.sim.simulation.SimOptions` of this plant's numerics.
+
+        Parameters
+        ----------
+        **overrides
+            Further ``SimOptions`` fields (``record_every``, ``exit_radius`` [m], ``max_rate`` [rad/s], ...);
+            ``dt``, ``integrator`` and ``gravity_mirror`` come from the plant.
+
+        Returns
+        -------
+        SimOptions
+        """
+        return SimOptions(dt=self.dt, integrator=self.integrator, gravity_mirror=self.gravity_mirror, **overrides)
+
+    def actuator(self, base: ActuatorModel = ActuatorModel()) -> ActuatorModel:
+        """``base`` (noise ``sigma`` [N], ``saturate``) with this plant's direction delay [commands]."""
+        return replace(base, direction_delay=self.direction_delay)
 
 
 PLANTS = {
