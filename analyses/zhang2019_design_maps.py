@@ -222,22 +222,10 @@ def _best(xs, ys, Z, mask, k=5, reverse=False):
     return [(float(xs[idx[o][1]]), float(ys[idx[o][0]]), float(vals[o])) for o in order]
 
 
-def render(res: dict, args, executor_desc: str) -> ReportWriter:
-    geo, hg, sg, hg7, mc = res["geo"], res["hg"], res["sg"], res["hg7"], res["mc"]
+# Each ``_section_*`` writes one report section into ``rw``; ``_store_data`` fills ``rw.data``.
+def _section_geometry(rw: ReportWriter, res: dict) -> None:
+    geo, hg = res["geo"], res["hg"]
     cx, cy = res["chosen"]
-    h = res["chosen_hover"]
-    cs = res["chosen_sat"]
-    cm = res["chosen_mc"]
-    noise = res["noise"]
-    rw = ReportWriter(args.out, "Zhang2019 Sec. 5.2: design maps over the electronics position (Figs. 6-7)")
-    mode = "full (paper resolutions)" if args.full else "default (reduced resolution, `make report`)"
-    rw.para(f"spinlin {spinlin.__version__}. Mode: **{mode}** — Fig. 6 grid {hg.shape[1]} × {hg.shape[0]} "
-            f"points at {args.fig6_step * 1000:g} mm, Fig. 7 grid {mc.xs.size} × {mc.ys.size} points at "
-            f"{args.fig7_step * 1000:g} mm with {args.vehicles} perturbed vehicles each (paper: 1 mm, 2 cm, 200 "
-            f"vehicles; `--full`). All numbers come from `spinlin.studies.design_maps` run through the sweep runner "
-            f"`spinlin.studies.sweep`; data in `data.json`, sweep records in `_work/sweeps/` (not tracked).")
-
-    # ---- geometry
     rw.section("Geometry (spinlin/data/design_geometry.toml)")
     rw.para("Zhang2019 Sec. 5.1 gives the component masses, the rod density, the Y shape (~30 cm across) and "
             "that battery and motor sit at two vertices of an equilateral triangle; the exact geometry is not "
@@ -259,7 +247,10 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
               caption="Inertia about the CoM at the chosen design [1e-5 kg m²] (published vehicle (55): "
                       "[[103, 15, 13], [15, 307, 4], [13, 4, 400]])")
 
-    # ---- hover existence
+
+def _section_hover(rw: ReportWriter, res: dict) -> None:
+    geo, hg = res["geo"], res["hg"]
+    cx, cy = res["chosen"]
     s = hg.summary()
     rw.section("Hover existence (SPEC §3; hatched region of Figs. 6-7)")
     rw.para("Each grid point is solved on its own (`solve_hover_batch`: spin about n_P at three rate scales, then "
@@ -285,7 +276,10 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
     rw.figure(p, "Hover existence over the electronics position: colour f̄/f_max, hatched where no hover "
                  "solution exists (found), dashed f̄ = f_max; red star: chosen design (−0.32, −0.03) m.")
 
-    # ---- Fig. 6
+
+def _section_fig6(rw: ReportWriter, res: dict, args) -> None:
+    geo, hg, sg, cs, noise = res["geo"], res["hg"], res["sg"], res["chosen_sat"], res["noise"]
+    cx, cy = res["chosen"]
     feas = hg.feasible & sg.ok
     lp = sg.log10_p
     rw.section("Fig. 6: probability of input saturation per time step (Zhang2019 Sec. 5.2.1)")
@@ -322,7 +316,10 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
     rw.table(["x [m]", "y [m]", "log10 P"], [[x, y, z] for x, y, z in _best(hg.xs, hg.ys, lp, feas)],
              floatfmt=[".3f", ".3f", ".4g"], caption="Lowest saturation probabilities on the grid")
 
-    # ---- Fig. 7
+
+def _section_fig7(rw: ReportWriter, res: dict, args) -> None:
+    geo, hg, mc, cm = res["geo"], res["hg"], res["mc"], res["chosen_mc"]
+    cx, cy = res["chosen"]
     N = mc.n_vehicles
     rw.section("Fig. 7: Monte Carlo failure counts (Zhang2019 Sec. 5.2.2)")
     rw.para(f"For each position: nominal hover, nominal discrete LQR + Kalman filter (as Fig. 6); {N} perturbed "
@@ -359,6 +356,14 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
              outline=(hg.xs, hg.ys, hg.exists), fail_mask=(mc.status != "ok") & (mc.status != "no_hover"))
     rw.figure(p, f"Fig. 7 analogue: number of failures out of {N} perturbed vehicles per position, hatched where "
                  "no hover solution exists; red star: chosen design.")
+    _fig7_details(rw, res)
+
+
+def _fig7_details(rw: ReportWriter, res: dict) -> None:
+    """Collapsed table of every simulated Fig. 7 point."""
+    mc, hg7 = res["mc"], res["hg7"]
+    N = mc.n_vehicles
+    sim = mc.status == "ok"
     rows = []
     for i in range(mc.ys.size):
         for j in range(mc.xs.size):
@@ -371,7 +376,10 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
         + [f"| {r[0]:.3f} | {r[1]:.3f} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} |" for r in rows])
     rw.details(f"All {len(rows)} simulated Fig. 7 points", body)
 
-    # ---- robustness
+
+def _section_robustness(rw: ReportWriter, res: dict, args) -> None:
+    N = res["mc"].n_vehicles
+    cx, cy = res["chosen"]
     rw.section("Robustness of the nominal LQR + Kalman loop at the chosen design")
     lv = res["levels"]
     rw.para("Failure counts at the chosen design for several perturbation sizes (same draws scaled by the level, "
@@ -407,7 +415,13 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
     rw.table(["parameter"] + [f"δ = {100 * r:+g} %" for r in MISMATCH_RELS], rows,
              floatfmt=["s"] + [".5f"] * len(MISMATCH_RELS))
 
-    # ---- discussion
+
+def _section_notes(rw: ReportWriter, res: dict, args) -> None:
+    hg, sg, mc, cs, cm = res["hg"], res["sg"], res["mc"], res["chosen_sat"], res["chosen_mc"]
+    N = mc.n_vehicles
+    feas, lp = hg.feasible & sg.ok, sg.log10_p
+    sim = mc.status == "ok"
+    fv = mc.failures[sim]
     rw.section("Notes")
     best6 = _best(hg.xs, hg.ys, lp, feas, k=1)
     best7 = _best(mc.xs, mc.ys, mc.failures, sim, k=1)
@@ -429,11 +443,17 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
          f"{N} failures (see the robustness section): the Fig. 7 counts rank the positions, but their level "
          "depends strongly on the unpublished perturbation range (`--perturbation`)." if fv.size else
          "No Fig. 7 point was simulated."),
-        f"Run times ({executor_desc}): " + ", ".join(f"{k} {v:.1f} s" for k, v in res["times"].items())
-        + " (not in data.json, which is deterministic).",
     ])
 
-    # ---- data
+
+def _store_data(rw: ReportWriter, res: dict, args) -> None:
+    """Every number of the report into ``rw.data`` (deterministic: no run times)."""
+    geo, hg, sg, mc, h, cs, cm = (res[k] for k in ("geo", "hg", "sg", "mc", "chosen_hover", "chosen_sat", "chosen_mc"))
+    cx, cy = res["chosen"]
+    m, com, I = design_mass_properties(cx, cy)
+    v = design_vehicle(cx, cy)
+    s = hg.summary()
+    noise = res["noise"]
     rw.data.update({
         "spinlin_version": spinlin.__version__,
         "mode": "full" if args.full else "default",
@@ -457,6 +477,24 @@ def render(res: dict, args, executor_desc: str) -> ReportWriter:
                  "median_final_distance": mc.median_final_distance, "options": mc.options,
                  "vehicle_steps": mc.vehicle_steps},
     })
+
+
+def render(res: dict, args) -> ReportWriter:
+    hg, mc = res["hg"], res["mc"]
+    rw = ReportWriter(args.out, "Zhang2019 Sec. 5.2: design maps over the electronics position (Figs. 6-7)")
+    mode = "full (paper resolutions)" if args.full else "default (reduced resolution, `make report`)"
+    rw.para(f"spinlin {spinlin.__version__}. Mode: **{mode}** — Fig. 6 grid {hg.shape[1]} × {hg.shape[0]} "
+            f"points at {args.fig6_step * 1000:g} mm, Fig. 7 grid {mc.xs.size} × {mc.ys.size} points at "
+            f"{args.fig7_step * 1000:g} mm with {args.vehicles} perturbed vehicles each (paper: 1 mm, 2 cm, 200 "
+            f"vehicles; `--full`). All numbers come from `spinlin.studies.design_maps` run through the sweep runner "
+            f"`spinlin.studies.sweep`; data in `data.json`, sweep records in `_work/sweeps/` (not tracked).")
+    _section_geometry(rw, res)
+    _section_hover(rw, res)
+    _section_fig6(rw, res, args)
+    _section_fig7(rw, res, args)
+    _section_robustness(rw, res, args)
+    _section_notes(rw, res, args)
+    _store_data(rw, res, args)
     rw.write()
     return rw
 
@@ -470,12 +508,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         t0 = time.perf_counter()
         res = compute(args, executor)
-        rw = render(res, args, executor.describe())
+        rw = render(res, args)
+        desc = executor.describe()
     except KeyboardInterrupt:
         print("interrupted; the sweep records written so far are kept: continue with --resume", file=sys.stderr)
         return 130
     finally:
         executor.close()
+    _log(args, f"run times ({desc}): " + ", ".join(f"{k} {v:.1f} s" for k, v in res["times"].items()))
     if not args.quiet:
         print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
               f"in {time.perf_counter() - t0:.1f} s")
