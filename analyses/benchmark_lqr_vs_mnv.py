@@ -65,183 +65,276 @@ def _v(d) -> float:
 
 
 # --------------------------------------------------------------------------- verdicts
-def verdicts(data: dict) -> list[str]:
-    """Plain statements of who wins where, computed from the tables (no hand-typed numbers)."""
-    out = []
+# One helper per verdict group, each ``data -> list of statements`` (empty when its scenario did not run).
+def _verdict_bottom_line(data: dict) -> list[str]:
+    """Published gains, 30° recovery on the complete plant: MNV κ=1 against the two LQRs."""
     rec = data.get("recovery")
-    if rec:  # bottom line: published gains, 30 deg recovery on the complete plant
-        r30 = {r["controller"]: r for r in _rows(rec, plant="complete") if r["tilt_deg"] == 30.0}
-        if {"mnv_k1", "lqr_att", "lqr_pos"} <= set(r30):
-            m, a, p = r30["mnv_k1"], r30["lqr_att"], r30["lqr_pos"]
-            per_rows = _rows(data["perturbation"], plant="complete") if "perturbation" in data else []
-            per_txt = ""
-            if per_rows:
-                fails = sorted({r["controller"] for r in per_rows if _v(r["success"]) < 1.0})
-                per_txt = (", ±20 % parameter errors (every controller recovers every perturbed vehicle)" if not fails
-                           else f", ±20 % parameter errors (failures: {', '.join(LABELS.get(k, k) for k in fails)})")
-            out.append(f"**Bottom line.** With the published gains the LQRs win every speed metric: from 30° the "
-                       f"attitude-only LQR settles {_v(m['settle']) / _v(a['settle']):.0f}× and the position-holding "
-                       f"LQR {_v(m['settle']) / _v(p['settle']):.0f}× faster than MNV κ=1, at "
-                       f"{_v(a['effort']) / _v(m['effort']):.0f}× and {_v(p['effort']) / _v(m['effort']):.0f}× its "
-                       "control effort, and only the position-holding LQR keeps the vehicle in place (drift "
-                       f"{cell(p['drift'], '.2g')} m against {cell(m['drift'], '.3g')} m). The gain sweep (7) shows "
-                       "whether the speed gap is tuning or structure; the structural comparisons are position "
-                       f"holding (LQR only){per_txt} and the spin-angle error margin (below).")
-    if rec:
-        for plant in ("complete", "reference"):
-            tilts = rec["config"]["tilts_deg"]
-            best = {}
-            for k in LABELS:
-                rr = [r for r in _rows(rec, plant=plant, controller=k) if r["tilt_deg"] != "all"]
-                if not rr:
-                    continue
-                ok = [r["tilt_deg"] for r in rr if _v(r["success"]) == 1.0]
-                best[k] = (max(ok) if ok else None, {r["tilt_deg"]: r for r in rr})
-            if not best:
-                continue
-            parts = [f"{LABELS[k]} recovers every draw up to {b[0]:g}°" if b[0] is not None else
-                     f"{LABELS[k]} fails already at {min(tilts):g}°" for k, b in best.items()]
-            t30 = {k: _v(b[1][30.0]["settle"]) for k, b in best.items() if 30.0 in b[1]}
-            if t30 and all(math.isfinite(v) for v in t30.values()):
-                fast = min(t30, key=t30.get)
-                slow = max(t30, key=t30.get)
-                parts.append(f"from 30° the median settling time to 2° is {t30[fast]:.2f} s ({LABELS[fast]}) against "
-                             f"{t30[slow]:.2f} s ({LABELS[slow]}), {t30[slow] / t30[fast]:.0f}× slower")
-            out.append(f"**Recovery, {plant} plant** ({rec['config']['duration']:g} s runs): " + "; ".join(parts) + ".")
-    gains = data.get("gains")
-    if gains:
-        for plant in ("complete", "reference"):
-            rr = _rows(gains, plant=plant)
-            if not rr:
-                continue
-            mnv = [r for r in rr if r["family"] == "mnv" and math.isfinite(_v(r["settle"]))]
-            lqr = [r for r in rr if r["family"] != "mnv" and math.isfinite(_v(r["settle"]))]
-            if mnv and lqr:
-                fm = min(mnv, key=lambda r: _v(r["settle"]))
-                fl = min(lqr, key=lambda r: _v(r["settle"]))
-                # LQR settling at the effort of the fastest MNV gain (cheapest LQR point reaching it)
-                cheaper = [r for r in lqr if _v(r["effort"]) <= _v(fm["effort"])]
-                s = (f"**Fairness, {plant} plant** (60° recovery, gain sweeps): the fastest MNV gain "
-                     f"({fm['controller']}) settles in {_v(fm['settle']):.2f} s with effort {_v(fm['effort']):.3g} N² s, "
-                     f"the fastest LQR ({fl['controller']}) in {_v(fl['settle']):.2f} s with {_v(fl['effort']):.3g} N² s")
-                verdict = ""
-                if cheaper:
-                    bc = min(cheaper, key=lambda r: _v(r["settle"]))
-                    ratio = _v(bc["settle"]) / _v(fm["settle"])
-                    s += (f"; at no more effort than that MNV gain the best LQR ({bc['controller']}) settles in "
-                          f"{_v(bc['settle']):.2f} s ({ratio:.2f}× the MNV time)")
-                    verdict = (" At matched effort the two families are within 25 %: the gap in the recovery tables "
-                               "is mostly tuning, not structure." if 0.8 <= ratio <= 1.25 else
-                               f" At matched effort the {'LQR' if ratio < 1 else 'MNV'} front is faster.")
-                tab = [r for r in mnv if r["controller"] in ("mnv_k0", "mnv_k1")]
-                if tab:
-                    s += (f". The tables' MNV gains (P = 1, K_p = 0.7) settle in {min(_v(r['settle']) for r in tab):.2f} s, "
-                          "the slow, cheap end of the MNV front")
-                out.append(s + "." + verdict)
-    dist = data.get("disturbance")
-    if dist:
-        for plant in ("complete", "reference"):
-            rr = {r["controller"]: r for r in _rows(dist, plant=plant)}
-            if rr:
-                s = ", ".join(f"{LABELS.get(k, k)} {cell(r['t_90'], '.3g')} s (peak {cell(r['peak_tilt'], '.3g')}°)"
-                              for k, r in rr.items())
-                out.append(f"**Disturbances, {plant} plant** (median time to reject 90 % of an impulse's tilt): {s}.")
-    noise = data.get("noise")
-    if noise:
-        for r in noise["rows"]:
-            if "sat_predicted" in r and r["noise_scale"] == 3.0:
-                o = r["sat_observed"]
-                out.append(f"**Saturation, {r['plant']} ×3 noise** ({LABELS.get(r['controller'])} + Kalman): observed "
-                           f"{cell(o, '.3g')} of control periods against the predicted per-step probability "
-                           f"{r['sat_predicted']:.3g} (10^{r['log10_sat_predicted']:.2f}).")
-    spin = data.get("spin_error")
-    if spin:
-        for plant in ("complete", "reference"):
-            rr = _rows(spin, plant=plant, test="constant ψ")
-            if rr:
-                s = "; ".join(f"{LABELS.get(r['controller'])}: diverges from |ψ| = "
-                              f"{'—' if r['smallest_diverging_abs_psi'] is None else format(r['smallest_diverging_abs_psi'], 'g')}°"
-                              for r in rr)
-                out.append(f"**Spin-angle error, {plant} plant** (45° start, grid step {spin['config']['psi_deg'][1] - spin['config']['psi_deg'][0]:g}°): {s}.")
-    trk = data.get("tracking")
-    if trk:
-        for plant in ("complete", "reference"):
-            parts = []
-            for k in LABELS:
-                wp = [r for r in _rows(trk, plant=plant, controller=k) if r["test"].startswith("waypoint")
-                      and r["test"] != "waypoint 1"]
-                st = [r for r in _rows(trk, plant=plant, controller=k) if not r["test"].startswith("waypoint")]
-                if wp:
-                    parts.append(f"{LABELS[k]}: waypoints settle to 5° in {cell(wp[0]['settle'])} s (waypoint 2), "
-                                 f"end error {cell(wp[0]['error_end'], '.2g')}°")
-                for r in st:
-                    parts.append(f"{LABELS[k]} {r['test']}: settling {cell(r['settle'])} s, overshoot "
-                                 f"{cell(r['overshoot_pct'], '.2g')} %")
-            if parts:
-                out.append(f"**Tracking, {plant} plant** ({trk['config']['segment']:g} s per waypoint): "
-                           + "; ".join(parts) + ".")
-    if noise:
-        for plant in ("complete", "reference"):
-            rr = [r for r in _rows(noise, plant=plant) if r["noise_scale"] == 1.0]
-            if rr:
-                best = min(rr, key=lambda r: _v(r["tilt_rms"]))
-                worst = max(rr, key=lambda r: _v(r["tilt_rms"]))
-                n_sat = sum(r["sat_steps"] for r in rr)
-                out.append(f"**Noise, {plant} plant** (SPEC §5 levels): tilt RMS from {cell(best['tilt_rms'], '.3g')}° "
-                           f"({LABELS.get(best['controller'])}) to {cell(worst['tilt_rms'], '.3g')}° "
-                           f"({LABELS.get(worst['controller'])}); {n_sat} saturated control periods in all.")
-    per = data.get("perturbation")
-    if per:
-        for plant in PLANT_KEYS:
-            parts = []
-            for k in LABELS:
-                rr = _rows(per, plant=plant, controller=k)
-                if rr:
-                    worst = min(rr, key=lambda r: _v(r["success"]))
-                    if _v(worst["success"]) == 1.0:
-                        lo = min(Estimate.from_dict(r["success"]).low for r in rr)
-                        parts.append(f"{LABELS[k]} recovers every perturbed vehicle in every group (Wilson lower "
-                                     f"bound {lo:.2f})")
-                    else:
-                        parts.append(f"{LABELS[k]} lowest success {cell(worst['success'], '.2f')} ({worst['group']})")
-            if parts:
-                out.append(f"**±20 % parameters, {plant}**: " + "; ".join(parts) + ".")
-    if rec:
-        rr = [r for r in _rows(rec, plant="monospinner") if r["tilt_deg"] != "all"]
-        if rr:
-            out.append("**Monospinner LQR recovery** (tilt of the C frame, ±30 % rates): " + ", ".join(
-                f"{r['tilt_deg']:g}° {cell(r['success'], '.2f')}" for r in rr) + " success.")
-    if rec:
-        g = []
-        for k in LABELS:
-            a = [r for r in _rows(rec, plant="complete", controller=k) if r["tilt_deg"] == 30.0]
-            b = [r for r in _rows(rec, plant="reference", controller=k) if r["tilt_deg"] == 30.0]
-            if a and b:
-                g.append(f"{LABELS[k]} {_v(a[0]['settle']):.2f} → {_v(b[0]['settle']):.2f} s")
-        if dist:
-            for k in LABELS:
-                a = _rows(dist, plant="complete", controller=k)
-                b = _rows(dist, plant="reference", controller=k)
-                if a and b:
-                    g.append(f"{LABELS[k]} impulse peak {_v(a[0]['peak_tilt']):.2g}° → {_v(b[0]['peak_tilt']):.2g}° "
-                             f"and t₉₀ {_v(a[0]['t_90']):.3g} → {_v(b[0]['t_90']):.3g} s")
-        nut = {k: fmt_complex(complex(*v), ".3g") for k, v in data.get("meta", {}).get("nutation", {}).items()}
-        if g:
-            out.append("**Rotor gyro term** (complete → reference-code plant; median settling from 30°, "
-                       "disturbance impulse): " + "; ".join(g)
-                       + ". The reference code's gyroscopic torque lacks the rotor speed (SPEC §7 item 1): the "
-                         f"open-loop nutation pair of the reduced linearisation moves from {nut.get('complete', '?')} "
-                         f"(complete) to {nut.get('reference', '?')} 1/s: without the rotor's angular momentum the "
-                         "vehicle is less gyroscopically stiff, so the same impulse tips it further and the LQRs "
-                         "(designed on each plant's own linearisation) take longer to reject it; recovery from a tilt, "
-                         "dominated by the controller, barely changes.")
+    out = []
+    if not rec:
+        return out
+    r30 = {r["controller"]: r for r in _rows(rec, plant="complete") if r["tilt_deg"] == 30.0}
+    if {"mnv_k1", "lqr_att", "lqr_pos"} <= set(r30):
+        m, a, p = r30["mnv_k1"], r30["lqr_att"], r30["lqr_pos"]
+        per_rows = _rows(data["perturbation"], plant="complete") if "perturbation" in data else []
+        per_txt = ""
+        if per_rows:
+            fails = sorted({r["controller"] for r in per_rows if _v(r["success"]) < 1.0})
+            per_txt = (", ±20 % parameter errors (every controller recovers every perturbed vehicle)" if not fails
+                       else f", ±20 % parameter errors (failures: {', '.join(LABELS.get(k, k) for k in fails)})")
+        out.append(f"**Bottom line.** With the published gains the LQRs win every speed metric: from 30° the "
+                   f"attitude-only LQR settles {_v(m['settle']) / _v(a['settle']):.0f}× and the position-holding "
+                   f"LQR {_v(m['settle']) / _v(p['settle']):.0f}× faster than MNV κ=1, at "
+                   f"{_v(a['effort']) / _v(m['effort']):.0f}× and {_v(p['effort']) / _v(m['effort']):.0f}× its "
+                   "control effort, and only the position-holding LQR keeps the vehicle in place (drift "
+                   f"{cell(p['drift'], '.2g')} m against {cell(m['drift'], '.3g')} m). The gain sweep (7) shows "
+                   "whether the speed gap is tuning or structure; the structural comparisons are position "
+                   f"holding (LQR only){per_txt} and the spin-angle error margin (below).")
     return out
 
 
+def _recovery_on(rec: dict, plant: str) -> str | None:
+    """Largest tilt every draw recovers from and the 30° settling times per controller on ``plant``."""
+    tilts = rec["config"]["tilts_deg"]
+    best = {}
+    for k in LABELS:
+        rr = [r for r in _rows(rec, plant=plant, controller=k) if r["tilt_deg"] != "all"]
+        if not rr:
+            continue
+        ok = [r["tilt_deg"] for r in rr if _v(r["success"]) == 1.0]
+        best[k] = (max(ok) if ok else None, {r["tilt_deg"]: r for r in rr})
+    if not best:
+        return None
+    parts = [f"{LABELS[k]} recovers every draw up to {b[0]:g}°" if b[0] is not None else
+             f"{LABELS[k]} fails already at {min(tilts):g}°" for k, b in best.items()]
+    t30 = {k: _v(b[1][30.0]["settle"]) for k, b in best.items() if 30.0 in b[1]}
+    if t30 and all(math.isfinite(v) for v in t30.values()):
+        fast = min(t30, key=t30.get)
+        slow = max(t30, key=t30.get)
+        parts.append(f"from 30° the median settling time to 2° is {t30[fast]:.2f} s ({LABELS[fast]}) against "
+                     f"{t30[slow]:.2f} s ({LABELS[slow]}), {t30[slow] / t30[fast]:.0f}× slower")
+    return f"**Recovery, {plant} plant** ({rec['config']['duration']:g} s runs): " + "; ".join(parts) + "."
+
+
+def _verdicts_recovery(data: dict) -> list[str]:
+    rec = data.get("recovery")
+    if not rec:
+        return []
+    return [s for s in (_recovery_on(rec, p) for p in ("complete", "reference")) if s]
+
+
+def _fairness_on(gains: dict, plant: str) -> str | None:
+    """Fastest MNV and LQR gains of the sweep on ``plant``, and the best LQR at no more effort than that MNV gain."""
+    rr = _rows(gains, plant=plant)
+    if not rr:
+        return None
+    mnv = [r for r in rr if r["family"] == "mnv" and math.isfinite(_v(r["settle"]))]
+    lqr = [r for r in rr if r["family"] != "mnv" and math.isfinite(_v(r["settle"]))]
+    if not (mnv and lqr):
+        return None
+    fm = min(mnv, key=lambda r: _v(r["settle"]))
+    fl = min(lqr, key=lambda r: _v(r["settle"]))
+    # LQR settling at the effort of the fastest MNV gain (cheapest LQR point reaching it)
+    cheaper = [r for r in lqr if _v(r["effort"]) <= _v(fm["effort"])]
+    s = (f"**Fairness, {plant} plant** (60° recovery, gain sweeps): the fastest MNV gain "
+         f"({fm['controller']}) settles in {_v(fm['settle']):.2f} s with effort {_v(fm['effort']):.3g} N² s, "
+         f"the fastest LQR ({fl['controller']}) in {_v(fl['settle']):.2f} s with {_v(fl['effort']):.3g} N² s")
+    verdict = ""
+    if cheaper:
+        bc = min(cheaper, key=lambda r: _v(r["settle"]))
+        ratio = _v(bc["settle"]) / _v(fm["settle"])
+        s += (f"; at no more effort than that MNV gain the best LQR ({bc['controller']}) settles in "
+              f"{_v(bc['settle']):.2f} s ({ratio:.2f}× the MNV time)")
+        verdict = (" At matched effort the two families are within 25 %: the gap in the recovery tables "
+                   "is mostly tuning, not structure." if 0.8 <= ratio <= 1.25 else
+                   f" At matched effort the {'LQR' if ratio < 1 else 'MNV'} front is faster.")
+    tab = [r for r in mnv if r["controller"] in ("mnv_k0", "mnv_k1")]
+    if tab:
+        s += (f". The tables' MNV gains (P = 1, K_p = 0.7) settle in {min(_v(r['settle']) for r in tab):.2f} s, "
+              "the slow, cheap end of the MNV front")
+    return s + "." + verdict
+
+
+def _verdicts_fairness(data: dict) -> list[str]:
+    gains = data.get("gains")
+    if not gains:
+        return []
+    return [s for s in (_fairness_on(gains, p) for p in ("complete", "reference")) if s]
+
+
+def _verdicts_disturbance(data: dict) -> list[str]:
+    dist = data.get("disturbance")
+    out = []
+    if not dist:
+        return out
+    for plant in ("complete", "reference"):
+        rr = {r["controller"]: r for r in _rows(dist, plant=plant)}
+        if rr:
+            s = ", ".join(f"{LABELS.get(k, k)} {cell(r['t_90'], '.3g')} s (peak {cell(r['peak_tilt'], '.3g')}°)"
+                          for k, r in rr.items())
+            out.append(f"**Disturbances, {plant} plant** (median time to reject 90 % of an impulse's tilt): {s}.")
+    return out
+
+
+def _verdicts_saturation(data: dict) -> list[str]:
+    noise = data.get("noise")
+    out = []
+    if not noise:
+        return out
+    for r in noise["rows"]:
+        if "sat_predicted" in r and r["noise_scale"] == 3.0:
+            o = r["sat_observed"]
+            out.append(f"**Saturation, {r['plant']} ×3 noise** ({LABELS.get(r['controller'])} + Kalman): observed "
+                       f"{cell(o, '.3g')} of control periods against the predicted per-step probability "
+                       f"{r['sat_predicted']:.3g} (10^{r['log10_sat_predicted']:.2f}).")
+    return out
+
+
+def _verdicts_spin_error(data: dict) -> list[str]:
+    spin = data.get("spin_error")
+    out = []
+    if not spin:
+        return out
+    for plant in ("complete", "reference"):
+        rr = _rows(spin, plant=plant, test="constant ψ")
+        if rr:
+            s = "; ".join(f"{LABELS.get(r['controller'])}: diverges from |ψ| = "
+                          f"{'—' if r['smallest_diverging_abs_psi'] is None else format(r['smallest_diverging_abs_psi'], 'g')}°"
+                          for r in rr)
+            out.append(f"**Spin-angle error, {plant} plant** (45° start, grid step {spin['config']['psi_deg'][1] - spin['config']['psi_deg'][0]:g}°): {s}.")
+    return out
+
+
+def _tracking_on(trk: dict, plant: str) -> str | None:
+    """Waypoint and step-response settling per controller on ``plant``."""
+    parts = []
+    for k in LABELS:
+        wp = [r for r in _rows(trk, plant=plant, controller=k) if r["test"].startswith("waypoint")
+              and r["test"] != "waypoint 1"]
+        st = [r for r in _rows(trk, plant=plant, controller=k) if not r["test"].startswith("waypoint")]
+        if wp:
+            parts.append(f"{LABELS[k]}: waypoints settle to 5° in {cell(wp[0]['settle'])} s (waypoint 2), "
+                         f"end error {cell(wp[0]['error_end'], '.2g')}°")
+        for r in st:
+            parts.append(f"{LABELS[k]} {r['test']}: settling {cell(r['settle'])} s, overshoot "
+                         f"{cell(r['overshoot_pct'], '.2g')} %")
+    if parts:
+        return (f"**Tracking, {plant} plant** ({trk['config']['segment']:g} s per waypoint): "
+                + "; ".join(parts) + ".")
+    return None
+
+
+def _verdicts_tracking(data: dict) -> list[str]:
+    trk = data.get("tracking")
+    if not trk:
+        return []
+    return [s for s in (_tracking_on(trk, p) for p in ("complete", "reference")) if s]
+
+
+def _verdicts_noise(data: dict) -> list[str]:
+    noise = data.get("noise")
+    out = []
+    if not noise:
+        return out
+    for plant in ("complete", "reference"):
+        rr = [r for r in _rows(noise, plant=plant) if r["noise_scale"] == 1.0]
+        if rr:
+            best = min(rr, key=lambda r: _v(r["tilt_rms"]))
+            worst = max(rr, key=lambda r: _v(r["tilt_rms"]))
+            n_sat = sum(r["sat_steps"] for r in rr)
+            out.append(f"**Noise, {plant} plant** (SPEC §5 levels): tilt RMS from {cell(best['tilt_rms'], '.3g')}° "
+                       f"({LABELS.get(best['controller'])}) to {cell(worst['tilt_rms'], '.3g')}° "
+                       f"({LABELS.get(worst['controller'])}); {n_sat} saturated control periods in all.")
+    return out
+
+
+def _perturbation_on(per: dict, plant: str) -> str | None:
+    """Lowest success over the perturbation groups per controller on ``plant``."""
+    parts = []
+    for k in LABELS:
+        rr = _rows(per, plant=plant, controller=k)
+        if rr:
+            worst = min(rr, key=lambda r: _v(r["success"]))
+            if _v(worst["success"]) == 1.0:
+                lo = min(Estimate.from_dict(r["success"]).low for r in rr)
+                parts.append(f"{LABELS[k]} recovers every perturbed vehicle in every group (Wilson lower "
+                             f"bound {lo:.2f})")
+            else:
+                parts.append(f"{LABELS[k]} lowest success {cell(worst['success'], '.2f')} ({worst['group']})")
+    if parts:
+        return f"**±20 % parameters, {plant}**: " + "; ".join(parts) + "."
+    return None
+
+
+def _verdicts_perturbation(data: dict) -> list[str]:
+    per = data.get("perturbation")
+    if not per:
+        return []
+    return [s for s in (_perturbation_on(per, p) for p in PLANT_KEYS) if s]
+
+
+def _verdict_monospinner(data: dict) -> list[str]:
+    rec = data.get("recovery")
+    out = []
+    if not rec:
+        return out
+    rr = [r for r in _rows(rec, plant="monospinner") if r["tilt_deg"] != "all"]
+    if rr:
+        out.append("**Monospinner LQR recovery** (tilt of the C frame, ±30 % rates): " + ", ".join(
+            f"{r['tilt_deg']:g}° {cell(r['success'], '.2f')}" for r in rr) + " success.")
+    return out
+
+
+def _gyro_changes(rec: dict, dist: dict | None) -> list[str]:
+    """Complete -> reference-code plant: 30° settling time and impulse response per controller."""
+    g = []
+    for k in LABELS:
+        a = [r for r in _rows(rec, plant="complete", controller=k) if r["tilt_deg"] == 30.0]
+        b = [r for r in _rows(rec, plant="reference", controller=k) if r["tilt_deg"] == 30.0]
+        if a and b:
+            g.append(f"{LABELS[k]} {_v(a[0]['settle']):.2f} → {_v(b[0]['settle']):.2f} s")
+    if dist:
+        for k in LABELS:
+            a = _rows(dist, plant="complete", controller=k)
+            b = _rows(dist, plant="reference", controller=k)
+            if a and b:
+                g.append(f"{LABELS[k]} impulse peak {_v(a[0]['peak_tilt']):.2g}° → {_v(b[0]['peak_tilt']):.2g}° "
+                         f"and t₉₀ {_v(a[0]['t_90']):.3g} → {_v(b[0]['t_90']):.3g} s")
+    return g
+
+
+def _verdict_gyro(data: dict) -> list[str]:
+    """Effect of the reference code's rotor gyro term (complete against reference-code plant)."""
+    rec, dist = data.get("recovery"), data.get("disturbance")
+    out = []
+    if not rec:
+        return out
+    g = _gyro_changes(rec, dist)
+    nut = {k: fmt_complex(complex(*v), ".3g") for k, v in data.get("meta", {}).get("nutation", {}).items()}
+    if g:
+        out.append("**Rotor gyro term** (complete → reference-code plant; median settling from 30°, "
+                   "disturbance impulse): " + "; ".join(g)
+                   + ". The reference code's gyroscopic torque lacks the rotor speed (SPEC §7 item 1): the "
+                     f"open-loop nutation pair of the reduced linearisation moves from {nut.get('complete', '?')} "
+                     f"(complete) to {nut.get('reference', '?')} 1/s: without the rotor's angular momentum the "
+                     "vehicle is less gyroscopically stiff, so the same impulse tips it further and the LQRs "
+                     "(designed on each plant's own linearisation) take longer to reject it; recovery from a tilt, "
+                     "dominated by the controller, barely changes.")
+    return out
+
+
+_VERDICT_GROUPS = (_verdict_bottom_line, _verdicts_recovery, _verdicts_fairness, _verdicts_disturbance,
+                   _verdicts_saturation, _verdicts_spin_error, _verdicts_tracking, _verdicts_noise,
+                   _verdicts_perturbation, _verdict_monospinner, _verdict_gyro)
+
+
+def verdicts(data: dict) -> list[str]:
+    """Plain statements of who wins where, computed from the tables (no hand-typed numbers)."""
+    return [s for group in _VERDICT_GROUPS for s in group(data)]
+
+
 # --------------------------------------------------------------------------- report
-def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> ReportWriter:
-    rw = ReportWriter(out, "LQR versus MNV: closed-loop benchmark (issue #5)")
-    rw.data = data
+# One ``_section_*`` per report section; the scenario sections take the whole ``data`` (``rw.data``).
+def _section_intro(rw: ReportWriter, mode: str, seed: int) -> None:
     rw.para(
         f"Size **{mode}**, seed {seed}. Plants: **complete** = bernardes2023 with the full rotor gyro; **reference** = "
         "the same vehicle with the reference code's gyroscopic term (SPEC §7 item 1), both RK4 at 1 ms with 1 kHz "
@@ -264,183 +357,203 @@ def render(data: dict, out: Path, mode: str, seed: int, wall: float | None) -> R
         "Effort: ∫|f_c|² dt with |f_c| = k_f Ω² sin α (thrust normal to the body axis) summed exactly over the "
         "commands after the actuator limits; time at α_max counts control periods with α ≥ 30°.",
     ])
+
+
+def _section_recovery(rw: ReportWriter, data: dict) -> None:
+    sc = data["recovery"]
+    rw.section("1. Recovery from large tilts with a ±30 % spin-rate error")
+    rw.para(f"{sc['config']['draws_per_tilt']} draws per tilt (azimuth uniform, spin rate factor U(0.7, 1.3), "
+            f"spin phase uniform), {sc['config']['duration']:g} s; success = ran to the end and the tilt stays "
+            f"below {sc['config']['settle_deg']:g}° from a settling time ≤ 90 % of the run. Drift, effort and "
+            "time at α_max are over the successful runs.")
+    rows = [[r["plant"], LABELS.get(r["controller"], r["controller"]), f"{r['tilt_deg']:g}", cell(r["success"], ".2f"),
+             cell(r["settle"]), cell(r["peak_tilt"], ".3g"), cell(r["drift"]), cell(r["effort"]), cell(r["t_limit"])]
+            for r in sc["rows"] if r["tilt_deg"] != "all"]
+    rw.table(["plant", "controller", "tilt [°]", "success", "settling to 2° [s]", "peak tilt [°]",
+              "max drift [m]", "∫|f_c|² [N² s]", "time at α_max [s]"], rows)
+    rows = [[r["plant"], LABELS.get(r["controller"]), r["spin"], cell(r["success"], ".2f"), cell(r["settle"])]
+            for r in sc["rows"] if r["tilt_deg"] == "all"]
+    rw.table(["plant", "controller", "spin rate", "success (all tilts)", "settling [s]"], rows,
+             caption="By sign of the spin-rate error (factor < 1: slow, ≥ 1: fast)")
+    plants = [p for p in PLANT_KEYS if any(r["plant"] == p for r in sc["rows"])]
+    f = plot_rate_vs_level(sc["rows"], rw.figure_path("recovery.png"), level="tilt_deg",
+                           metrics=[("success", "success rate", 1.0), ("settle", "settling to 2° [s]", 1.0),
+                                    ("effort", "∫|f_c|² dt [N² s]", 1.0)],
+                           plants=plants, labels=LABELS, xlabel="initial tilt [deg]",
+                           clip={"settle": sc["config"]["duration"]})
+    rw.figure(f, "Recovery: success rate, median settling time (drawn at the run length when not reached) and "
+                 "effort against the initial tilt, 95 % intervals.")
+
+
+def _section_tracking(rw: ReportWriter, data: dict) -> None:
+    sc = data["tracking"]
+    rw.section("2. Attitude waypoints (Bernardes2023 Table 3) and step responses")
+    rw.para(f"Waypoints every {sc['config']['segment']:g} s; (θ₁, θ₂) = {sc['config']['waypoints_deg']} "
+            "(θ₂ is the polar angle of the goal axis: the goals are upright, horizontal, upside down, horizontal, "
+            "upright, so every switch is a 90° step). The attitude-only LQR tracks a "
+            "goal by measuring in the world frame rotated to the goal (`GoalFrameController`); the MNV gets "
+            "m̄ of (93) from the waypoint angles ((54) is undefined for the upside-down waypoint 3). Tilt step: "
+            "goal 20° from upright; position step: start 1 m from the reference "
+            "(position-holding LQR only). Overshoot in % of the step.")
+    rows = [[r["plant"], LABELS.get(r["controller"]), r["test"], cell(r.get("settle")), cell(r.get("error_end"), ".3g"),
+             cell(r.get("error_rms"), ".3g"), cell(r.get("overshoot_pct"), ".3g")] for r in sc["rows"]]
+    rw.table(["plant", "controller", "test", "settling [s] (5° waypoints, 2° tilt step, 5 cm position)",
+              "error at segment end [°]", "RMS error [°]", "overshoot [%]"], rows)
+    panels = []
+    for plant in ("complete", "reference"):
+        ser = {LABELS[c]: sc["raw"][f"{plant}/{c}/waypoint_error"] for c in LABELS
+               if f"{plant}/{c}/waypoint_error" in sc["raw"]}
+        if ser:
+            panels.append({"series": ser, "ylabel": "angle to goal [°]", "title": plant})
+    if panels:
+        seg = sc["config"]["segment"]
+        f = plot_time_panels(np.asarray(sc["raw"]["t_waypoints"]), panels, rw.figure_path("waypoints.png"),
+                             vlines=[seg * k for k in range(1, 5)])
+        rw.figure(f, "Table 3 waypoints: angle between body axis and goal (first draw).")
+
+
+def _section_disturbance(rw: ReportWriter, data: dict) -> None:
+    sc = data["disturbance"]
+    c = sc["config"]
+    rw.section("3. Disturbances (Bernardes2023 Sim 2)")
+    rw.para(f"Random torques U(±{c['torque_max']:g}) N m per axis and plant step, one roll/pitch torque impulse "
+            f"of U(0.25, 1) × {c['impulse_max']:g} N m for {c['impulse_duration'] * 1e3:g} ms at t = "
+            f"{c['impulse_time']:g} s, {c['draws']} draws, {c['duration']:g} s. t₉₀ = time from the impulse until "
+            "90 % of the peak tilt excursion is gone.")
+    rows = [[r["plant"], LABELS.get(r["controller"]), cell(r["completed"], ".2f"), cell(r["peak_tilt"], ".3g"),
+             cell(r["t_90"], ".3g")] for r in sc["rows"]]
+    rw.table(["plant", "controller", "completed", "peak tilt [°]", "t₉₀ [s]"], rows)
+    groups = {f"{p}/{c}": sc["raw"][f"{p}/{c}"]["t_90"] for p in PLANT_KEYS for c in LABELS
+              if f"{p}/{c}" in sc["raw"]}  # fixed order (data.json sorts its keys)
+    f = plot_strips(groups, rw.figure_path("disturbance_t90.png"), ylabel="t₉₀ [s]", logy=True,
+                    title="90 % rejection time of the impulse (not rejected: not drawn)")
+    rw.figure(f, "Disturbance rejection: t₉₀ per draw, median bar.")
+
+
+def _section_noise(rw: ReportWriter, data: dict) -> None:
+    sc = data["noise"]
+    rw.section("4. Sensor and actuator noise; saturation observed vs predicted")
+    bn = sc["config"]["base_noise"]
+    rw.para(f"SPEC §5 levels (position {bn['sigma_position'] * 1e3:g} mm, roll/pitch "
+            f"{math.degrees(bn['sigma_attitude']):g}°, rates {bn['sigma_rates']:g} rad/s, motor "
+            f"{bn['sigma_motor']:g} N, actuator {bn['sigma_actuator']:g} N per thrust component) and ×3, "
+            f"{sc['config']['draws']} draws × {sc['config']['duration']:g} s from hover. Observed = saturated "
+            "control periods / all (Wilson interval over periods, which are correlated: the interval is "
+            "optimistic). Predicted = per-step probability of Zhang2019 (54) for the discrete LQR + Kalman loop "
+            "(`saturation_analysis`; for bernardes2023 the swashplate limits α ≤ 30° and the rotor band).")
+    rows = []
+    items = []
+    for r in sc["rows"]:
+        pred = r.get("sat_predicted")
+        rows.append([r["plant"], LABELS.get(r["controller"]), f"×{r['noise_scale']:g}", cell(r["tilt_rms"], ".3g"),
+                     f"{r['sat_steps']} / {r['control_steps']}", cell(r["sat_observed"], ".3g"),
+                     "—" if pred is None else f"{pred:.3g} (10^{r['log10_sat_predicted']:.2f})"])
+        items.append({"label": f"{r['plant']} {r['controller']} ×{r['noise_scale']:g}", "observed": r["sat_observed"],
+                      "predicted": pred})
+    rw.table(["plant", "controller", "noise", "tilt RMS [°]", "saturated periods", "observed frequency",
+              "predicted P per step"], rows)
+    f = plot_saturation_check(items, rw.figure_path("saturation.png"),
+                              title="saturation frequency: observed (95 %) and predicted (54)")
+    rw.figure(f, "Observed saturation frequency against the covariance prediction (values below 1e-9 drawn at "
+                 "the floor).")
+
+
+def _section_perturbation(rw: ReportWriter, data: dict) -> None:
+    sc = data["perturbation"]
+    rw.section("5. Parameter perturbations (±20 %)")
+    rw.para(f"Each group scaled by factors U(1 ± {sc['config']['relative']:g}), alone and all together; "
+            f"{sc['config']['draws']} vehicles per group, recovery from {sc['config']['initial_tilt_deg']:g}° in "
+            f"{sc['config']['duration']:g} s; controllers keep the nominal model. Groups: " +
+            "; ".join(f"{k}: {v}" for k, v in sc["config"]["groups"]) + ".")
+    rows = [[r["plant"], LABELS.get(r["controller"]), r["group"], cell(r["success"], ".2f"), cell(r["settle"])]
+            for r in sc["rows"]]
+    rw.table(["plant", "controller", "perturbed", "success", "settling [s]"], rows)
+
+
+def _section_spin_error(rw: ReportWriter, data: dict) -> None:
+    sc = data["spin_error"]
+    rw.section("6. Spin-angle error ψ and a 25°/s drift (BernardesThesis Sim 3–4)")
+    rw.para(f"Constant ψ on the measured attitude (9.21) from a {sc['config']['initial_tilt_deg']:g}° tilt, "
+            f"{sc['config']['draws_per_psi']} draws per ψ, {sc['config']['duration']:g} s. *Diverges*: final tilt "
+            "above the initial 45° (thesis (9.30) predicts |ψ| > 90° for the MNV). Observer: circular mean over "
+            "0.5–3 s of the (9.36) estimate, error over |ψ| ≤ 60° (the estimate assumes the MNV spiral; for the "
+            "LQRs it is shown for completeness). Drift: ψ = 25°/s·t from 10° and 45°; *lost* = tilt above 60°.")
+    rows = []
+    for r in sc["rows"]:
+        if r["test"] == "constant ψ":
+            rng_ = r["recovered_range_deg"]
+            rows.append([r["plant"], LABELS.get(r["controller"]), r["test"],
+                         "—" if rng_ is None else f"{rng_[0]:g}° … {rng_[1]:g}°",
+                         "—" if r["smallest_diverging_abs_psi"] is None else f"{r['smallest_diverging_abs_psi']:g}°",
+                         cell(r["observer_error_deg"], ".3g"), "", ""])
+        else:
+            rows.append([r["plant"], LABELS.get(r["controller"]), r["test"], "", "", "",
+                         cell(r["lost_fraction"], ".2f"), cell(r["psi_at_loss_deg"], ".3g")])
+    rw.table(["plant", "controller", "test", "ψ recovered to 2° (all draws)", "smallest diverging |ψ|",
+              "observer |error| [°]", "lost fraction", "ψ at loss [°]"], rows)
+    psis = sc["config"]["psi_deg"]
+    keys = [f"{p}/{c}" for p in PLANT_KEYS for c in LABELS if f"{p}/{c}/diverged" in sc["raw"]]  # fixed order
+    succ = {k: [1 - x for x in sc["raw"][f"{k}/diverged"]] for k in keys}
+    obs = {k: (sc["raw"][f"{k.split('/')[0]}/psi_deg"], sc["raw"][f"{k}/observer_deg"]) for k in keys}
+    f = plot_psi_sweep(psis, succ, obs, rw.figure_path("spin_error.png"),
+                       labels={k: f"{k.split('/')[0]} {LABELS.get(k.split('/')[1])}" for k in succ})
+    rw.figure(f, "Left: fraction of runs that do not diverge against ψ (solid: complete, dashed: reference plant). "
+                 "Right: (9.36) observer estimate against the true ψ.")
+
+
+def _section_gains(rw: ReportWriter, data: dict) -> None:
+    sc = data["gains"]
+    c = sc["config"]
+    rw.section("7. Fairness: gain sweeps and Pareto fronts")
+    rw.para(f"From a 60° tilt ({c['draws']} draws, spin rate U(0.7, 1.3)), {c['duration']:g} s. MNV: P ∈ {c['P']}, "
+            f"K_p ∈ {c['K_p']} for κ = 0 and 1; LQRs: roll/pitch weight ∈ {c['roll_pitch']} × input weight ∈ "
+            f"{c['input_weight']}. Points: median settling time (to 2°) against median effort; lines: Pareto "
+            "fronts; circles: the gains of the tables. The tables use the published MNV gains (the issue asks "
+            "for the BernardesThesis gains) and the published Zhang2019 LQR weights, so neither side is "
+            "re-tuned for the benchmark; the fronts show what tuning could change.")
+    fronts, front_rows = {}, []
+    plants = [p for p in ("complete", "reference") if _rows(sc, plant=p)]
+    for plant in plants:
+        rr = _rows(sc, plant=plant)
+        fronts[plant] = {}
+        fams = {"MNV κ=0": lambda r: r["family"] == "mnv" and r["kappa"] == 0,
+                "MNV κ=1": lambda r: r["family"] == "mnv" and r["kappa"] == 1,
+                "lqr_att": lambda r: r["family"] == "lqr_att", "lqr_pos": lambda r: r["family"] == "lqr_pos"}
+        for fam, pred in fams.items():
+            idx = [i for i, r in enumerate(rr) if pred(r) and r["controller"] not in LABELS]
+            fr = pareto_front([_v(rr[i]["effort"]) for i in idx], [_v(rr[i]["settle"]) for i in idx])
+            fronts[plant][fam] = [idx[j] for j in fr]
+            for j in fr:
+                r = rr[idx[j]]
+                front_rows.append([plant, fam, r["controller"], cell(r["settle"]), cell(r["effort"]),
+                                   cell(r["success"], ".2f")])
+    rw.table(["plant", "family", "gains", "settling [s]", "effort [N² s]", "success"], front_rows,
+             caption="Pareto-optimal gains")
+    rw.data["gains"]["fronts"] = fronts
+    f = plot_pareto(sc["rows"], fronts, rw.figure_path("pareto.png"), plants=plants, table_keys=list(LABELS))
+    rw.figure(f, "Settling time against control effort for every gain; Pareto fronts per controller family.")
+
+
+#: Scenario sections in report order.
+_SECTIONS = (("recovery", _section_recovery), ("tracking", _section_tracking), ("disturbance", _section_disturbance),
+             ("noise", _section_noise), ("perturbation", _section_perturbation), ("spin_error", _section_spin_error),
+             ("gains", _section_gains))
+
+
+def render(data: dict, out: Path, mode: str, seed: int) -> ReportWriter:
+    """Report and figures of ``data`` (no run times: the report is a function of data.json)."""
+    rw = ReportWriter(out, "LQR versus MNV: closed-loop benchmark (issue #5)")
+    rw.data = data
+    _section_intro(rw, mode, seed)
     rw.section("Who wins where")
     rw.bullets(verdicts(data) or ["(no scenario run)"])
-
-    if "recovery" in data:
-        sc = data["recovery"]
-        rw.section("1. Recovery from large tilts with a ±30 % spin-rate error")
-        rw.para(f"{sc['config']['draws_per_tilt']} draws per tilt (azimuth uniform, spin rate factor U(0.7, 1.3), "
-                f"spin phase uniform), {sc['config']['duration']:g} s; success = ran to the end and the tilt stays "
-                f"below {sc['config']['settle_deg']:g}° from a settling time ≤ 90 % of the run. Drift, effort and "
-                "time at α_max are over the successful runs.")
-        rows = [[r["plant"], LABELS.get(r["controller"], r["controller"]), f"{r['tilt_deg']:g}", cell(r["success"], ".2f"),
-                 cell(r["settle"]), cell(r["peak_tilt"], ".3g"), cell(r["drift"]), cell(r["effort"]), cell(r["t_limit"])]
-                for r in sc["rows"] if r["tilt_deg"] != "all"]
-        rw.table(["plant", "controller", "tilt [°]", "success", "settling to 2° [s]", "peak tilt [°]",
-                  "max drift [m]", "∫|f_c|² [N² s]", "time at α_max [s]"], rows)
-        rows = [[r["plant"], LABELS.get(r["controller"]), r["spin"], cell(r["success"], ".2f"), cell(r["settle"])]
-                for r in sc["rows"] if r["tilt_deg"] == "all"]
-        rw.table(["plant", "controller", "spin rate", "success (all tilts)", "settling [s]"], rows,
-                 caption="By sign of the spin-rate error (factor < 1: slow, ≥ 1: fast)")
-        plants = [p for p in PLANT_KEYS if any(r["plant"] == p for r in sc["rows"])]
-        f = plot_rate_vs_level(sc["rows"], rw.figure_path("recovery.png"), level="tilt_deg",
-                               metrics=[("success", "success rate", 1.0), ("settle", "settling to 2° [s]", 1.0),
-                                        ("effort", "∫|f_c|² dt [N² s]", 1.0)],
-                               plants=plants, labels=LABELS, xlabel="initial tilt [deg]",
-                               clip={"settle": sc["config"]["duration"]})
-        rw.figure(f, "Recovery: success rate, median settling time (drawn at the run length when not reached) and "
-                     "effort against the initial tilt, 95 % intervals.")
-
-    if "tracking" in data:
-        sc = data["tracking"]
-        rw.section("2. Attitude waypoints (Bernardes2023 Table 3) and step responses")
-        rw.para(f"Waypoints every {sc['config']['segment']:g} s; (θ₁, θ₂) = {sc['config']['waypoints_deg']} "
-                "(θ₂ is the polar angle of the goal axis: the goals are upright, horizontal, upside down, horizontal, "
-                "upright, so every switch is a 90° step). The attitude-only LQR tracks a "
-                "goal by measuring in the world frame rotated to the goal (`GoalFrameController`); the MNV gets "
-                "m̄ of (93) from the waypoint angles ((54) is undefined for the upside-down waypoint 3). Tilt step: "
-                "goal 20° from upright; position step: start 1 m from the reference "
-                "(position-holding LQR only). Overshoot in % of the step.")
-        rows = [[r["plant"], LABELS.get(r["controller"]), r["test"], cell(r.get("settle")), cell(r.get("error_end"), ".3g"),
-                 cell(r.get("error_rms"), ".3g"), cell(r.get("overshoot_pct"), ".3g")] for r in sc["rows"]]
-        rw.table(["plant", "controller", "test", "settling [s] (5° waypoints, 2° tilt step, 5 cm position)",
-                  "error at segment end [°]", "RMS error [°]", "overshoot [%]"], rows)
-        panels = []
-        for plant in ("complete", "reference"):
-            ser = {LABELS[c]: sc["raw"][f"{plant}/{c}/waypoint_error"] for c in LABELS
-                   if f"{plant}/{c}/waypoint_error" in sc["raw"]}
-            if ser:
-                panels.append({"series": ser, "ylabel": "angle to goal [°]", "title": plant})
-        if panels:
-            seg = sc["config"]["segment"]
-            f = plot_time_panels(np.asarray(sc["raw"]["t_waypoints"]), panels, rw.figure_path("waypoints.png"),
-                                 vlines=[seg * k for k in range(1, 5)])
-            rw.figure(f, "Table 3 waypoints: angle between body axis and goal (first draw).")
-
-    if "disturbance" in data:
-        sc = data["disturbance"]
-        c = sc["config"]
-        rw.section("3. Disturbances (Bernardes2023 Sim 2)")
-        rw.para(f"Random torques U(±{c['torque_max']:g}) N m per axis and plant step, one roll/pitch torque impulse "
-                f"of U(0.25, 1) × {c['impulse_max']:g} N m for {c['impulse_duration'] * 1e3:g} ms at t = "
-                f"{c['impulse_time']:g} s, {c['draws']} draws, {c['duration']:g} s. t₉₀ = time from the impulse until "
-                "90 % of the peak tilt excursion is gone.")
-        rows = [[r["plant"], LABELS.get(r["controller"]), cell(r["completed"], ".2f"), cell(r["peak_tilt"], ".3g"),
-                 cell(r["t_90"], ".3g")] for r in sc["rows"]]
-        rw.table(["plant", "controller", "completed", "peak tilt [°]", "t₉₀ [s]"], rows)
-        groups = {f"{p}/{c}": sc["raw"][f"{p}/{c}"]["t_90"] for p in PLANT_KEYS for c in LABELS
-                  if f"{p}/{c}" in sc["raw"]}  # fixed order (data.json sorts its keys)
-        f = plot_strips(groups, rw.figure_path("disturbance_t90.png"), ylabel="t₉₀ [s]", logy=True,
-                        title="90 % rejection time of the impulse (not rejected: not drawn)")
-        rw.figure(f, "Disturbance rejection: t₉₀ per draw, median bar.")
-
-    if "noise" in data:
-        sc = data["noise"]
-        rw.section("4. Sensor and actuator noise; saturation observed vs predicted")
-        bn = sc["config"]["base_noise"]
-        rw.para(f"SPEC §5 levels (position {bn['sigma_position'] * 1e3:g} mm, roll/pitch "
-                f"{math.degrees(bn['sigma_attitude']):g}°, rates {bn['sigma_rates']:g} rad/s, motor "
-                f"{bn['sigma_motor']:g} N, actuator {bn['sigma_actuator']:g} N per thrust component) and ×3, "
-                f"{sc['config']['draws']} draws × {sc['config']['duration']:g} s from hover. Observed = saturated "
-                "control periods / all (Wilson interval over periods, which are correlated: the interval is "
-                "optimistic). Predicted = per-step probability of Zhang2019 (54) for the discrete LQR + Kalman loop "
-                "(`saturation_analysis`; for bernardes2023 the swashplate limits α ≤ 30° and the rotor band).")
-        rows = []
-        items = []
-        for r in sc["rows"]:
-            pred = r.get("sat_predicted")
-            rows.append([r["plant"], LABELS.get(r["controller"]), f"×{r['noise_scale']:g}", cell(r["tilt_rms"], ".3g"),
-                         f"{r['sat_steps']} / {r['control_steps']}", cell(r["sat_observed"], ".3g"),
-                         "—" if pred is None else f"{pred:.3g} (10^{r['log10_sat_predicted']:.2f})"])
-            items.append({"label": f"{r['plant']} {r['controller']} ×{r['noise_scale']:g}", "observed": r["sat_observed"],
-                          "predicted": pred})
-        rw.table(["plant", "controller", "noise", "tilt RMS [°]", "saturated periods", "observed frequency",
-                  "predicted P per step"], rows)
-        f = plot_saturation_check(items, rw.figure_path("saturation.png"),
-                                  title="saturation frequency: observed (95 %) and predicted (54)")
-        rw.figure(f, "Observed saturation frequency against the covariance prediction (values below 1e-9 drawn at "
-                     "the floor).")
-
-    if "perturbation" in data:
-        sc = data["perturbation"]
-        rw.section("5. Parameter perturbations (±20 %)")
-        rw.para(f"Each group scaled by factors U(1 ± {sc['config']['relative']:g}), alone and all together; "
-                f"{sc['config']['draws']} vehicles per group, recovery from {sc['config']['initial_tilt_deg']:g}° in "
-                f"{sc['config']['duration']:g} s; controllers keep the nominal model. Groups: " +
-                "; ".join(f"{k}: {v}" for k, v in sc["config"]["groups"]) + ".")
-        rows = [[r["plant"], LABELS.get(r["controller"]), r["group"], cell(r["success"], ".2f"), cell(r["settle"])]
-                for r in sc["rows"]]
-        rw.table(["plant", "controller", "perturbed", "success", "settling [s]"], rows)
-
-    if "spin_error" in data:
-        sc = data["spin_error"]
-        rw.section("6. Spin-angle error ψ and a 25°/s drift (BernardesThesis Sim 3–4)")
-        rw.para(f"Constant ψ on the measured attitude (9.21) from a {sc['config']['initial_tilt_deg']:g}° tilt, "
-                f"{sc['config']['draws_per_psi']} draws per ψ, {sc['config']['duration']:g} s. *Diverges*: final tilt "
-                "above the initial 45° (thesis (9.30) predicts |ψ| > 90° for the MNV). Observer: circular mean over "
-                "0.5–3 s of the (9.36) estimate, error over |ψ| ≤ 60° (the estimate assumes the MNV spiral; for the "
-                "LQRs it is shown for completeness). Drift: ψ = 25°/s·t from 10° and 45°; *lost* = tilt above 60°.")
-        rows = []
-        for r in sc["rows"]:
-            if r["test"] == "constant ψ":
-                rng_ = r["recovered_range_deg"]
-                rows.append([r["plant"], LABELS.get(r["controller"]), r["test"],
-                             "—" if rng_ is None else f"{rng_[0]:g}° … {rng_[1]:g}°",
-                             "—" if r["smallest_diverging_abs_psi"] is None else f"{r['smallest_diverging_abs_psi']:g}°",
-                             cell(r["observer_error_deg"], ".3g"), "", ""])
-            else:
-                rows.append([r["plant"], LABELS.get(r["controller"]), r["test"], "", "", "",
-                             cell(r["lost_fraction"], ".2f"), cell(r["psi_at_loss_deg"], ".3g")])
-        rw.table(["plant", "controller", "test", "ψ recovered to 2° (all draws)", "smallest diverging |ψ|",
-                  "observer |error| [°]", "lost fraction", "ψ at loss [°]"], rows)
-        psis = sc["config"]["psi_deg"]
-        keys = [f"{p}/{c}" for p in PLANT_KEYS for c in LABELS if f"{p}/{c}/diverged" in sc["raw"]]  # fixed order
-        succ = {k: [1 - x for x in sc["raw"][f"{k}/diverged"]] for k in keys}
-        obs = {k: (sc["raw"][f"{k.split('/')[0]}/psi_deg"], sc["raw"][f"{k}/observer_deg"]) for k in keys}
-        f = plot_psi_sweep(psis, succ, obs, rw.figure_path("spin_error.png"),
-                           labels={k: f"{k.split('/')[0]} {LABELS.get(k.split('/')[1])}" for k in succ})
-        rw.figure(f, "Left: fraction of runs that do not diverge against ψ (solid: complete, dashed: reference plant). "
-                     "Right: (9.36) observer estimate against the true ψ.")
-
-    if "gains" in data:
-        sc = data["gains"]
-        c = sc["config"]
-        rw.section("7. Fairness: gain sweeps and Pareto fronts")
-        rw.para(f"From a 60° tilt ({c['draws']} draws, spin rate U(0.7, 1.3)), {c['duration']:g} s. MNV: P ∈ {c['P']}, "
-                f"K_p ∈ {c['K_p']} for κ = 0 and 1; LQRs: roll/pitch weight ∈ {c['roll_pitch']} × input weight ∈ "
-                f"{c['input_weight']}. Points: median settling time (to 2°) against median effort; lines: Pareto "
-                "fronts; circles: the gains of the tables. The tables use the published MNV gains (the issue asks "
-                "for the BernardesThesis gains) and the published Zhang2019 LQR weights, so neither side is "
-                "re-tuned for the benchmark; the fronts show what tuning could change.")
-        fronts, front_rows = {}, []
-        plants = [p for p in ("complete", "reference") if _rows(sc, plant=p)]
-        for plant in plants:
-            rr = _rows(sc, plant=plant)
-            fronts[plant] = {}
-            fams = {"MNV κ=0": lambda r: r["family"] == "mnv" and r["kappa"] == 0,
-                    "MNV κ=1": lambda r: r["family"] == "mnv" and r["kappa"] == 1,
-                    "lqr_att": lambda r: r["family"] == "lqr_att", "lqr_pos": lambda r: r["family"] == "lqr_pos"}
-            for fam, pred in fams.items():
-                idx = [i for i, r in enumerate(rr) if pred(r) and r["controller"] not in LABELS]
-                fr = pareto_front([_v(rr[i]["effort"]) for i in idx], [_v(rr[i]["settle"]) for i in idx])
-                fronts[plant][fam] = [idx[j] for j in fr]
-                for j in fr:
-                    r = rr[idx[j]]
-                    front_rows.append([plant, fam, r["controller"], cell(r["settle"]), cell(r["effort"]),
-                                       cell(r["success"], ".2f")])
-        rw.table(["plant", "family", "gains", "settling [s]", "effort [N² s]", "success"], front_rows,
-                 caption="Pareto-optimal gains")
-        rw.data["gains"]["fronts"] = fronts
-        f = plot_pareto(sc["rows"], fronts, rw.figure_path("pareto.png"), plants=plants, table_keys=list(LABELS))
-        rw.figure(f, "Settling time against control effort for every gain; Pareto fronts per controller family.")
-
+    for key, section in _SECTIONS:
+        if key in data:
+            section(rw, data)
     rw.section("Reproduce")
     rw.code(f"python analyses/benchmark_lqr_vs_mnv.py --{mode} --seed {seed} --out {DEFAULT_OUT}\n"
             f"python analyses/benchmark_lqr_vs_mnv.py --from-data {DEFAULT_OUT}/data.json --out {DEFAULT_OUT}"
             "  # report and figures only")
-    if wall is not None:
-        rw.para(f"Wall time of this run: {wall:.0f} s (not stored in data.json, which is identical for the same seed).")
     return rw
 
 
@@ -451,7 +564,7 @@ def main(argv=None) -> int:
         if args.from_data:
             data = json.loads(Path(args.from_data).read_text(encoding="utf-8"))
             meta = data.get("meta", {})
-            rw = render(data, Path(args.out), meta.get("mode", mode), meta.get("seed", args.seed), None)
+            rw = render(data, Path(args.out), meta.get("mode", mode), meta.get("seed", args.seed))
             rw.write()
             print(f"redrew {rw.out_dir / 'report.md'} and {len(rw.figures)} figures from {args.from_data}")
             return 0
@@ -466,8 +579,7 @@ def main(argv=None) -> int:
                         "controllers": [s.as_dict() for s in default_specs()],
                         "nutation": {k: [z.real, z.imag] for k in ("complete", "reference")
                                      for z in [open_loop_nutation(PLANTS[k])]}}
-        wall = time.perf_counter() - t0
-        rw = render(data, Path(args.out), mode, args.seed, wall)
+        rw = render(data, Path(args.out), mode, args.seed)
         rw.write()
         print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
               f"({mode}, {time.perf_counter() - t0:.1f} s)")

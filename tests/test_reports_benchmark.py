@@ -45,11 +45,8 @@ def test_figures_redraw_from_data_json(smoke_report, tmp_path, mplcleanup):
     assert sorted(p.name for p in tmp_path.glob("*.png")) == sorted(p.name for p in out.glob("*.png"))
     for p in out.glob("*.png"):  # same pixels and bytes: nothing the figures show lives outside data.json
         assert (tmp_path / p.name).read_bytes() == p.read_bytes(), p.name
-
-    def text(d):  # the report without the run's wall-time line (not in data.json by design)
-        return [ln for ln in (d / "report.md").read_text(encoding="utf-8").splitlines()
-                if ln.strip() and not ln.startswith("Wall time")]
-    assert text(tmp_path) == text(out)
+    # the whole report too: run times go to the console, never into report.md
+    assert (tmp_path / "report.md").read_text(encoding="utf-8") == (out / "report.md").read_text(encoding="utf-8")
 
 
 def test_script_bad_input_is_one_line(tmp_path, capsys):
