@@ -139,16 +139,22 @@ def test_monospinner_nonlinear_radius_at_least_lmi(mono_design, mono_ell):
     assert not np.all(emp.censored)
 
 
-def test_bernardes_nonlinear_radius_at_least_lmi_or_cap(bern_design, bern_ell):
-    # Along seeded random directions either the nonlinear radius reaches the LMI radius or the
-    # search converged up to the physical cap (the LMI ellipsoid of bernardes2023 reaches beyond it).
+def test_bernardes_lmi_radius_and_nonlinear_search(bern_design, bern_ell):
+    # The radius along a direction puts the point on the ellipsoid's boundary x^T P x = 1.
     e = bern_ell
     D = roa.random_directions(3, bern_design.model.n_states, np.random.default_rng(11))
     r_lmi = e.radius_along(D * e.scales)
-    emp = roa.empirical_radii(bern_design, D, e.scales, r_start=0.5 * r_lmi, n_grid=3, refine=0,
+    x_edge = r_lmi[:, None] * D * e.scales
+    np.testing.assert_allclose(np.einsum("ni,ij,nj->n", x_edge, e.P, x_edge), 1.0, rtol=1e-9)
+    emp = roa.empirical_radii(bern_design, D, e.scales, r_start=r_lmi, n_grid=3, refine=0,
                               criterion=roa.ConvergenceCriterion(duration=8.0))
-    assert np.all((emp.radius >= r_lmi) | emp.censored)
-    np.testing.assert_allclose(emp.radius[emp.censored], emp.cap[emp.censored])
+    # Along these directions the LMI ellipsoid of bernardes2023 reaches beyond the physical caps
+    # (roll/pitch 90 deg, spin error 0.9 omega_bar, ...), so "nonlinear radius >= LMI radius" cannot be
+    # compared here (the certificate is not an inner estimate of anything physical; issue #12 adds
+    # state-box constraints).  What the search shows: the loop converges on the whole grid up to the cap.
+    assert np.all(r_lmi > emp.cap)
+    assert np.all(emp.grid_ok) and np.all(emp.censored)
+    np.testing.assert_allclose(emp.radius, emp.cap, rtol=1e-12)
 
 
 # --------------------------------------------------------------------------- input boxes
