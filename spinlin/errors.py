@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "SpinlinError",
+    "InputError",
     "VehicleValidationError",
     "NoHoverSolution",
     "NotStabilizableError",
@@ -19,8 +20,12 @@ class SpinlinError(ValueError):
     """Base class of all spinlin input and feasibility errors."""
 
 
-class VehicleValidationError(SpinlinError):
-    """A vehicle parameter violates its rule.
+class InputError(SpinlinError):
+    """An input value violates its rule; names the field, the value and the rule.
+
+    The message is ``"<what> field 'x' = value: rule"`` (``what`` is the subclass's
+    :attr:`what`, e.g. ``"vehicle"``); the value is its ``repr``, shortened to
+    :attr:`max_value_chars` characters when that is set.
 
     Parameters
     ----------
@@ -30,13 +35,39 @@ class VehicleValidationError(SpinlinError):
         The value that was given.
     rule : str
         The rule it violates, in words.
+    what : str, optional
+        Overrides the class's :attr:`what` for this error.
     """
 
-    def __init__(self, field: str, value: object, rule: str):
+    #: What the field belongs to (first word(s) of the message).
+    what: str = "input"
+    #: Longest ``repr`` of the value in the message (None: never shortened).
+    max_value_chars: int | None = None
+
+    def __init__(self, field: str, value: object, rule: str, *, what: str | None = None):
         self.field = field
         self.value = value
         self.rule = rule
-        super().__init__(f"vehicle field {field!r} = {value!r}: {rule}")
+        if what is not None:
+            self.what = what
+        txt = repr(value)
+        n = self.max_value_chars
+        if n is not None and len(txt) > n:
+            txt = txt[:n - 3] + "..."
+        super().__init__(f"{self.what} field {field!r} = {txt}: {rule}")
+
+    def __reduce__(self):  # picklable (process pools) although __init__ takes three arguments
+        return _rebuild_input_error, (type(self), self.field, self.value, self.rule, self.what)
+
+
+def _rebuild_input_error(cls, field, value, rule, what):
+    return cls(field, value, rule, what=what)
+
+
+class VehicleValidationError(InputError):
+    """A vehicle parameter violates its rule (``"vehicle field 'mass' = -1.0: must be > 0"``)."""
+
+    what = "vehicle"
 
 
 class UnknownVehicleError(SpinlinError):

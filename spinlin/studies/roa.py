@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import SpinlinError
+from ..errors import InputError
 from ..analysis.frames import from_cl
 from ..analysis.hover import HoverSolution
 from ..analysis.linearize import FULL_STATES, LinearModel
@@ -71,27 +71,15 @@ __all__ = [
 
 
 # --------------------------------------------------------------------------- errors
-class ROAInputError(SpinlinError):
-    """Bad input to the ROA tools, or an infeasible LMI.
+class ROAInputError(InputError):
+    """Bad input to the ROA tools, or an infeasible LMI (:class:`spinlin.errors.InputError`).
 
-    Parameters
-    ----------
-    field : str
-        Name of the offending argument (e.g. ``"u_max"``, ``"K"``, ``"lmi"``).
-    value : object
-        The value given (or the solver status for ``"lmi"``).
-    rule : str
-        The rule it violates, in words.
+    ``field`` names the offending argument (e.g. ``"u_max"``, ``"K"``, or ``"lmi"`` with the
+    solver status as the value); values longer than 200 characters are shortened in the message.
     """
 
-    def __init__(self, field: str, value: object, rule: str):
-        self.field = field
-        self.value = value
-        self.rule = rule
-        txt = repr(value)
-        if len(txt) > 200:
-            txt = txt[:197] + "..."
-        super().__init__(f"{field} = {txt}: {rule}")
+    what = "ROA input"
+    max_value_chars = 200
 
 
 # --------------------------------------------------------------------------- input box
