@@ -15,11 +15,15 @@ import time
 import numpy as np
 
 from spinlin.model.catalogue import monospinner
-from spinlin.sim.controllers import LQRController
+from spinlin.model.state import RATES
+from spinlin.sim.controllers.factory import make_controller
 from spinlin.analysis.frames import hover_state
 from spinlin.analysis.hover import solve_hover
-from spinlin.analysis.lqr import lqr_for_vehicle
-from spinlin.sim.simulation import ActuatorModel, SensorModel, SimOptions, simulate
+from spinlin.analysis.saturation import NoiseModel
+from spinlin.sim.noise import actuator_model, sensor_model
+from spinlin.sim.simulation import SimOptions, simulate
+
+NOISE = NoiseModel()  # SPEC §5 defaults
 
 
 def parse_args(argv=None):
@@ -30,19 +34,18 @@ def parse_args(argv=None):
     p.add_argument("--loop-duration", type=float, default=1.0, help="simulated time of the loop runs [s]")
     p.add_argument("--seed", type=int, default=7)
     p.add_argument("--noise", choices=["on", "off", "both"], default="both",
-                   help="sensor noise (SPEC §5 sigmas) and actuator noise 0.1 N on or off")
+                   help=f"sensor noise (SPEC §5 sigmas) and actuator noise {NOISE.sigma_actuator:g} N on or off")
     return p.parse_args(argv)
 
 
 def _setup(seed: int, n: int):
     v = monospinner()
     h = solve_hover(v)
-    ctrl = LQRController(lqr_for_vehicle(v, hover=h))
+    ctrl = make_controller("lqr", v, h)
     rng = np.random.default_rng(seed)
     x0 = np.tile(hover_state(h, 0.0), (n, 1))
-    x0[:, 10:13] *= 1 + 0.05 * rng.standard_normal((n, 1))
-    sensor = SensorModel(sigma_position=1e-3, sigma_attitude=np.radians(0.5), sigma_rates=0.02, sigma_motor=0.01)
-    return v, ctrl, x0, sensor
+    x0[:, RATES] *= 1 + 0.05 * rng.standard_normal((n, 1))
+    return v, ctrl, x0, sensor_model(NOISE)
 
 
 def main(argv=None) -> int:
@@ -56,7 +59,7 @@ def main(argv=None) -> int:
         for n in args.batches:
             v, ctrl, x0, sensor = _setup(args.seed, n)
             opts = SimOptions(record_every=100, record_measured=False)
-            kw = dict(sensor=sensor, actuator=ActuatorModel(sigma=0.1)) if noise == "on" else {}
+            kw = dict(sensor=sensor, actuator=actuator_model(NOISE)) if noise == "on" else {}
             t0 = time.perf_counter()
             r = simulate(v, ctrl, x0, args.duration, rng=args.seed, options=opts, **kw)
             dt = time.perf_counter() - t0
@@ -66,7 +69,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for i in range(args.loop_vehicles):
         simulate(v, ctrl, x0[i], args.loop_duration, rng=args.seed + i, sensor=sensor,
-                 actuator=ActuatorModel(sigma=0.1), options=SimOptions(record_every=100, record_measured=False),
+                 actuator=actuator_model(NOISE), options=SimOptions(record_every=100, record_measured=False),
                  backend="numpy")
     loop_rate = args.loop_vehicles * int(round(args.loop_duration / 1e-3)) / (time.perf_counter() - t0)
     print(f"simulation throughput (monospinner LQR, RK4 1 ms, 1 kHz control, {args.duration:g} s)")

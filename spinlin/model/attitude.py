@@ -17,6 +17,7 @@ __all__ = [
     "middle_normal_vector",
     "spin_quaternion",
     "tilt_angle",
+    "spin_axis_tilt",
     "body_axis",
     "goal_axis",
     "angle_between",
@@ -57,6 +58,21 @@ def tilt_angle(q: np.ndarray) -> np.ndarray:
     w, x, y, z = np.moveaxis(q, -1, 0)
     c = (w * w + z * z - x * x - y * y) / (w * w + x * x + y * y + z * z)
     return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def spin_axis_tilt(n_a_B: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Angle between a body-fixed axis and ``z_E`` [rad], shape (...).
+
+    Parameters
+    ----------
+    n_a_B : ndarray (3,)
+        Unit axis in B [-], e.g. the averaged thrust (spin) axis ``n_a^B`` of the relaxed hover
+        (Zhang2019 (9)); ``e_z`` gives :func:`tilt_angle`.
+    q : ndarray (..., 4)
+        Attitude quaternions ``q_B^E``.
+    """
+    n_E = np.einsum("...ij,j->...i", quat_to_rotmat(q), n_a_B)
+    return np.arccos(np.clip(n_E[..., 2], -1.0, 1.0))
 
 
 def zyz_angles(q: np.ndarray) -> np.ndarray:

@@ -16,6 +16,8 @@ import numpy as np
 from matplotlib.colors import SymLogNorm, TwoSlopeNorm
 from matplotlib.figure import Figure
 
+from ..model.state import MOTOR, RATES
+
 __all__ = [
     "plot_sigma_min",
     "plot_sigma_min_panels",
@@ -23,6 +25,8 @@ __all__ = [
     "plot_eigenvalues",
     "plot_margins",
     "plot_time_panels",
+    "simulation_panels",
+    "plot_simulation",
     "break_wraps",
     "plot_top_views",
 ]
@@ -403,6 +407,66 @@ def plot_time_panels(t, panels: Sequence[Mapping[str, Any]], path, *, ncols: int
     if title:
         fig.suptitle(title, fontsize=11)
     return _save(fig, path)
+
+
+def simulation_panels(vehicle, hover, result, member: int = 0) -> list[dict]:
+    """Panels of :func:`plot_time_panels` for one closed-loop run (``spinlin simulate --figure``).
+
+    Swashplateless: middle normal vector ``m`` (Bernardes2023 (54)), body rates, the applied
+    swashplate angles ``alpha, beta`` [deg] (with ``alpha_max``) and the rotor speed [rad/s].
+    Fixed-axis: roll/pitch deviation in C/L [deg] (Zhang2019 (17)), body rates, the applied thrust
+    and the motor-force state [N] (with ``f_max``).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    hover : HoverSolution
+        Relaxed hover of ``vehicle`` (C/L deviation of fixed-axis vehicles).
+    result : SimResult
+    member : int
+        Batch member.
+
+    Returns
+    -------
+    list of dict
+    """
+    x = result.x[member]
+    w = x[:, RATES]
+    panels = []
+    if vehicle.kind == "swashplateless":
+        m = result.m()[member]
+        panels.append({"series": {"m_x": m[:, 0], "m_y": m[:, 1], "m_z": m[:, 2]}, "ylabel": "m  [-]",
+                       "title": "middle normal vector (Bernardes2023 (54))"})
+    else:
+        cl = result.to_cl(hover)[member]
+        panels.append({"series": {"δφ (roll)": np.degrees(cl[:, 6]), "δθ (pitch)": np.degrees(cl[:, 7])},
+                       "ylabel": "deviation  [deg]", "title": "roll / pitch deviation in C/L (Zhang2019 (17))"})
+    panels.append({"series": {"ω_x": w[:, 0], "ω_y": w[:, 1], "ω_z": w[:, 2]}, "ylabel": "body rate  [rad/s]",
+                   "title": "body rates (B)"})
+    a = result.applied[member]
+    if vehicle.kind == "swashplateless":
+        panels.append({"series": {"α": np.degrees(a[:, 0]), "β": np.degrees(a[:, 1])}, "ylabel": "angle  [deg]",
+                       "title": "swashplate command applied", "hlines": [(math.degrees(vehicle.alpha_max), "α_max")],
+                       "wrap": 360.0, "styles": {"β": {"lw": 0.6}}})
+        panels.append({"series": {"rotor speed": a[:, 2]}, "ylabel": "rotor speed  [rad/s]", "title": ""})
+    else:
+        panels.append({"series": {"f applied": a[:, 0], "f_P (state)": x[:, MOTOR]}, "ylabel": "thrust  [N]",
+                       "title": "thrust", "hlines": [(vehicle.f_max, "f_max")]})
+    return panels
+
+
+def plot_simulation(path, vehicle, hover, result, *, title: str | None = None, member: int = 0) -> Path:
+    """Figure of one closed-loop run: :func:`simulation_panels` drawn by :func:`plot_time_panels`.
+
+    Parameters
+    ----------
+    path : path-like
+        PNG file.
+    vehicle, hover, result, member :
+        As :func:`simulation_panels`.
+    title : str, optional
+    """
+    return plot_time_panels(result.t, simulation_panels(vehicle, hover, result, member), path, title=title)
 
 
 def plot_top_views(panels: Mapping[str, Mapping[str, Any]], path, *, circles: Sequence[tuple[float, str, str]] = (),

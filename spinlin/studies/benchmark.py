@@ -17,7 +17,9 @@ Controllers (:func:`default_specs`):
 * ``lqr_att``: LQR on the attitude sub-model ``(phi, theta, p, q, r)`` of the reduced linearisation
   (Zhang2019 Sec. 4 weights: roll/pitch 10, inputs 1), no position feedback.
 * ``lqr_pos``: LQR on the reduced 11-state system (positions 1, roll/pitch 10, inputs 1).
-Both LQRs are continuous designs applied at 1 kHz on the plant's own linearisation.
+Both LQRs are continuous designs applied at 1 kHz on the plant's own linearisation.  All four are
+built by :mod:`spinlin.sim.controllers.factory`, as ``spinlin simulate --controller mnv | lqr-attitude |
+lqr`` builds them.
 """
 
 from __future__ import annotations
@@ -29,15 +31,17 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.catalogue import bernardes2023, monospinner
-from ..sim.controllers import LQRController, MNVController, attitude_only_model
+from ..sim.controllers import LQRController
+from ..sim.controllers.factory import MNV_GAINS, attitude_lqr_design, mnv_controller, position_lqr_design
 from ..sim.controllers.lqr_control import GroupedLQR
 from ..sim.controllers.mnv import GroupedMNV
 from ..sim.controllers.wrappers import EffortMeter, GoalFrameController, SpinErrorController, StackedController
-from ..analysis.frames import hover_state
+from ..analysis.frames import tilted_states
 from ..analysis.hover import HoverSolution, solve_hover
-from ..analysis.lqr import design_lqr, design_model, zhang_costs
-from ..model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+from ..model.rotations import quat_to_rotmat
+from ..model.state import QUATERNION
 from ..sim.simulation import ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate
 from ..model.vehicle import Vehicle
 
@@ -46,8 +50,11 @@ __all__ = ["Plant", "PLANTS", "ControllerSpec", "default_specs", "build_controll
            "nutation_pair", "open_loop_nutation"]
 
 
-class BenchmarkError(ValueError):
-    """Invalid benchmark input (field, value and rule in the message)."""
+class BenchmarkError(InputError):
+    """Invalid benchmark input (:class:`spinlin.errors.InputError`: field, value and rule in the message)."""
+
+    what = "benchmark"
+    max_value_chars = 200
 
 
 # --------------------------------------------------------------------------- plants
@@ -92,7 +99,7 @@ def nominal_vehicle(name: str, gyro: str = "full") -> Vehicle:
     """Catalogue vehicle ``name`` with rotor gyro mode ``gyro`` (cached)."""
     makers = {"bernardes2023": bernardes2023, "monospinner": monospinner}
     if name not in makers:
-        raise BenchmarkError(f"vehicle = {name!r}: must be one of {sorted(makers)}")
+        raise BenchmarkError("vehicle", name, f"must be one of {sorted(makers)}")
     v = makers[name]()
     return v if v.gyro == gyro else v.replace(gyro=gyro)
 
@@ -133,10 +140,10 @@ class ControllerSpec:
 
     def __post_init__(self):
         if self.family not in ("mnv", "lqr_att", "lqr_pos"):
-            raise BenchmarkError(f"ControllerSpec.family = {self.family!r}: must be 'mnv', 'lqr_att' or 'lqr_pos'")
+            raise BenchmarkError("ControllerSpec.family", self.family, "must be 'mnv', 'lqr_att' or 'lqr_pos'")
         for k in ("P", "K_p", "roll_pitch", "input_weight"):
             if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0):
-                raise BenchmarkError(f"ControllerSpec.{k} = {getattr(self, k)!r}: must be finite and > 0")
+                raise BenchmarkError(f"ControllerSpec.{k}", getattr(self, k), "must be finite and > 0")
 
     def as_dict(self) -> dict:
         d = {"key": self.key, "label": self.label, "family": self.family}
@@ -150,7 +157,7 @@ class ControllerSpec:
 
 
 #: BernardesThesis Table 9.2 / Bernardes2023 Table 2 gains (Omega replaced by the hover speed).
-THESIS_GAINS = {"P": 1.0, "K_p": 0.7}
+THESIS_GAINS = MNV_GAINS
 
 
 def default_specs() -> list[ControllerSpec]:
@@ -165,17 +172,14 @@ def default_specs() -> list[ControllerSpec]:
 
 @lru_cache(maxsize=None)
 def _lqr_design(name: str, gyro: str, family: str, roll_pitch: float, position: float, input_weight: float):
+    """The LQR of ``family`` (:mod:`spinlin.sim.controllers.factory`), cached per plant and weights."""
     v = nominal_vehicle(name, gyro)
-    model = design_model(v, _hover(name, gyro))
+    h = _hover(name, gyro)
     if family == "lqr_att":
         if v.kind != "swashplateless":
-            raise BenchmarkError(f"family = 'lqr_att' needs a swashplateless vehicle, got {v.name!r}")
-        model = attitude_only_model(model)
-        Q = np.diag([roll_pitch, roll_pitch, 0.0, 0.0, 0.0])
-        R = input_weight * np.eye(model.B.shape[1])
-    else:
-        Q, R = zhang_costs(model, position=position, roll_pitch=roll_pitch, input_weight=input_weight)
-    return design_lqr(model, Q, R)
+            raise BenchmarkError("family", "lqr_att", f"needs a swashplateless vehicle, got {v.name!r}")
+        return attitude_lqr_design(v, h, roll_pitch=roll_pitch, input_weight=input_weight)
+    return position_lqr_design(v, h, position=position, roll_pitch=roll_pitch, input_weight=input_weight)
 
 
 def build_controller(spec: ControllerSpec, plant: Plant, *, goal=None, period: float = 1e-3):
@@ -195,17 +199,17 @@ def build_controller(spec: ControllerSpec, plant: Plant, *, goal=None, period: f
     v = plant.vehicle()
     if spec.family == "mnv":
         if v.kind != "swashplateless":
-            raise BenchmarkError(f"MNV needs a swashplateless vehicle; plant {plant.key!r} flies {v.name!r}")
-        kw = {}
+            raise BenchmarkError("plant", plant.key, f"flies {v.name!r}; MNV needs a swashplateless vehicle")
+        m_bar = None
         if goal is not None:
-            kw["m_bar"] = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
-        return MNVController(v, kappa=spec.kappa, P=spec.P, K_p=spec.K_p, period=period, **kw)
+            m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
+        return mnv_controller(v, kappa=spec.kappa, P=spec.P, K_p=spec.K_p, period=period, m_bar=m_bar)
     design = _lqr_design(v.name, v.gyro, spec.family, spec.roll_pitch, spec.position, spec.input_weight)
     ctrl = LQRController(design, period=period)
     if goal is not None:
         if spec.family == "lqr_pos":
-            raise BenchmarkError("goal: the position-holding LQR regulates the hover; attitude goals are for "
-                                 "'mnv' and 'lqr_att'")
+            raise BenchmarkError("family", "lqr_pos", "the position-holding LQR regulates the hover; attitude "
+                                 "goals are for 'mnv' and 'lqr_att'")
         ctrl = GoalFrameController(ctrl, goal)
     return ctrl
 
@@ -222,45 +226,18 @@ def _mnv_goal(n_bar: np.ndarray) -> np.ndarray:
     n = np.asarray(n_bar, dtype=float) / np.linalg.norm(n_bar)
     m = n + np.array([0.0, 0.0, 1.0])
     if np.linalg.norm(m) < 1e-6:
-        raise BenchmarkError(f"goal axis {n.tolist()}: upside down, m_bar of (54) is ambiguous; pass m_bar "
+        raise BenchmarkError("goal", n.tolist(), "upside down, m_bar of (54) is ambiguous; pass m_bar "
                              "(spinlin.model.attitude.goal_mnv of the goal angles)")
     return m / np.linalg.norm(m)
 
 
 # --------------------------------------------------------------------------- initial conditions, metrics
-def tilted_states(hover: HoverSolution, tilt: np.ndarray, azimuth: np.ndarray, spin_factor: np.ndarray,
-                  spin_angle: np.ndarray) -> np.ndarray:
-    """Hover states with the reduced attitude tilted and the angular velocity scaled.
-
-    Parameters
-    ----------
-    hover : HoverSolution
-    tilt : ndarray (N,)
-        Rotation of the hover attitude about the horizontal axis ``(-sin a, cos a, 0)`` [rad]
-        (the C-frame z axis tips towards azimuth ``a``; for bernardes2023 C = B, the body tilt).
-    azimuth : ndarray (N,)
-        Direction ``a`` of the tilt in E [rad].
-    spin_factor : ndarray (N,)
-        Angular velocity = factor x hover body rates [-] (e.g. 0.7 ... 1.3 for ±30 %).
-    spin_angle : ndarray (N,)
-        Phase of the hover spin at the start [rad] (``hover_state`` at ``t = angle/omega_bar``).
-
-    Returns
-    -------
-    ndarray (N, 14)
-    """
-    tilt, azimuth, spin_factor, spin_angle = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, float))
-                                                                     for a in (tilt, azimuth, spin_factor, spin_angle)))
-    x = hover_state(hover, spin_angle / hover.omega_bar)
-    axis = np.stack([-np.sin(azimuth), np.cos(azimuth), np.zeros_like(azimuth)], axis=-1)
-    x[:, 6:10] = quat_mul(quat_from_axis_angle(axis, tilt), x[:, 6:10])
-    x[:, 10:13] *= spin_factor[:, None]
-    return x
+# tilted_states (the benchmark's initial conditions) is spinlin.analysis.frames.tilted_states, re-exported here.
 
 
 def attitude_error(hover: HoverSolution, x: np.ndarray) -> np.ndarray:
     """Angle between the C-frame z axis and ``e_z^E`` [rad] (reduced-attitude error from hover), (...)."""
-    R_EB = quat_to_rotmat(x[..., 6:10])
+    R_EB = quat_to_rotmat(x[..., QUATERNION])
     zc = R_EB @ np.asarray(hover.R_CB).T[:, 2]
     return np.arccos(np.clip(zc[..., 2], -1.0, 1.0))
 
@@ -373,13 +350,13 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
     """
     specs = list(specs)
     if not specs:
-        raise BenchmarkError("run_batch: specs is empty; need at least one controller")
+        raise BenchmarkError("specs", specs, "run_batch needs at least one controller")
     X0 = np.atleast_2d(np.asarray(x0, dtype=float))
     if X0.ndim != 2 or X0.shape[1] != 14:
-        raise BenchmarkError(f"run_batch: x0 has shape {X0.shape}; must be (n, 14)")
+        raise BenchmarkError("x0", X0.shape, "run_batch needs initial states of shape (n, 14)")
     n = X0.shape[0]
     if vehicles is not None and len(vehicles) != n:
-        raise BenchmarkError(f"run_batch: {len(vehicles)} vehicles for {n} draws")
+        raise BenchmarkError("vehicles", len(vehicles), f"run_batch needs one vehicle per draw ({n} draws)")
     vnom, h = plant.vehicle(), plant.hover()
     blocks = _controller_blocks(plant, specs, n, goal, controllers, m_bar)  # [(controller, [spec keys])]
     parts, meters, order = [], [], []
@@ -417,21 +394,21 @@ def _controller_blocks(plant: Plant, specs, n: int, goal, overrides, m_bar=None)
     overrides = overrides or {}
     keys = [s.key for s in specs]
     if len(set(keys)) != len(keys):
-        raise BenchmarkError(f"run_batch: duplicate controller keys {keys}")
+        raise BenchmarkError("specs", keys, "run_batch needs distinct controller keys")
     v = plant.vehicle()
     mnv = [s for s in specs if s.family == "mnv" and s.key not in overrides]
     lqr = [s for s in specs if s.family != "mnv" and s.key not in overrides]
     blocks = []
     if mnv:
         if v.kind != "swashplateless":
-            raise BenchmarkError(f"MNV needs a swashplateless vehicle; plant {plant.key!r} flies {v.name!r}")
+            raise BenchmarkError("plant", plant.key, f"flies {v.name!r}; MNV needs a swashplateless vehicle")
         if m_bar is None and goal is not None:
             m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
         blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar), [s.key for s in mnv]))
     if lqr:
         if goal is not None and any(s.family == "lqr_pos" for s in lqr):
-            raise BenchmarkError("goal: the position-holding LQR regulates the hover; attitude goals are for "
-                                 "'mnv' and 'lqr_att'")
+            raise BenchmarkError("family", "lqr_pos", "the position-holding LQR regulates the hover; attitude "
+                                 "goals are for 'mnv' and 'lqr_att'")
         designs = [_lqr_design(v.name, v.gyro, s.family, s.roll_pitch, s.position, s.input_weight) for s in lqr]
         c = GroupedLQR(designs, n)
         blocks.append((GoalFrameController(c, goal) if goal is not None else c, [s.key for s in lqr]))

@@ -90,7 +90,6 @@ __all__ = [
     "montecarlo_chunk",
     "MonteCarloGrid",
     "montecarlo_grid",
-    "meas_sigma_of",
     "mismatch_spectral_radius",
     "montecarlo_levels",
     "perturb_one",
@@ -581,13 +580,6 @@ def saturation_at(x: float, y: float, omega_guess=None, noise: NoiseModel = Nois
 
 
 # --------------------------------------------------------------------------- Fig. 7: Monte Carlo
-def meas_sigma_of(noise: NoiseModel) -> dict:
-    """Measurement sigmas by state name for :class:`~spinlin.sim.controllers.GroupedDiscreteLQRKalman` (48)."""
-    return {"s_x": noise.sigma_position, "s_y": noise.sigma_position, "s_z": noise.sigma_position,
-            "phi": noise.sigma_attitude, "theta": noise.sigma_attitude, "p": noise.sigma_rates,
-            "q": noise.sigma_rates, "r": noise.sigma_rates, "f_P": noise.sigma_motor}
-
-
 def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence[int], omegas: Sequence, seed: int,
                      *, n_vehicles: int = N_VEHICLES, perturbation: float = DEFAULT_PERTURBATION,
                      duration: float = DURATION, fail_radius: float = FAIL_RADIUS, exit_radius: float = EXIT_RADIUS,
@@ -615,13 +607,14 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
         ``n_far`` (completed but ``> fail_radius`` at the end), ``median_final_distance`` [m]
         (completed members); and ``n_vehicles``, ``vehicle_steps`` (simulated member-steps).
     """
-    from ..sim.controllers import GroupedDiscreteLQRKalman
+    from ..sim.controllers.factory import grouped_lqr_kalman, position_lqr_design
     from ..errors import NoHoverSolution, SpinlinError
     from ..analysis.estimation import kalman_gain, measured_states
     from ..analysis.frames import hover_state
     from ..analysis.hover import solve_hover
-    from ..analysis.lqr import lqr_for_vehicle
-    from ..sim.simulation import ActuatorModel, ExitStatus, SensorModel, SimOptions, simulate
+    from ..model.state import POSITION
+    from ..sim.noise import actuator_model, sensor_model
+    from ..sim.simulation import ExitStatus, SimOptions, simulate
     from .sweep import point_rng
 
     K = len(xs)
@@ -630,7 +623,6 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
     n = int(n_vehicles)
     if n < 1:
         raise ValueError(f"n_vehicles = {n_vehicles!r} must be >= 1")
-    ms = meas_sigma_of(noise)
     status = ["no_hover"] * K
     failures: list = [None] * K
     n_div: list = [None] * K
@@ -644,7 +636,7 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
         v = design_vehicle(float(xs[k]), float(ys[k]))
         try:
             h = solve_hover(v, guess=np.asarray(omegas[k], dtype=float))
-            d = lqr_for_vehicle(v, dt=dt, hover=h)
+            d = position_lqr_design(v, h, dt=dt)
         except NoHoverSolution:
             continue
         except SpinlinError:
@@ -652,7 +644,7 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
             continue
         try:  # the grouped controller computes the same gain; checked here so one point cannot sink the chunk
             meas = measured_states(d.model)
-            kalman_gain(d.model, np.array([ms[q] for q in meas]), noise.sigma_actuator, meas)
+            kalman_gain(d.model, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas)
         except Exception:  # noqa: BLE001 - e.g. the DARE solver failing: recorded as 'no_filter'
             status[k] = "no_filter"
             continue
@@ -664,15 +656,13 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
         active.append(k)
     steps = 0
     if active:
-        ctrl = GroupedDiscreteLQRKalman(designs, n, meas_sigma_of(noise), noise.sigma_actuator)
-        sensor = SensorModel(sigma_position=noise.sigma_position, sigma_attitude=noise.sigma_attitude,
-                             sigma_rates=noise.sigma_rates, sigma_motor=noise.sigma_motor)
+        ctrl = grouped_lqr_kalman(designs, n, noise)
         n_steps = int(round(duration / dt))
         opts = SimOptions(dt=dt, record_every=n_steps, record_measured=False, exit_radius=exit_radius)
-        r = simulate(plants, ctrl, np.vstack(x0s), duration, rng=gens, sensor=sensor,
-                     actuator=ActuatorModel(sigma=noise.sigma_actuator), options=opts)
+        r = simulate(plants, ctrl, np.vstack(x0s), duration, rng=gens, sensor=sensor_model(noise),
+                     actuator=actuator_model(noise), options=opts)
         st = np.asarray(r.status).reshape(len(active), n)
-        dist = np.linalg.norm(r.x[:, -1, 0:3] - ctrl.s_ref, axis=1).reshape(len(active), n)
+        dist = np.linalg.norm(r.x[:, -1, POSITION] - ctrl.s_ref, axis=1).reshape(len(active), n)
         steps = int(np.sum(np.round(r.t_end / dt)))
         for g, k in enumerate(active):
             done = st[g] == ExitStatus.COMPLETED
@@ -826,14 +816,14 @@ def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(
     from ..analysis.estimation import kalman_gain, measured_states
     from ..analysis.hover import solve_hover
     from ..analysis.linearize import discretize
-    from ..analysis.lqr import design_lqr, design_model
+    from ..analysis.lqr import design_model
+    from ..sim.controllers.factory import position_lqr_design
 
     h = solve_hover(nominal) if hover is None else hover
-    md = discretize(design_model(nominal, h), dt)
-    K = design_lqr(md).K
+    design = position_lqr_design(nominal, h, dt=dt)  # the Monte Carlo's controller (montecarlo_chunk)
+    md, K = design.model, design.K
     meas = measured_states(md)
-    ms = meas_sigma_of(noise)
-    K_f, C, _ = kalman_gain(md, np.array([ms[q] for q in meas]), noise.sigma_actuator, meas)
+    K_f, C, _ = kalman_gain(md, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas)
     mp = discretize(design_model(perturbed, solve_hover(perturbed, guess=h.omega_B)), dt)
     A, B, Ap, Bp = md.A, md.B, mp.A, mp.B
     if loop == "state":

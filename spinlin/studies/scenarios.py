@@ -19,13 +19,12 @@ from . import stats
 from ..model.attitude import angle_between, body_axis, goal_axis, goal_mnv, middle_normal_vector, spin_drift_estimate
 from .benchmark import (PLANTS, BatchRun, BenchmarkError, ControllerSpec, Plant, completed, default_specs,
                         run_batch, settling_time, tilted_states)
-from ..sim.controllers import DiscreteLQRKalman
-from ..analysis.estimation import measured_states
-from ..analysis.lqr import lqr_for_vehicle
+from ..sim.controllers.factory import discrete_lqr_kalman, position_lqr_design
 from .perturb import PARAMETER_GROUPS, perturb_parameters
 from ..data.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from ..analysis.saturation import NoiseModel, saturation_analysis
-from ..sim.simulation import ActuatorModel, Disturbances, SensorModel
+from ..sim.noise import actuator_model, sensor_model
+from ..sim.simulation import Disturbances
 
 __all__ = ["SIZES", "SCENARIOS", "run_scenarios", "recovery_metrics", "pareto_front", "scenario_recovery",
            "scenario_tracking", "scenario_disturbance", "scenario_noise", "scenario_perturbation",
@@ -343,12 +342,6 @@ def scenario_disturbance(size: dict, seed: int, plants: Sequence[Plant], specs: 
 
 
 # --------------------------------------------------------------------------- 4. noise and saturation
-def _noise(scale: float) -> NoiseModel:
-    base = NoiseModel()
-    return NoiseModel(**{k: getattr(base, k) * scale for k in ("sigma_position", "sigma_attitude", "sigma_rates",
-                                                              "sigma_motor", "sigma_actuator")})
-
-
 @_scenario("\n    scales : sequence of float\n        Multiples of the SPEC §5 noise levels [-].")
 def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec],
                    scales: Sequence[float] = (1.0, 3.0)) -> dict:
@@ -366,19 +359,16 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
         h = plant.hover()
         ss = _specs_for(plant, specs)
         for sc in scales:
-            nm = _noise(sc)
+            nm = NoiseModel().scaled(sc)
             pred = saturation_analysis(v, nm, hover=h)
-            design = lqr_for_vehicle(v, dt=pred.dt, hover=h)
+            design = position_lqr_design(v, h, dt=pred.dt)
 
             def kalman(p, nm=nm, design=design):
-                return DiscreteLQRKalman(design, meas_sigma={s: nm.sigma_of(s) for s in measured_states(design.model)},
-                                         act_sigma=nm.sigma_actuator)
+                return discrete_lqr_kalman(design, nm)
 
             rng = _child(seed, f"noise-x{sc:g}", plant.key)
             x0 = tilted_states(h, np.zeros(n), np.zeros(n), np.ones(n), rng.uniform(0, 2 * math.pi, n))
-            sensor = SensorModel(sigma_position=nm.sigma_position, sigma_attitude=nm.sigma_attitude,
-                                 sigma_rates=nm.sigma_rates, sigma_motor=nm.sigma_motor)
-            run = run_batch(plant, ss, x0, T, sensor=sensor, actuator=ActuatorModel(sigma=nm.sigma_actuator),
+            run = run_batch(plant, ss, x0, T, sensor=sensor_model(nm), actuator=actuator_model(nm),
                             rng=rng, controllers={s.key: kalman for s in ss if s.family == "lqr_pos"})
             err = np.degrees(run.attitude_error())
             sel_t = run.res.t >= t_skip
@@ -597,16 +587,16 @@ def run_scenarios(names: Sequence[str] | None = None, size: str | dict = "quick"
     names = list(SCENARIOS) if names is None else list(names)
     bad = [k for k in names if k not in SCENARIOS]
     if bad:
-        raise BenchmarkError(f"scenario = {bad}: must be among {list(SCENARIOS)}")
+        raise BenchmarkError("scenario", bad, f"must be among {list(SCENARIOS)}")
     badp = [k for k in plants if k not in PLANTS]
     if badp:
-        raise BenchmarkError(f"plant = {badp}: must be among {list(PLANTS)}")
+        raise BenchmarkError("plant", badp, f"must be among {list(PLANTS)}")
     if isinstance(size, str):
         if size not in SIZES:
-            raise BenchmarkError(f"size = {size!r}: must be among {list(SIZES)}")
+            raise BenchmarkError("size", size, f"must be among {list(SIZES)}")
         size = SIZES[size]
     if not (isinstance(seed, (int, np.integer)) and seed >= 0):
-        raise BenchmarkError(f"seed = {seed!r}: must be an integer >= 0")
+        raise BenchmarkError("seed", seed, "must be an integer >= 0")
     specs = default_specs() if specs is None else list(specs)
     ps = [PLANTS[k] for k in plants]
     out = {}
