@@ -199,6 +199,32 @@ def test_hover_from_toml_path(capsys, tmp_path):
     assert d_file == d_cat
 
 
+@pytest.mark.parametrize("name", list(CATALOGUE))
+def test_vehicles_toml_round_trip(capsys, tmp_path, name):
+    """``spinlin vehicles --toml NAME`` prints a file that ``spinlin hover FILE`` reads back as NAME."""
+    code, out, err = run(capsys, "vehicles", "--toml", name)
+    assert code == 0 and err == "" and out.startswith("# spinlin vehicle; units: ")
+    p = tmp_path / f"{name}.toml"
+    p.write_text(out)
+    d_file = run_json(capsys, "hover", str(p))
+    d_cat = run_json(capsys, "hover", name)
+    assert {k: v for k, v in d_file.items() if k != "vehicle"} == {k: v for k, v in d_cat.items() if k != "vehicle"}
+    d = run_json(capsys, "vehicles", "--toml", name)
+    assert d["vehicle"] == name and d["toml"] == out
+    # an edited copy is a new vehicle: 10 % more mass, 10 % more hover thrust
+    mono = tmp_path / "heavy.toml"
+    mono.write_text(out.replace(f'name = "{name}"', 'name = "heavy"'))
+    if name == "monospinner":
+        mono.write_text(mono.read_text().replace("mass = 0.208\n", "mass = 0.2288\n"))
+        heavy = run_json(capsys, "hover", str(mono))
+        assert heavy["vehicle"] == "heavy"
+        assert heavy["thrust"] == pytest.approx(1.1 * d_cat["thrust"], rel=1e-9)
+
+
+def test_vehicles_toml_unknown(capsys):
+    check_one_line_error(*run(capsys, "vehicles", "--toml", "nope"), "unknown vehicle 'nope'")
+
+
 def test_gyro_override(capsys):
     d = run_json(capsys, "hover", "monospinner", "--gyro", "off")
     check_hover_dict(d, solve_hover(monospinner().replace(gyro="off")))
@@ -443,7 +469,9 @@ def test_os_error_is_one_line(capsys, monkeypatch):
     def unreadable(name):
         raise PermissionError(13, "Permission denied", name)
 
-    monkeypatch.setattr(cli, "get_vehicle", unreadable)
+    from spinlin.cli import common  # where the subcommands resolve VEHICLE
+
+    monkeypatch.setattr(common, "get_vehicle", unreadable)
     check_one_line_error(*run(capsys, "hover", "secret.toml"), "Permission denied")
     with pytest.raises(PermissionError):
         cli.main(["--debug", "hover", "secret.toml"])

@@ -19,7 +19,7 @@ from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
 from spinlin.model.attitude import middle_normal_vector
 from spinlin.model.catalogue import bernardes2023, monospinner
 from spinlin.sim.controllers import MNVController
-from spinlin.analysis.frames import to_cl
+from spinlin.analysis.frames import initial_state, to_cl
 from spinlin.analysis.hover import solve_hover
 from spinlin.model.rotations import quat_from_axis_angle
 from spinlin.data.reference import load_reference_csv
@@ -56,21 +56,22 @@ def test_help_documents_initial_keys(capsys):
 
 # ---------------------------------------------------------------------------- initial state
 def test_initial_state_keys():
+    """``--initial`` keys as :func:`spinlin.analysis.frames.initial_state` applies them."""
     hb = solve_hover(bernardes2023())
-    x = cli.simulation_initial_state(hb, {"tilt_deg": 45.0, "omega_z": 5.0})
+    x = initial_state(hb, tilt_deg=45.0, omega_z=5.0)
     assert np.allclose(x[6:10], quat_from_axis_angle([0, 1, 0], math.radians(45)), atol=1e-15)
     assert np.allclose(x[10:13], [0, 0, 5.0])
-    x = cli.simulation_initial_state(hb, {"tilt_deg": 10.0, "tilt_axis": "x", "rate_scale": 0.0})
+    x = initial_state(hb, tilt_deg=10.0, tilt_axis="x", rate_scale=0.0)
     assert np.allclose(x[6:10], quat_from_axis_angle([1, 0, 0], math.radians(10)), atol=1e-15)
     assert np.allclose(x[10:13], 0.0)
     hm = solve_hover(monospinner())
-    x = cli.simulation_initial_state(hm, {"roll_deg": 5.0, "pitch_deg": -3.0, "s_x": 0.1, "rate_scale": 0.7})
+    x = initial_state(hm, roll_deg=5.0, pitch_deg=-3.0, s_x=0.1, rate_scale=0.7)
     cl = to_cl(hm, x, 0.0)
     assert np.allclose(np.degrees(cl[6:8]), [5.0, -3.0], atol=1e-9)
     assert cl[0] == pytest.approx(0.1, abs=1e-12)
     assert np.allclose(x[10:13], 0.7 * hm.omega_B, atol=1e-12)
     with pytest.raises(ValueError, match="tilt_axis needs tilt_deg"):
-        cli.simulation_initial_state(hb, {"tilt_axis": "x"})
+        initial_state(hb, tilt_axis="x")
 
 
 # ---------------------------------------------------------------------------- runs
@@ -83,7 +84,7 @@ def test_json_matches_library(capsys, tmp_path):
     assert d["status"] == "completed" and d["t_end"] == 0.5 and d["kappa"] == 0
     b = bernardes2023()
     hb = solve_hover(b)
-    x0 = cli.simulation_initial_state(hb, {"tilt_deg": 20.0, "rate_scale": 0.5})
+    x0 = initial_state(hb, tilt_deg=20.0, rate_scale=0.5)
     r = simulate(b, MNVController(b, kappa=0), x0, 0.5)
     tilt = np.degrees(r.tilt()[0])
     assert d["final_tilt_deg"] == pytest.approx(tilt[-1], abs=1e-9)

@@ -1,0 +1,246 @@
+"""``spinlin vehicles | hover | linearize | controllability | lqr``: the analysis pipeline of one vehicle.
+
+Each ``run_*`` function takes the parsed arguments and returns ``(json_object, text)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..analysis.controllability import ControllabilityReport, pbh, reduced_tests
+from ..analysis.hover import HoverSolution, solve_hover
+from ..analysis.linearize import discretize, linearize
+from ..analysis.lqr import lqr_for_vehicle
+from ..model.catalogue import CATALOGUE, get_vehicle
+from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
+from ..report.text import display_clean, text_table
+from .common import check_dt, cplx, labels, load_vehicle, num
+
+__all__ = ["PBH_TOL", "run_vehicles", "run_hover", "run_linearize", "run_controllability", "run_lqr"]
+
+PBH_TOL = 1e-9  # relative rank tolerance of spinlin.analysis.controllability.pbh (its default)
+_HOVER_HEADERS = ["quantity", "value or x", "y", "z", "unit", "meaning"]
+
+
+# ---------------------------------------------------------------------------- vehicles
+def run_vehicles(args: argparse.Namespace) -> tuple[dict, str]:
+    """Catalogue table, or with ``--toml NAME`` the vehicle as an editable TOML file."""
+    if getattr(args, "toml", None) is not None:
+        v = get_vehicle(args.toml)
+        text = dump_toml(v)
+        return {"vehicle": v.name, "toml": text}, text.rstrip("\n")
+    items = []
+    rows = []
+    for name, factory in CATALOGUE.items():
+        v = factory()
+        item: dict[str, Any] = {"name": name, "kind": v.kind, "mass": v.mass, "f_max": v.f_max,
+                                "tau_mot": v.tau_mot}
+        try:
+            h = solve_hover(v)
+        except ValueError as exc:  # NoHoverSolution: report, do not fail the listing
+            item.update(hover_thrust=None, thrust_fraction=None, omega_bar=None, hover_error=str(exc))
+            rows.append([name, v.kind, num(v.mass, 4), num(v.f_max, 4), "-", "-", "-"])
+        else:
+            frac = h.thrust_fraction if math.isfinite(v.f_max) else None
+            item.update(hover_thrust=h.thrust, thrust_fraction=frac, omega_bar=h.omega_bar)
+            rows.append([name, v.kind, num(v.mass, 4), num(v.f_max, 4), num(h.thrust, 4),
+                         "-" if frac is None else f"{100 * frac:.1f}", num(h.omega_bar, 4)])
+        items.append(item)
+    text = text_table(["name", "kind", f"mass [{FIELD_UNITS['mass']}]", "f_max [N]", "hover thrust [N]",
+                       "thrust/f_max [%]", "|omega| [rad/s]"], rows)
+    return {"vehicles": items}, text
+
+
+# ---------------------------------------------------------------------------- hover
+def _hover_rows(v: Vehicle, h: HoverSolution) -> list[list[str]]:
+    """Rows ``quantity, x (or value), y, z, unit, meaning`` of the hover table."""
+
+    def vec(name, x, unit, meaning):
+        return [name] + [num(c) for c in display_clean(x)] + [unit, meaning]
+
+    def scal(name, text, unit, meaning):
+        return [name, text, "", "", unit, meaning]
+
+    frac = "-" if not math.isfinite(v.f_max) else num(h.thrust_fraction, 4)
+    rows = [
+        vec("omega_B", h.omega_B, "rad/s", "body rates omega_bar^B"),
+        scal("omega_bar", num(h.omega_bar), "rad/s", "spin rate |omega_bar|"),
+        scal("thrust", num(h.thrust), "N", "hover thrust f_bar_P, (11)"),
+        scal("thrust_fraction", frac, "-", "f_bar_P / f_max"),
+        scal("rotor_speed", num(h.rotor_speed), "rad/s", "rotor speed relative to the body"),
+        vec("n_a_B", h.n_a_B, "-", "averaged thrust direction in B, (9)"),
+        vec("n_P_C", h.n_P_C, "-", "thrust direction in C"),
+    ]
+    for i, row in enumerate(h.R_CB):
+        rows.append(vec(f"R_CB[{i},:]", row, "-", f"{'xyz'[i]}_C axis in B"))
+    rows += [
+        vec("s_C", h.s_C, "m", "equilibrium position in C, (26)"),
+        vec("v_C", h.v_C, "m/s", "equilibrium velocity in C, (25)"),
+        scal("residual", f"{h.residual:.2e}", "rad/s^2", "|d omega/dt| at the solution"),
+    ]
+    if h.degenerate_c_frame:
+        rows.append(["c_frame", "-", "", "", "-", "degenerate (n_P || n_a): fixed completion, SPEC §1"])
+    return rows
+
+
+def _hover_dict(h: HoverSolution) -> dict:
+    d = h.as_dict()
+    d.update(rotor_speed=h.rotor_speed, n_P_C=h.n_P_C, thrust_fraction=h.thrust_fraction,
+             degenerate_c_frame=h.degenerate_c_frame)
+    return d
+
+
+def run_hover(args: argparse.Namespace) -> tuple[dict, str]:
+    """Relaxed hover (``--all``: every distinct solution)."""
+    v = load_vehicle(args)
+    h = solve_hover(v)
+    out = {"vehicle": v.name, "kind": v.kind}
+    out.update(_hover_dict(h))
+    blocks = []
+    if args.all:
+        sols = solve_hover(v, all_solutions=True)
+        out["count"] = len(sols)
+        out["solutions"] = [_hover_dict(s) for s in sols]
+        for i, s in enumerate(sols, 1):
+            blocks.append(f"relaxed hover of {v.name} ({v.kind}): solution {i} of {len(sols)}\n"
+                          + text_table(_HOVER_HEADERS, _hover_rows(v, s)))
+    else:
+        blocks.append(f"relaxed hover of {v.name} ({v.kind})\n" + text_table(_HOVER_HEADERS, _hover_rows(v, h)))
+    return out, "\n\n".join(blocks)
+
+
+# ---------------------------------------------------------------------------- linearize
+def _matrix_text(M: np.ndarray, rows: Sequence[str], cols: Sequence[str], corner: str) -> str:
+    Mc = display_clean(M)
+    body = [[r] + [num(x, 4) for x in Mc[i]] for i, r in enumerate(rows)]
+    return text_table([corner] + list(cols), body, indent="  ")
+
+
+def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
+    """A, B about the hover (continuous, or ZOH with ``--dt``)."""
+    dt = check_dt(args.dt)
+    v = load_vehicle(args)
+    model = linearize(v, reduced=args.reduced, motor=args.motor)
+    if dt is not None:
+        model = discretize(model, dt)
+    out = {"vehicle": v.name, "kind": v.kind, "reduced": model.reduced, "motor": model.motor,
+           "discrete": model.dt is not None}
+    out.update(model.as_dict())
+    what = "discrete (ZOH, dt = %s s)" % num(dt) if dt is not None else "continuous"
+    unit_note = "A[i,j] in [unit_i]/[unit_j]" if dt is not None else "A[i,j] in [unit_i/s]/[unit_j]"
+    h = model.hover
+    text = "\n".join([
+        f"linear model of {v.name} ({v.kind}): {model.n_states} states, {model.B.shape[1]} input(s), {what}",
+        f"  about the hover |omega| = {num(h.omega_bar)} rad/s, f_P = {num(h.thrust)} N"
+        f"; reduced = {model.reduced}, motor = {model.motor}",
+        f"A ({unit_note}):",
+        _matrix_text(model.A, model.states, model.states, "state"),
+        "B:",
+        _matrix_text(model.B, labels(model.states, model.state_units),
+                     labels(model.inputs, model.input_units), "state [unit]"),
+    ])
+    return out, text
+
+
+# ---------------------------------------------------------------------------- controllability
+def _report_text(title: str, rep: ControllabilityReport) -> str:
+    lams = display_clean(np.array([m.eigenvalue for m in rep.modes], dtype=complex))
+    rows = [[num(l.real), num(l.imag), str(m.multiplicity), f"{m.sigma_min:.3e}",
+             "yes" if m.controllable else "NO", "yes" if m.stable else "no"] for l, m in zip(lams, rep.modes)]
+    table = text_table(["Re lambda [1/s]", "Im lambda [rad/s]", "mult", "sigma_min [-]", "controllable", "stable"],
+                       rows, indent="  ")
+    verdict = (f"  verdict: {'controllable' if rep.controllable else 'NOT controllable'}, "
+               f"{'stabilisable' if rep.stabilizable else 'NOT stabilisable'}")
+    if math.isfinite(rep.margin):
+        side = "above" if rep.margin_decades >= 0 else "BELOW"
+        dec = f"{rep.margin_decades:+.2f}" if math.isfinite(rep.margin_decades) else str(rep.margin_decades)
+        margin = (f"  margin (min sigma_min over modes with Re >= 0): {rep.margin:.3e}; "
+                  f"{dec} decades to threshold {rep.tol:g} ({side} it)")
+    else:
+        margin = "  margin: inf (no mode with Re >= 0); decades to threshold: inf"
+    lines = [title, table, verdict, margin]
+    if rep.offending:
+        mult = {m.eigenvalue: m.multiplicity for m in rep.modes}
+        lines.append("  offending modes (uncontrollable, Re >= 0): " + ", ".join(
+            f"{cplx(c)} (x{mult.get(l, 1)})" for l, c in zip(rep.offending, display_clean(np.array(rep.offending)))))
+    lines.append(f"  controllability-matrix rank (cross-check): {rep.ctrb_rank} of {rep.n_states}")
+    return "\n".join(lines)
+
+
+def run_controllability(args: argparse.Namespace) -> tuple[dict, str]:
+    """PBH test of the full and reduced systems (and the reduced tests (37)-(39) of fixed-axis vehicles)."""
+    v = load_vehicle(args)
+    h = solve_hover(v)
+    full = linearize(v, h)
+    red = linearize(v, h, reduced=True)
+    rf = pbh(full.A, full.B, tol=PBH_TOL)
+    rr = pbh(red.A, red.B, tol=PBH_TOL)
+    out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "tol": PBH_TOL,
+                           "full": rf.as_dict(), "reduced": rr.as_dict()}
+    parts = [
+        f"PBH controllability of {v.name} ({v.kind}); sigma_min of [lambda I - A, B] on the balanced "
+        f"pair, relative to |[A B]|_2, threshold {PBH_TOL:g}",
+        _report_text(f"full {full.n_states}-state system (Zhang2019 (33)):", rf),
+        _report_text(f"reduced {red.n_states}-state system, psi removed (Zhang2019 (36)):", rr),
+    ]
+    if v.kind == "fixed-axis":
+        rt = reduced_tests(red)
+        out["reduced_tests"] = rt.as_dict()
+        rows = [["U0 (37)", num(rt.det_U0), f"{rt.U0_sigma:.3e}"],
+                ["Ui (38)", cplx(rt.det_Ui), f"{rt.Ui_sigma:.3e}"]]
+        rows += [[f"Us({cplx(lam, 4)}) (39)", "-", f"{s:.3e}"] for lam, s in rt.Us]
+        parts.append("reduced tests (Zhang2019 (37)-(39)); sigma = sigma_min/sigma_max [-]:\n"
+                     + text_table(["test", "det", "sigma [-]"], rows, indent="  "))
+    return out, "\n\n".join(parts)
+
+
+# ---------------------------------------------------------------------------- lqr
+def _k_unit(iu: str, su: str) -> str:
+    return "-" if iu == su else f"{iu}/{su}"
+
+
+def _eigen_table(d, dt: float | None) -> str:
+    ev = display_clean(d.closed_loop_eigenvalues.astype(complex))
+    if dt is None:
+        erows = [[num(e.real), num(e.imag)] for e in ev]
+        return text_table(["Re lambda [1/s]", "Im lambda [rad/s]"], erows, indent="  ")
+    ce = display_clean(d.continuous_equivalent_eigenvalues)
+    erows = [[num(e.real, 7), num(e.imag, 7), num(abs(e), 7), num(c.real), num(c.imag)] for e, c in zip(ev, ce)]
+    return text_table(["Re z [-]", "Im z [-]", "|z| [-]", "Re log(z)/dt [1/s]", "Im log(z)/dt [rad/s]"],
+                      erows, indent="  ")
+
+
+def run_lqr(args: argparse.Namespace) -> tuple[dict, str]:
+    """LQR gain with the Zhang2019 Sec. 4 weights (continuous, or discrete with ``--dt``)."""
+    dt = check_dt(args.dt)
+    v = load_vehicle(args)
+    d = lqr_for_vehicle(v, dt=dt)
+    model = d.model
+    out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "motor": model.motor, "discrete": dt is not None}
+    out.update(d.as_dict())
+    out["Q_diag"] = np.diag(d.Q).tolist()
+    out["R"] = np.asarray(d.R).tolist()
+    if dt is not None:
+        out["continuous_equivalent_eigenvalues"] = [[float(e.real), float(e.imag)]
+                                                   for e in d.continuous_equivalent_eigenvalues]
+    weights = ", ".join(f"{s}={num(q)}" for s, q in zip(model.states, np.diag(d.Q)) if q != 0)
+    what = f"discrete, ZOH at dt = {num(dt)} s (Zhang2019 (46))" if dt is not None else "continuous"
+    iu = model.input_units[0] if len(set(model.input_units)) == 1 else "input"
+    Kc = display_clean(d.K)
+    krows = [[s, _k_unit(iu, su)] + [num(k, 5) for k in Kc[:, j]]
+             for j, (s, su) in enumerate(zip(model.states, model.state_units))]
+    ktab = text_table(["state", "K unit"] + [f"K[{u}]" for u in model.inputs], krows, indent="  ")
+    text = "\n".join([
+        f"LQR of {v.name} ({v.kind}) on the {'motor-augmented ' if model.motor else ''}reduced model "
+        f"({model.n_states} states, input {', '.join(model.inputs)}), {what}",
+        f"  weights (Zhang2019 Sec. 4): Q = diag({weights}; others 0), R = {num(float(np.asarray(d.R).ravel()[0]))} I",
+        "gain K (u = -K x), one column per input:",
+        ktab,
+        "closed-loop eigenvalues:",
+        _eigen_table(d, dt),
+    ])
+    return out, text
