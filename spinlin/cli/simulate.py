@@ -77,16 +77,19 @@ def build_simulation(args: argparse.Namespace, v: Vehicle, hover: HoverSolution)
     dt = check_dt(args.dt)
     if dt is None:
         dt = 1e-4 if args.reference_code else 1e-3
-    noise = NoiseModel()  # SPEC §5 defaults: the filter of lqr-discrete, and the sensor / actuator with --noise
-    sensor, actuator = (sensor_model(noise), actuator_model(noise)) if args.noise else (SensorModel(), ActuatorModel())
-    options = SimOptions(dt=dt)
     ref = args.reference_code
-    ctrl = make_controller(args.controller, v, hover, kappa=1 if args.kappa is None else args.kappa,
-                           reference_code=ref, period=dt if ref else CONTROL_PERIOD, noise=noise)
-    if ref:  # SPEC §7: swashplate direction one command late, Euler on the body velocity, mirrored gravity
-        actuator = ActuatorModel(sigma=actuator.sigma, direction_delay=1)
+    noise = NoiseModel()  # SPEC §5 defaults: the filter of lqr-discrete, and the sensor / actuator with --noise
+    delay = {"direction_delay": 1} if ref else {}  # SPEC §7: the swashplate direction one command late
+    if args.noise:
+        sensor, actuator = sensor_model(noise), actuator_model(noise, **delay)
+    else:
+        sensor, actuator = SensorModel(), ActuatorModel(**delay)
+    options = SimOptions(dt=dt)
+    if ref:  # SPEC §7: Euler on the body velocity, mirrored gravity, controller every plant step
         options = SimOptions(dt=dt, integrator="euler-body", gravity_mirror=True,
                              record_every=max(1, int(round(1e-3 / dt))))
+    ctrl = make_controller(args.controller, v, hover, kappa=1 if args.kappa is None else args.kappa,
+                           reference_code=ref, period=dt if ref else CONTROL_PERIOD, noise=noise)
     return ctrl, sensor, actuator, options
 
 
