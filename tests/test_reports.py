@@ -179,24 +179,26 @@ def test_report_writer(tmp_path, monkeypatch):
     assert json.loads(js.read_text()) == {"x": 1.0}
 
 
-def test_only_plotting_imports_matplotlib():
-    """Static check: no spinlin module except the figure layer (``plotting*.py``) imports matplotlib.
+def _plot_import_offenders(root: Path) -> list[str]:
+    """Imports of matplotlib or of a ``plotting*`` module outside ``spinlin/report/plotting*.py``.
 
-    (A runtime check is not possible: python-control, used by linearize/controllability/lqr,
-    imports matplotlib on its own.)  One exception: the user-facing ``cli.py`` may import
-    ``spinlin.report.plotting`` lazily *inside a function* (``spinlin simulate --figure``); a
-    module-level import there is still an offence, so ``import spinlin.cli`` stays free of it.
+    The CLI package may import ``spinlin.report.plotting`` lazily *inside a function* (``spinlin
+    simulate --figure``); a module-level import there is still an offence (``import spinlin.cli``
+    stays free of it), and matplotlib itself is never imported outside the figure layer.
     """
     import ast
 
-    def is_plot_import(node):
-        names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                 else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-        return any(n == "matplotlib" or n.startswith("matplotlib.") or n.split(".")[-1].startswith("plotting")
-                   for n in names)
+    def names(node):
+        return ([a.name for a in node.names] if isinstance(node, ast.Import)
+                else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+
+    def is_mpl(node):
+        return any(n == "matplotlib" or n.startswith("matplotlib.") for n in names(node))
+
+    def is_plotting(node):
+        return any(n.split(".")[-1].startswith("plotting") for n in names(node))
 
     def module_level(tree):
-        """Nodes outside function bodies."""
         stack = list(ast.iter_child_nodes(tree))
         while stack:
             node = stack.pop()
@@ -206,18 +208,31 @@ def test_only_plotting_imports_matplotlib():
             stack.extend(ast.iter_child_nodes(node))
 
     offenders = []
-    for path in sorted((ROOT / "spinlin").glob("*.py")):
-        if path.name.startswith("plotting"):  # plotting.py, plotting_roa.py, ...: the figure layer
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel.startswith("report/plotting"):  # the figure layer
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        nodes = module_level(tree) if path.name == "cli.py" else ast.walk(tree)
-        for node in nodes:
-            if is_plot_import(node):
-                offenders.append(f"{path.name}:{node.lineno}")
-        if path.name == "cli.py":  # lazy plotting imports allowed there, matplotlib itself never
-            for node in ast.walk(tree):
-                if isinstance(node, (ast.Import, ast.ImportFrom)) and any(
-                        n.startswith("matplotlib") for n in
-                        ([a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""])):
-                    offenders.append(f"{path.name}:{node.lineno}")
-    assert not offenders, f"matplotlib/plotting imported outside spinlin/plotting.py: {offenders}"
+        in_cli = rel.startswith("cli/")
+        offenders += [f"{rel}:{n.lineno}" for n in ast.walk(tree) if is_mpl(n)]
+        offenders += [f"{rel}:{n.lineno}" for n in (module_level(tree) if in_cli else ast.walk(tree))
+                      if is_plotting(n)]
+    return offenders
+
+
+def test_only_plotting_imports_matplotlib(tmp_path):
+    """Static check: no spinlin module except the figure layer (``report/plotting*.py``) imports matplotlib.
+
+    (A runtime check is not possible: python-control, used by linearize/controllability/lqr,
+    imports matplotlib on its own.)  The check must be able to fail: a copy of the package with a
+    probe module that imports matplotlib, and a CLI module with a module-level plotting import.
+    """
+    import shutil
+
+    assert _plot_import_offenders(ROOT / "spinlin") == []
+    assert len(list((ROOT / "spinlin").rglob("*.py"))) > 40  # the walk reaches the subpackages
+    copy = tmp_path / "spinlin"
+    shutil.copytree(ROOT / "spinlin", copy, ignore=shutil.ignore_patterns("__pycache__", "*.csv"))
+    (copy / "analysis" / "_probe.py").write_text("def f():\n    import matplotlib.pyplot as plt\n")
+    (copy / "cli" / "_probe.py").write_text("from ..report.plotting import plot_simulation\n")
+    assert sorted(_plot_import_offenders(copy)) == ["analysis/_probe.py:2", "cli/_probe.py:1"]
