@@ -291,3 +291,33 @@ def test_body_axis_and_goal_axis(rng):
         q = quat_mul(quat_from_axis_angle(np.array([0, 0, 1.0]), th1), quat_from_axis_angle(np.array([0, 1.0, 0]), th2))
         np.testing.assert_allclose(body_axis(q), goal_axis(th1, th2), atol=1e-14)
         assert angle_between(body_axis(q), np.array([0, 0, 1.0])) == pytest.approx(tilt_angle(q), abs=1e-7)
+
+
+def test_plant_validation_names_field_value_rule():
+    # InputError contract (spinlin.errors): "<what> field 'x' = value: rule"
+    with pytest.raises(B.BenchmarkError, match=r"benchmark field 'Plant.dt' = -0.001: must be finite and > 0 s"):
+        B.Plant("p", "p", dt=-1e-3)
+    with pytest.raises(B.BenchmarkError, match=r"'Plant.ctrl_period' = 0.0015: must be a multiple of dt"):
+        B.Plant("p", "p", ctrl_period=1.5e-3)
+    with pytest.raises(B.BenchmarkError, match=r"'Plant.integrator' = 'rk45'"):
+        B.Plant("p", "p", integrator="rk45")
+    with pytest.raises(B.BenchmarkError, match=r"'Plant.direction_delay' = 2: must be 0 or 1"):
+        B.Plant("p", "p", direction_delay=2)
+
+
+def test_run_batch_flies_the_plant_numerics():
+    # a plant's integrator and delay reach the simulation (run_batch used to read only plant.dt)
+    import dataclasses
+
+    base = B.PLANTS["complete"]
+    spec = [s for s in B.default_specs() if s.family == "mnv"][:1]
+    h = base.hover()
+    x0 = B.tilted_states(h, np.radians([20.0]), np.zeros(1), np.ones(1), np.zeros(1))
+    rk4 = B.run_batch(base, spec, x0, 0.05)
+    euler = B.run_batch(dataclasses.replace(base, integrator="euler"), spec, x0, 0.05)
+    delayed = B.run_batch(dataclasses.replace(base, direction_delay=1), spec, x0, 0.05)
+    d_euler = np.abs(euler.res.x - rk4.res.x).max()
+    d_delay = np.abs(delayed.res.x - rk4.res.x).max()
+    assert d_euler > 1e-9 and d_delay > 1e-9, (d_euler, d_delay)
+    with pytest.raises(B.BenchmarkError, match="1 kHz"):
+        B.run_batch(dataclasses.replace(base, dt=1e-4, ctrl_period=1e-4), spec, x0, 0.05)

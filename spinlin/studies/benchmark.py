@@ -102,14 +102,14 @@ class Plant:
     def __post_init__(self):
         for k in ("dt", "ctrl_period"):
             if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0):
-                raise BenchmarkError(f"Plant.{k} = {getattr(self, k)!r}: must be finite and > 0 s")
+                raise BenchmarkError(f"Plant.{k}", getattr(self, k), "must be finite and > 0 s")
         ratio = self.ctrl_period / self.dt
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            raise BenchmarkError(f"Plant.ctrl_period = {self.ctrl_period!r} s: must be a multiple of dt = {self.dt!r} s")
+            raise BenchmarkError("Plant.ctrl_period", self.ctrl_period, f"must be a multiple of dt = {self.dt!r} s")
         if self.integrator not in ("rk4", "euler", "euler-body"):
-            raise BenchmarkError(f"Plant.integrator = {self.integrator!r}: must be 'rk4', 'euler' or 'euler-body'")
+            raise BenchmarkError("Plant.integrator", self.integrator, "must be 'rk4', 'euler' or 'euler-body'")
         if self.direction_delay not in (0, 1):
-            raise BenchmarkError(f"Plant.direction_delay = {self.direction_delay!r}: must be 0 or 1")
+            raise BenchmarkError("Plant.direction_delay", self.direction_delay, "must be 0 or 1")
 
     def vehicle(self) -> Vehicle:
         """The nominal vehicle of this plant."""
@@ -409,6 +409,8 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
     n = X0.shape[0]
     if vehicles is not None and len(vehicles) != n:
         raise BenchmarkError("vehicles", len(vehicles), f"run_batch needs one vehicle per draw ({n} draws)")
+    if plant.ctrl_period != 1e-3:
+        raise BenchmarkError("plant.ctrl_period", plant.ctrl_period, "run_batch flies 1 kHz controllers (1e-3 s)")
     vnom, h = plant.vehicle(), plant.hover()
     blocks = _controller_blocks(plant, specs, n, goal, controllers, m_bar)  # [(controller, [spec keys])]
     parts, meters, order = [], [], []
@@ -428,10 +430,10 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
             imps.append((t0, np.tile(tq, (k, 1)) if tq.shape == (n, 3) else tq, d))
         disturbances = replace(disturbances, impulses=tuple(imps))
     vs = list(vehicles) * k if vehicles is not None else vnom
-    opts = SimOptions(dt=plant.dt, record_every=record_every, record_measured=False,
-                      exit_radius=exit_radius, max_rate=max_rate)
+    opts = plant.sim_options(record_every=record_every, record_measured=False, exit_radius=exit_radius,
+                             max_rate=max_rate)
     res = simulate(vs, StackedController(parts), np.tile(X0, (k, 1)), duration, rng=rng, sensor=sensor,
-                   actuator=actuator, disturbances=disturbances, options=opts, progress=progress)
+                   actuator=plant.actuator(actuator), disturbances=disturbances, options=opts, progress=progress)
     return BatchRun(res=res, plant=plant, hover=h, controller=np.repeat(order, n),
                     case=np.tile(np.arange(n), k), effort=np.concatenate([m.effort for m in meters]),
                     t_limit=np.concatenate([m.t_limit for m in meters]))
