@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from spinlin.model.catalogue import case1, case3, monospinner
+from spinlin.model.catalogue import bernardes2023, case1, case3, monospinner
 from spinlin.errors import NoHoverSolution
 from spinlin.analysis.hover import solve_hover
 
@@ -228,3 +228,77 @@ def test_monospinner_all_solutions_includes_high_thrust_branch(mono):
     assert w2[2] > 0 and mono.mass * G * np.linalg.norm(w2) / w2[2] > 0
     sols = solve_hover(mono, all_solutions=True)
     assert any(np.linalg.norm(s.omega_B - w2) <= 1e-6 * np.linalg.norm(w2) for s in sols)
+
+
+# ----------------------------------------------------------------------------- thrust_speed option
+# SPEC §2: which rotor speed enters f_P = k_f Omega^2.  "inertial" (Zhang2019 (3)-(5)): the rotor's
+# inertial axial rate is w_PE . n_P = -sqrt(f/k_f) (left-handed), so relative to a body spinning at
+# n_P . w it turns at sqrt(f/k_f) + n_P . w.  "relative" (Bernardes2023 (24)): the speed relative to the
+# body is sqrt(f/k_f) itself.  The option also changes the propeller gyro term (euler_residual above).
+@pytest.mark.parametrize("maker", [monospinner, bernardes2023])
+def test_thrust_speed_changes_hover_rotor_speed(maker):
+    # HoverSolution.rotor_speed = sqrt(f/k_f) + n_P . w ("inertial") or sqrt(f/k_f) ("relative"), 1e-12
+    # relative; each hover solves its own mode's Zhang2019 (12) (independent residual, 1e-10 rad/s^2).
+    v0 = maker()
+    for mode in ("inertial", "relative"):
+        v = v0.replace(thrust_speed=mode, gyro="full")
+        h = solve_hover(v)
+        base = math.sqrt(h.thrust / v.k_f)
+        expected = base + (float(v.n_P @ h.omega_B) if mode == "inertial" else 0.0)
+        assert abs(h.rotor_speed - expected) <= 1e-12 * expected, (mode, h.rotor_speed, expected)
+        assert np.linalg.norm(euler_residual(v, h.omega_B)) <= 1e-10
+
+
+def test_thrust_speed_changes_the_monospinner_hover(mono, mono_hover):
+    # The propeller gyro term differs between the modes by w x (I_Pz (w . n_P) n_P) (SPEC §2), so the
+    # monospinner hover moves: the inertial hover violates the "relative" equations by > 0.1 rad/s^2
+    # (observed 0.52 rad/s^2, 5e9 x the 1e-10 solver tolerance) and
+    # the two hovers differ by > 1e-4 |w| (observed 0.037 rad/s of 25.7 rad/s); the rotor speeds differ by
+    # n_P . w to 0.1 % (observed 24.71 rad/s: 619.0 against 594.3 rad/s).
+    rel = mono.replace(thrust_speed="relative")
+    h_rel = solve_hover(rel)
+    assert mono.thrust_speed == "inertial"
+    assert np.linalg.norm(euler_residual(rel, mono_hover.omega_B)) > 0.1
+    assert np.linalg.norm(h_rel.omega_B - mono_hover.omega_B) > 1e-4 * mono_hover.omega_bar
+    d_rotor = mono_hover.rotor_speed - h_rel.rotor_speed
+    assert abs(d_rotor - mono_hover.omega_B[2]) <= 1e-3 * mono_hover.omega_B[2]
+
+
+def test_cli_hover_thrust_speed_flag(capsys, mono):
+    # `spinlin hover monospinner --thrust-speed relative --json`: the JSON hover is the "relative" one
+    # (independent residual 1e-10 rad/s^2), rotor_speed = sqrt(thrust/k_f) (1e-12), and the default
+    # (inertial) run reports sqrt(thrust/k_f) + omega_B[2] (n_P = e_z).
+    import json
+
+    from spinlin import cli
+
+    out = {}
+    for flag in ([], ["--thrust-speed", "relative"], ["--thrust-speed", "inertial"]):
+        assert cli.main(["hover", "monospinner", *flag, "--json"]) == 0
+        out[tuple(flag)] = json.loads(capsys.readouterr().out)
+    d_rel = out[("--thrust-speed", "relative")]
+    w = np.array(d_rel["omega_B"])
+    assert np.linalg.norm(euler_residual(mono.replace(thrust_speed="relative"), w)) <= 1e-10
+    assert abs(d_rel["rotor_speed"] - math.sqrt(d_rel["thrust"] / mono.k_f)) <= 1e-12 * d_rel["rotor_speed"]
+    for key in ((), ("--thrust-speed", "inertial")):
+        d = out[key]
+        expected = math.sqrt(d["thrust"] / mono.k_f) + d["omega_B"][2]
+        assert abs(d["rotor_speed"] - expected) <= 1e-12 * expected
+        assert np.linalg.norm(euler_residual(mono, np.array(d["omega_B"]))) <= 1e-10
+    assert abs(out[()]["rotor_speed"] - d_rel["rotor_speed"]) > 20.0  # rad/s: the flag took effect
+
+
+@pytest.mark.xfail(strict=True, reason="library bug: HoverSolution.rotor_speed (analysis/hover.py _build, and "
+                   "analysis/batch/pipeline.py) adds n_P . w for 'inertial' whatever the handedness; for a "
+                   "right-handed rotor (spinning +Omega about n_P, dynamics.py) the speed relative to the body "
+                   "is sqrt(f/k_f) - n_P . w")
+def test_rotor_speed_relative_to_body_right_handed(mono):
+    # dynamics.py: rotor = s sqrt(f/k_f) with s = -1 (right-handed); "inertial": w_PE . a = -rotor, so the
+    # rotor turns relative to the body at (w_PE - w) . a = sqrt(f/k_f) - w . a, whose magnitude is the
+    # "rotor speed relative to the body" of HoverSolution (0.1 % tolerance).
+    v = mono.replace(handedness="right")
+    h = solve_hover(v)
+    wa = float(v.n_P @ h.omega_B)
+    assert wa > 1.0  # the right-handed hover still spins with n_P . w > 0 (observed 13.8 rad/s)
+    expected = abs(math.sqrt(h.thrust / v.k_f) - wa)
+    assert abs(h.rotor_speed - expected) <= 1e-3 * expected

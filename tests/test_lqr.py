@@ -178,3 +178,55 @@ def test_full_model_refused(mono_design):
     assert any(abs(complex(l)) <= 1e-9 * np.linalg.norm(full.A, 2) for l in exc.value.modes)
     with pytest.raises(NotStabilizableError):
         design_lqr(discretize(full, 1e-3))
+
+
+# ----------------------------------------------------------------------------- non-default weights
+def test_zhang_costs_non_default_weights(mono_design):
+    """zhang_costs(position, roll_pitch, input_weight): Q = diag(position on s_x, s_y, s_z, roll_pitch on
+    phi, theta, 0 elsewhere), R = input_weight I (Zhang2019 Sec. 4 form), checked entry by entry against
+    the state names (exact), on the monospinner (12 states, 1 input) and bernardes2023 (11, 3)."""
+    models = [mono_design[1].model, lqr_for_vehicle(bernardes2023()).model]
+    for model in models:
+        Q, R = zhang_costs(model, position=2.5, roll_pitch=40.0, input_weight=0.3)
+        want = {"s_x": 2.5, "s_y": 2.5, "s_z": 2.5, "phi": 40.0, "theta": 40.0}
+        np.testing.assert_array_equal(Q, np.diag([want.get(s, 0.0) for s in model.states]))
+        np.testing.assert_array_equal(R, 0.3 * np.eye(model.B.shape[1]))
+
+
+def _care_gain(model, Q, R):
+    """K = R^-1 B^T P with P from scipy's CARE solver (independent of spinlin.analysis.lqr)."""
+    P = scipy.linalg.solve_continuous_are(model.A, model.B, Q, R)
+    return np.linalg.solve(R, model.B.T @ P), P
+
+
+def test_heavier_weights_move_the_lqr_gain_the_expected_way(mono_design):
+    """Non-default weights reach the gain (Zhang2019 (44)), and move it the expected way:
+
+    * design_lqr with zhang_costs(...) equals the CARE gain of Q, R built here (1e-8 relative);
+    * scaling Q and R together leaves K unchanged (the CARE solution scales, R^-1 B^T P does not): the
+      weights (c, 10 c, c) give the default gain (1e-8 relative);
+    * heavier roll/pitch weight (10 -> 100): the Riccati matrix grows in the Loewner order (P_100 - P_10
+      >= 0, min eigenvalue >= -1e-9 |P|: monotonicity of the CARE in Q) and the feedback on phi, theta grows
+      (|K[:, phi, theta]| up by > 1.5x; observed 1.9x);
+    * heavier input weight (1 -> 100): a gentler controller, |K| down by > 2x (observed 2.9x) and the
+      slowest closed-loop pole slower (max Re eig -0.93 -> -0.42 1/s).
+    """
+    model = mono_design[1].model
+    ip = [model.index("phi"), model.index("theta")]
+    K = {}
+    for pos, rp, r in ((1.0, 10.0, 1.0), (1.0, 100.0, 1.0), (1.0, 10.0, 100.0), (7.0, 70.0, 7.0)):
+        Q, R = zhang_costs(model, position=pos, roll_pitch=rp, input_weight=r)
+        d = design_lqr(model, Q, R)
+        Qh = np.diag([{"s_x": pos, "s_y": pos, "s_z": pos, "phi": rp, "theta": rp}.get(s, 0.0) for s in model.states])
+        K_ref, P_ref = _care_gain(model, Qh, r * np.eye(model.B.shape[1]))
+        assert np.linalg.norm(d.K - K_ref) <= 1e-8 * np.linalg.norm(K_ref)
+        K[(pos, rp, r)] = (d.K, P_ref, np.linalg.eigvals(model.A - model.B @ d.K).real.max())
+    K0, P0, e0 = K[(1.0, 10.0, 1.0)]
+    assert np.linalg.norm(K[(7.0, 70.0, 7.0)][0] - K0) <= 1e-8 * np.linalg.norm(K0)
+    K_rp, P_rp, _ = K[(1.0, 100.0, 1.0)]
+    assert np.linalg.eigvalsh(0.5 * ((P_rp - P0) + (P_rp - P0).T)).min() >= -1e-9 * np.abs(P_rp).max()
+    assert np.linalg.norm(K_rp[:, ip]) > 1.5 * np.linalg.norm(K0[:, ip])
+    K_r, _, e_r = K[(1.0, 10.0, 100.0)]
+    assert np.linalg.norm(K_r) < np.linalg.norm(K0) / 2.0
+    assert e_r > e0
+    assert e_r < 0  # still stabilising
