@@ -81,15 +81,26 @@ def _verdict_bottom_line(data: dict) -> list[str]:
             fails = sorted({r["controller"] for r in per_rows if _v(r["success"]) < 1.0})
             per_txt = (", ±20 % parameter errors (every controller recovers every perturbed vehicle)" if not fails
                        else f", ±20 % parameter errors (failures: {', '.join(LABELS.get(k, k) for k in fails)})")
-        out.append(f"**Bottom line.** With the published gains the LQRs win every speed metric: from 30° the "
-                   f"attitude-only LQR settles {_v(m['settle']) / _v(a['settle']):.0f}× and the position-holding "
-                   f"LQR {_v(m['settle']) / _v(p['settle']):.0f}× faster than MNV κ=1, at "
+        out.append(f"**Bottom line.** With the published gains, {_speed_clause(m, a, p)}, at "
                    f"{_v(a['effort']) / _v(m['effort']):.0f}× and {_v(p['effort']) / _v(m['effort']):.0f}× its "
                    "control effort, and only the position-holding LQR keeps the vehicle in place (drift "
                    f"{cell(p['drift'], '.2g')} m against {cell(m['drift'], '.3g')} m). The gain sweep (7) shows "
                    "whether the speed gap is tuning or structure; the structural comparisons are position "
                    f"holding (LQR only){per_txt} and the spin-angle error margin (below).")
     return out
+
+
+def _speed_clause(m: dict, a: dict, p: dict) -> str:
+    """30° settling of the two LQRs relative to MNV κ=1, worded by which side is faster."""
+    ra, rp = _v(m["settle"]) / _v(a["settle"]), _v(m["settle"]) / _v(p["settle"])
+
+    def rel(r):
+        return f"{r:.0f}× faster" if r >= 1.0 else f"{1.0 / r:.0f}× slower"
+
+    lead = ("the LQRs settle faster" if ra > 1.0 and rp > 1.0 else
+            "MNV κ=1 settles faster" if ra < 1.0 and rp < 1.0 else "neither family settles faster from every start")
+    return (f"{lead}: from 30° the attitude-only LQR settles {rel(ra)} and the position-holding LQR {rel(rp)} "
+            "than MNV κ=1")
 
 
 def _recovery_on(rec: dict, plant: str) -> str | None:
@@ -100,8 +111,12 @@ def _recovery_on(rec: dict, plant: str) -> str | None:
         rr = [r for r in _rows(rec, plant=plant, controller=k) if r["tilt_deg"] != "all"]
         if not rr:
             continue
-        ok = [r["tilt_deg"] for r in rr if _v(r["success"]) == 1.0]
-        best[k] = (max(ok) if ok else None, {r["tilt_deg"]: r for r in rr})
+        up_to = None  # largest tilt such that every draw at it and at every smaller tilt recovered
+        for r in sorted(rr, key=lambda r: r["tilt_deg"]):
+            if _v(r["success"]) != 1.0:
+                break
+            up_to = r["tilt_deg"]
+        best[k] = (up_to, {r["tilt_deg"]: r for r in rr})
     if not best:
         return None
     parts = [f"{LABELS[k]} recovers every draw up to {b[0]:g}°" if b[0] is not None else

@@ -288,8 +288,6 @@ def test_pareto_front_random_against_brute_force():
         assert S.pareto_front(x, y).tolist() == sorted(brute, key=lambda i: x[i])
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: pareto_front keeps a point dominated by another with the "
-                   "same x and a lower y (it only compares y along the x order; ties in x are not resolved)")
 def test_pareto_front_tie_in_x_keeps_only_the_lower_y():
     """(1, 5) is dominated by (1, 3) (same x, lower y): the front is [1] alone."""
     assert S.pareto_front([1.0, 1.0], [5.0, 3.0]).tolist() == [1]

@@ -59,7 +59,8 @@ def test_bottom_line_lqr_faster():
     vehicle recovered -> '(every controller recovers every perturbed vehicle)'."""
     per = {(k, g): 1.0 for k in LAB for g in ("mass", "inertia")}
     (s,) = M._verdict_bottom_line(_bottom_data(6.0, 0.5, 1.5, per))
-    assert "attitude-only LQR settles 12× and the position-holding LQR 4× faster than MNV κ=1" in s
+    assert ("the LQRs settle faster: from 30° the attitude-only LQR settles 12× faster and the position-holding "
+            "LQR 4× faster than MNV κ=1") in s
     assert "at 10× and 5× its control effort" in s
     assert "drift 0.012 [0.012, 0.012] m against 83.1 [83.1, 83.1] m" in s
     assert "every controller recovers every perturbed vehicle" in s
@@ -79,14 +80,15 @@ def test_bottom_line_names_the_perturbation_failures():
     assert M._verdict_bottom_line({}) == []
 
 
-@pytest.mark.xfail(strict=True, reason="analysis bug: _verdict_bottom_line always writes 'the LQRs win every speed "
-                   "metric ... N× faster than MNV' whatever the numbers; with MNV faster it prints '0× faster'")
 def test_bottom_line_mnv_faster_does_not_claim_lqr_wins():
     """MNV 0.5 s against LQRs 6.0 s and 1.5 s: the LQRs are 12x and 3x *slower*; the sentence must not say
     they win the speed metrics nor print a '0×' speed-up."""
     (s,) = M._verdict_bottom_line(_bottom_data(0.5, 6.0, 1.5))
-    assert "LQRs win every speed metric" not in s
-    assert "0× faster" not in s
+    assert "LQRs settle faster" not in s and "0× faster" not in s
+    assert ("MNV κ=1 settles faster: from 30° the attitude-only LQR settles 12× slower and the "
+            "position-holding LQR 3× slower than MNV κ=1") in s
+    (s2,) = M._verdict_bottom_line(_bottom_data(1.0, 0.5, 2.0))  # one LQR faster, the other slower
+    assert "neither family settles faster from every start" in s2 and "2× faster" in s2 and "2× slower" in s2
 
 
 # ----------------------------------------------------------------------------- recovery
@@ -132,8 +134,6 @@ def test_recovery_verdict_mnv_faster_and_reference_plant():
     assert "median settling time" not in s2
 
 
-@pytest.mark.xfail(strict=True, reason="analysis bug: _recovery_on reports the largest tilt with 100 % success as "
-                   "'recovers every draw up to X°' even when a smaller tilt had failures")
 def test_recovery_verdict_up_to_means_every_smaller_tilt():
     """MNV κ=1 recovers every draw at 10 and 60 deg but only half at 30 deg: 'up to 60°' would be false;
     the largest tilt below which every draw recovered is 10 deg."""
@@ -141,6 +141,7 @@ def test_recovery_verdict_up_to_means_every_smaller_tilt():
     success["mnv_k1"] = (1.0, 0.5, 1.0)
     (s,) = M._verdicts_recovery(_recovery_data(success, {k: 1.0 for k in LAB}))
     assert f"{LAB['mnv_k1']} recovers every draw up to 60°" not in s
+    assert f"{LAB['mnv_k1']} recovers every draw up to 10°" in s
 
 
 # ----------------------------------------------------------------------------- fairness (gain sweep)

@@ -288,10 +288,6 @@ def test_cli_hover_thrust_speed_flag(capsys, mono):
     assert abs(out[()]["rotor_speed"] - d_rel["rotor_speed"]) > 20.0  # rad/s: the flag took effect
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: HoverSolution.rotor_speed (analysis/hover.py _build, and "
-                   "analysis/batch/pipeline.py) adds n_P . w for 'inertial' whatever the handedness; for a "
-                   "right-handed rotor (spinning +Omega about n_P, dynamics.py) the speed relative to the body "
-                   "is sqrt(f/k_f) - n_P . w")
 def test_rotor_speed_relative_to_body_right_handed(mono):
     # dynamics.py: rotor = s sqrt(f/k_f) with s = -1 (right-handed); "inertial": w_PE . a = -rotor, so the
     # rotor turns relative to the body at (w_PE - w) . a = sqrt(f/k_f) - w . a, whose magnitude is the

@@ -253,7 +253,9 @@ def _build(vehicle: Vehicle, params: ModelParams, w: np.ndarray, res: float) -> 
     s_C = np.array([-f * n_P_C[0] / (wbar**2 * m), 0.0, 0.0])  # (26)
     v_C = np.array([0.0, -f * n_P_C[0] / (wbar * m), 0.0])  # (25)
     rotor_abs = np.sqrt(f / vehicle.k_f)
-    rotor = rotor_abs + (float(n_P @ w) if vehicle.thrust_speed == "inertial" else 0.0)
+    # "inertial" thrust speed: the rotor turns at -s sqrt(f/k_f) about n_P in E (dynamics.py), so relative
+    # to the body at sqrt(f/k_f) + s n_P . w (s = +1 left-handed, -1 right-handed)
+    rotor = rotor_abs + (vehicle.spin_sign * float(n_P @ w) if vehicle.thrust_speed == "inertial" else 0.0)
     return HoverSolution(
         omega_B=w.copy(), thrust=float(f), omega_bar=wbar, rotor_speed=float(rotor), n_a_B=n_a,
         R_CB=R_CB, n_P_C=n_P_C, s_C=s_C, v_C=v_C, residual=float(res),

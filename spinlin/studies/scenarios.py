@@ -516,7 +516,7 @@ def gain_specs(size: dict) -> list[ControllerSpec]:
 def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Indices of the points not dominated in (x, y), both minimised, sorted by x (nan/inf excluded)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
-    idx = [i for i in np.argsort(x) if np.isfinite(x[i]) and np.isfinite(y[i])]
+    idx = [i for i in np.lexsort((y, x)) if np.isfinite(x[i]) and np.isfinite(y[i])]  # ties in x: lowest y first
     front, best = [], np.inf
     for i in idx:
         if y[i] < best:

@@ -394,7 +394,8 @@ def _build_batch(vehicles, params: ModelParams, w: np.ndarray, res: np.ndarray, 
     zero = np.zeros(N)
     s_C = np.stack([-f * n_P_C[:, 0] / (wbar**2 * m), zero, zero], axis=-1)  # (26)
     v_C = np.stack([zero, -f * n_P_C[:, 0] / (wbar * m), zero], axis=-1)  # (25)
-    rotor = np.sqrt(f / params.k_f) + (_dot(n_P, w_ok) if params.thrust_speed == "inertial" else 0.0)
+    rotor = np.sqrt(f / params.k_f) + (params.spin_sign * _dot(n_P, w_ok) if params.thrust_speed == "inertial"
+                                        else 0.0)  # relative to the body, as hover._build
     f_max = np.array([v.f_max for v in vehicles])
     nan = lambda a: np.where(ok.reshape((N,) + (1,) * (np.ndim(a) - 1)), a, np.nan)  # noqa: E731
     return HoverArrays(
