@@ -17,11 +17,13 @@ import numpy as np
 from ..model.dynamics import G_E, ModelParams, body_angular_acceleration
 from .hover import HoverSolution, solve_hover
 from ..model.rotations import rotmat_from_euler_xyz_passive
+from ..model.state import CL
 from ..model.vehicle import Vehicle
 
-__all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "FULL_STATES", "state_index"]
+__all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "FULL_STATES"]
 
-FULL_STATES = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "psi", "p", "q", "r")
+#: State names of the full 12-state system, Zhang2019 (32) (the :class:`~spinlin.model.state.CL` layout without ``f_P``).
+FULL_STATES = CL.NAMES[:CL.MOTOR]
 _UNITS = {"s": "m", "v": "m/s", "phi": "rad", "theta": "rad", "psi": "rad", "p": "rad/s",
           "q": "rad/s", "r": "rad/s", "f_P": "N"}
 
@@ -95,12 +97,6 @@ class LinearModel:
         return d
 
 
-def state_index(names) -> list[int]:
-    """Indices into :data:`FULL_STATES` (plus ``f_P`` = 12)."""
-    full = FULL_STATES + ("f_P",)
-    return [full.index(n) for n in names]
-
-
 def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, motor: bool = False) -> np.ndarray:
     """Nonlinear dynamics in the C/L coordinates of Zhang2019 (32) as deviations from hover.
 
@@ -132,15 +128,15 @@ def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, mo
     R_CB = np.asarray(hover.R_CB)
     wbar = np.asarray(hover.omega_bar, dtype=float)
     fbar = np.asarray(hover.thrust, dtype=float)
-    s = x[..., 0:3] + hover.s_C
-    v = x[..., 3:6] + hover.v_C
-    phi, th, psi = x[..., 6], x[..., 7], x[..., 8]
-    w_C = x[..., 9:12] + wbar[..., None] * np.array([0.0, 0.0, 1.0])
+    s = x[..., CL.POSITION] + hover.s_C
+    v = x[..., CL.VELOCITY] + hover.v_C
+    phi, th, psi = x[..., CL.PHI], x[..., CL.THETA], x[..., CL.PSI]
+    w_C = x[..., CL.RATES] + wbar[..., None] * np.array([0.0, 0.0, 1.0])
     R_CL = rotmat_from_euler_xyz_passive(phi, th, psi)
     w_B = np.einsum("...ji,...j->...i", R_CB, w_C)
     if params.kind == "fixed-axis":
         if motor:
-            f = x[..., 12] + fbar
+            f = x[..., CL.MOTOR] + fbar
             f_com = u[..., 0] + fbar
         else:
             f = u[..., 0] + fbar

@@ -1,8 +1,7 @@
 """Reduced-attitude tools of Bernardes2023 Sec. 6.1 / BernardesThesis Ch. 8-9.
 
-Middle normal vector ``m`` (54), spin quaternion (56), decomposition (57), ZYZ
-angles (89)/(91), the spin-angle error model (9.21)-(9.22) and the spin-drift
-observer (9.36).  All functions broadcast over leading axes.
+Middle normal vector ``m`` (54), tilt and body/goal axes, ZYZ angles (89)/(91),
+the spin-angle error model (9.21)-(9.22) and the spin-drift observer (9.36).  All functions broadcast over leading axes.
 """
 
 from __future__ import annotations
@@ -15,7 +14,6 @@ from .rotations import quat_mul, quat_to_rotmat
 
 __all__ = [
     "middle_normal_vector",
-    "spin_quaternion",
     "tilt_angle",
     "body_axis",
     "goal_axis",
@@ -23,6 +21,7 @@ __all__ = [
     "zyz_angles",
     "goal_mnv",
     "spin_error_quaternion",
+    "apply_spin_error",
     "spin_drift_estimate",
 ]
 
@@ -40,15 +39,6 @@ def middle_normal_vector(q: np.ndarray) -> np.ndarray:
     n = np.sqrt((w * w + x * x + y * y + z * z)) * n
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.stack([x * z + w * y, y * z - w * x, w * w + z * z], axis=-1) / n[..., None]
-
-
-def spin_quaternion(q: np.ndarray) -> np.ndarray:
-    """Spin part ``q_s = (q_r, 0, 0, q_z)/sqrt(q_r^2 + q_z^2)`` (Bernardes2023 (56))."""
-    q = np.asarray(q, dtype=float)
-    w, z = q[..., 0], q[..., 3]
-    n = np.sqrt(w * w + z * z)
-    zero = np.zeros_like(w)
-    return np.stack([w, zero, zero, z], axis=-1) / n[..., None]
 
 
 def tilt_angle(q: np.ndarray) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Nonlinear rigid-body + propeller dynamics about the centre of mass (SPEC §2).
 
-State (14, E-frame form) ``x = (s^E[3] m, v^E[3] m/s, q_B^E[4] -, omega^B[3] rad/s, f_P[1] N)``.
+State (14, E-frame form) ``x = (s^E[3] m, v^E[3] m/s, q_B^E[4] -, omega^B[3] rad/s, f_P[1] N)``, indexed
+through the names of :mod:`spinlin.model.state` (``NAMES``, ``UNITS``, ``POSITION`` ... ``MOTOR``).
 Input: fixed-axis ``u = (f_com,)`` [N]; swashplateless ``u = F_com^B`` (thrust vector in B) [N].
 
 Everything here is plain numpy, broadcasts over a leading batch shape and is
@@ -31,12 +32,11 @@ from typing import Sequence
 import numpy as np
 
 from .rotations import cross as _cross, quat_mul, quat_to_rotmat
+from .state import MOTOR, QUATERNION, RATES, VELOCITY
 from .vehicle import GRAVITY, Vehicle
 
 __all__ = [
     "ModelParams",
-    "STATE_NAMES",
-    "STATE_UNITS",
     "G_E",
     "thrust_direction",
     "body_angular_acceleration",
@@ -44,9 +44,6 @@ __all__ = [
     "angular_momentum_E",
     "kinetic_energy",
 ]
-
-STATE_NAMES = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "q_w", "q_x", "q_y", "q_z", "p_B", "q_B", "r_B", "f_P")
-STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("-",) * 4 + ("rad/s",) * 3 + ("N",)
 
 #: Gravity in E [m/s^2] (SPEC §1, z up).
 G_E = np.array([0.0, 0.0, -GRAVITY])
@@ -241,10 +238,10 @@ def state_derivative(params: ModelParams, x: np.ndarray, u: np.ndarray, g_E: np.
     ``tau_mot > 0``, otherwise the thrust equals the command and ``f_P' = 0``.
     """
     x = np.asarray(x)
-    q = x[..., 6:10]
-    omega = x[..., 10:13]
+    q = x[..., QUATERNION]
+    omega = x[..., RATES]
     f_cmd, a = thrust_direction(params, u)
-    f, fdot = _applied_thrust(params, x[..., 13], f_cmd)
+    f, fdot = _applied_thrust(params, x[..., MOTOR], f_cmd)
     R = quat_to_rotmat(q)
     if gravity_mirror:
         acc = _mv(R, f[..., None] * a / params.mass[..., None] + _mv(R, np.broadcast_to(g_E, a.shape)))
@@ -255,21 +252,21 @@ def state_derivative(params: ModelParams, x: np.ndarray, u: np.ndarray, g_E: np.
     zero = np.zeros_like(omega[..., :1])
     qdot = 0.5 * quat_mul(q, np.concatenate([zero, omega], axis=-1))
     wdot = body_angular_acceleration(params, omega, f, a, tau_ext)
-    return np.concatenate([x[..., 3:6], acc, qdot, wdot, fdot[..., None]], axis=-1)
+    return np.concatenate([x[..., VELOCITY], acc, qdot, wdot, fdot[..., None]], axis=-1)
 
 
 def angular_momentum_E(params: ModelParams, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Total angular momentum about the CoM in E [kg m^2/s] (body + propeller, as in (2))."""
     f_cmd, a = thrust_direction(params, u)
-    f, _ = _applied_thrust(params, x[..., 13], f_cmd)
-    _, h = _inertia_and_momentum(params, x[..., 10:13], f, a)
-    return _mv(quat_to_rotmat(x[..., 6:10]), h)
+    f, _ = _applied_thrust(params, x[..., MOTOR], f_cmd)
+    _, h = _inertia_and_momentum(params, x[..., RATES], f, a)
+    return _mv(quat_to_rotmat(x[..., QUATERNION]), h)
 
 
 def kinetic_energy(params: ModelParams, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Kinetic energy [J] of translation plus rotation with the propeller turning with the body."""
-    omega = x[..., 10:13]
+    omega = x[..., RATES]
     f_cmd, a = thrust_direction(params, u)
     I_tot, _ = _inertia_and_momentum(params, omega, f_cmd, a)
-    v = x[..., 3:6]
+    v = x[..., VELOCITY]
     return 0.5 * _dot(omega, _mv(I_tot, omega)) + 0.5 * params.mass * _dot(v, v)

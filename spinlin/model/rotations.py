@@ -12,7 +12,6 @@ __all__ = [
     "cross",
     "skew",
     "quat_mul",
-    "quat_conj",
     "quat_to_rotmat",
     "rotmat_to_quat",
     "quat_from_axis_angle",
@@ -58,12 +57,6 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
     out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
     return out
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    """Conjugate ``q*`` (shape (..., 4))."""
-    q = np.asarray(q)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def quat_to_rotmat(q: np.ndarray) -> np.ndarray:

@@ -4,6 +4,10 @@
 the CoM in E, the attitude quaternion (Hamilton, scalar first, body to E), the body rates in B
 and the motor (propeller) force.  Every module indexes states through these names instead of
 literal slices such as ``x[..., 10:13]``; the accessor functions take any leading batch shape.
+
+:class:`CL` is a different vector: the deviation from hover in the C/L frames of Zhang2019 (32)
+plus ``delta f_P`` (13 entries, :func:`spinlin.analysis.frames.to_cl`).  The 12/11-state linear
+models keep their own state names (:attr:`spinlin.analysis.linearize.LinearModel.states`).
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ import numpy as np
 
 __all__ = [
     "N_STATES", "POSITION", "VELOCITY", "QUATERNION", "RATES", "MOTOR", "NAMES", "UNITS",
-    "position", "velocity", "quaternion", "rates", "motor_force",
+    "position", "velocity", "quaternion", "rates", "motor_force", "CL",
 ]
 
 #: Number of entries of the E-frame state.
@@ -57,3 +61,37 @@ def rates(x: np.ndarray) -> np.ndarray:
 def motor_force(x: np.ndarray) -> np.ndarray:
     """``f_P`` [N] of states ``x`` (..., 14) -> (...) (a view)."""
     return x[..., MOTOR]
+
+
+class CL:
+    """Layout of the 13-entry C/L deviation from hover: Zhang2019 (32) order plus ``delta f_P``.
+
+    ``(delta s^C [m], delta v^C [m/s], delta phi, delta theta, delta psi [rad], delta p, q, r [rad/s]
+    (body rates in C), delta f_P [N])`` (SPEC §1).  Not the E-frame state: use these names only on
+    vectors of this layout (:func:`spinlin.analysis.frames.to_cl` / ``from_cl``,
+    :func:`spinlin.analysis.linearize.cl_vector_field`); the first 12 entries are the full
+    12-state system of Zhang2019 (32).
+    """
+
+    #: Number of entries (12-state system + ``delta f_P``).
+    N_STATES = 13
+    #: ``delta s^C`` [m].
+    POSITION = slice(0, 3)
+    #: ``delta v^C`` [m/s].
+    VELOCITY = slice(3, 6)
+    #: ``(delta phi, delta theta, delta psi)`` [rad], ``R^CL = R_x(phi) R_y(theta) R_z(psi)``.
+    ANGLES = slice(6, 9)
+    #: Roll ``delta phi`` [rad] (index).
+    PHI = 6
+    #: Pitch ``delta theta`` [rad] (index).
+    THETA = 7
+    #: Yaw ``delta psi`` [rad] (index).
+    PSI = 8
+    #: ``delta (p, q, r)`` [rad/s], body rates in C.
+    RATES = slice(9, 12)
+    #: ``delta f_P`` [N] (index).
+    MOTOR = 12
+    #: Entry names in order (the first 12 are :data:`spinlin.analysis.linearize.FULL_STATES`).
+    NAMES = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "psi", "p", "q", "r", "f_P")
+    #: Entry units in order.
+    UNITS = ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3 + ("N",)

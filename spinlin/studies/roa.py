@@ -43,8 +43,9 @@ import numpy as np
 from ..errors import SpinlinError
 from ..analysis.frames import from_cl
 from ..analysis.hover import HoverSolution
-from ..analysis.linearize import FULL_STATES, LinearModel
+from ..analysis.linearize import LinearModel
 from ..analysis.lqr import LQRDesign
+from ..model.state import CL
 from ..model.vehicle import Vehicle
 
 __all__ = [
@@ -730,9 +731,6 @@ def simulate_saturated_linear(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max
 
 
 # --------------------------------------------------------------------------- nonlinear closed loop
-_CL13 = FULL_STATES + ("f_P",)
-
-
 def deviation_to_state(model: LinearModel, x_dev: np.ndarray) -> np.ndarray:
     """E-frame 14-state at ``t = 0`` of hover + a deviation in the model's states.
 
@@ -753,9 +751,9 @@ def deviation_to_state(model: LinearModel, x_dev: np.ndarray) -> np.ndarray:
     x_dev = np.asarray(x_dev, dtype=float)
     if x_dev.shape[-1] != model.n_states:
         raise ROAInputError("x_dev", x_dev.shape, f"last axis must have length {model.n_states} ({model.states})")
-    x13 = np.zeros(x_dev.shape[:-1] + (13,))
+    x13 = np.zeros(x_dev.shape[:-1] + (CL.N_STATES,))
     for i, name in enumerate(model.states):
-        x13[..., _CL13.index(name)] = x_dev[..., i]
+        x13[..., CL.NAMES.index(name)] = x_dev[..., i]
     return from_cl(model.hover, x13)
 
 
@@ -774,7 +772,7 @@ def state_to_deviation(model: LinearModel, x_cl13: np.ndarray) -> np.ndarray:
     ndarray, shape (..., n)
         In the model's state order (yaw dropped).
     """
-    idx = [_CL13.index(name) for name in model.states]
+    idx = [CL.NAMES.index(name) for name in model.states]
     return np.asarray(x_cl13)[..., idx]
 
 
@@ -784,7 +782,7 @@ def cl_tilt(x_cl13: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     x_cl13 : ndarray, shape (..., 13)
-        C/L deviation (entries 6, 7 are ``delta phi, delta theta`` [rad]).
+        C/L deviation (:class:`spinlin.model.state.CL`; uses ``delta phi, delta theta`` [rad]).
 
     Returns
     -------
@@ -792,7 +790,7 @@ def cl_tilt(x_cl13: np.ndarray) -> np.ndarray:
         ``arccos(cos phi cos theta)`` [rad].
     """
     x = np.asarray(x_cl13)
-    return np.arccos(np.clip(np.cos(x[..., 6]) * np.cos(x[..., 7]), -1.0, 1.0))
+    return np.arccos(np.clip(np.cos(x[..., CL.PHI]) * np.cos(x[..., CL.THETA]), -1.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -877,7 +875,7 @@ def converges(design: LQRDesign, x_dev: np.ndarray, scales: np.ndarray, criterio
     final = x_cl[:, -1]
     dev = state_to_deviation(model, final) / np.asarray(scales, float)
     with np.errstate(invalid="ignore"):
-        ok = (np.array([s == ExitStatus.COMPLETED for s in res.status]) & np.all(np.isfinite(final), axis=1)
+        ok = ((res.status == ExitStatus.COMPLETED) & np.all(np.isfinite(final), axis=1)
               & (np.linalg.norm(dev, axis=1) < criterion.tol) & (np.degrees(cl_tilt(final)) < criterion.tilt_deg))
     if return_result:
         return ok, (res, x_cl)
