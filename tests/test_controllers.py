@@ -15,6 +15,7 @@ import scipy.linalg
 from spinlin.model.attitude import goal_mnv, spin_drift_estimate
 from spinlin.sim.controllers import DiscreteLQRKalman, LQRController, MNVController, thrust_vector_to_actuator
 from spinlin.sim.controllers.lqr_control import measured_deviation
+from spinlin.model.state import MOTOR, QUATERNION, RATES
 from spinlin.analysis.estimation import kalman_gain, measured_states
 from spinlin.analysis.frames import from_cl, hover_state, to_cl
 from spinlin.analysis.lqr import lqr_for_vehicle
@@ -64,9 +65,9 @@ def states_with(q, w, v):
     """E-frame 14-states with attitude q (n, 4), body rates w (n, 3), hover thrust of ``v``."""
     n = len(q)
     x = np.zeros((n, 14))
-    x[:, 6:10] = q
-    x[:, 10:13] = w
-    x[:, 13] = v.mass * G
+    x[:, QUATERNION] = q
+    x[:, RATES] = w
+    x[:, MOTOR] = v.mass * G
     return x
 
 
@@ -205,7 +206,7 @@ def _hand_thesis_command(v, y, m_bar, kappa, P, Kp, Omega, Lam=1.2, alpha_max=np
     """BernardesThesis (8.31)-(8.36), (9.6) with K_d = K_i = 0."""
     out = []
     for yy in y:
-        dw = hand_desired_rates(yy[6:10], m_bar, kappa, P * np.eye(3)) - yy[10:13]
+        dw = hand_desired_rates(yy[QUATERNION], m_bar, kappa, P * np.eye(3)) - yy[RATES]
         f_c = np.cross(Kp * dw, EZ)  # (8.35): tau_c/h_P x e_z
         f = f_c + v.k_f * Omega ** 2 * EZ  # (8.36)
         alpha = min(np.arctan(np.linalg.norm(f_c) / (v.k_f * Omega ** 2)), alpha_max)
@@ -256,12 +257,12 @@ def test_mnv_pid_terms(bern, rng):
     Omega = c.Omega
     y1 = states_with(random_quats(rng, 4, 60.0), rng.uniform(-1, 1, (4, 3)), bern)
     y2 = y1.copy()
-    y2[:, 10:13] += rng.uniform(-0.1, 0.1, (4, 3))
+    y2[:, RATES] += rng.uniform(-0.1, 0.1, (4, 3))
     st = c.initial_state(4)
     dws = []
     for y in (y1, y2):
         cmd, st = c.command(0.0, y, st)
-        dws.append(np.array([hand_desired_rates(yy[6:10], EZ, 1) - yy[10:13] for yy in y]))
+        dws.append(np.array([hand_desired_rates(yy[QUATERNION], EZ, 1) - yy[RATES] for yy in y]))
         tau = Kp * dws[-1] + Ki * T * sum(dws) + (Kd * (dws[-1] - dws[-2]) / T if len(dws) == 2 else 0.0)
         f_c = np.cross(tau, EZ)
         alpha = np.minimum(np.arctan(np.linalg.norm(f_c, axis=1) / (bern.k_f * Omega ** 2)), bern.alpha_max)
@@ -285,9 +286,9 @@ def test_mnv_reference_code_mode_by_hand(bern, rng):
         cmd, _ = c.command(0.0, y, c.initial_state(300))
         want = []
         for yy in y:
-            m = mnv_of(yy[6:10])
-            w_r = mg * R_of(yy[6:10]).T @ (np.cross(m, mb) / (m @ mb))
-            tau = 0.5 * (w_r - yy[10:13])
+            m = mnv_of(yy[QUATERNION])
+            w_r = mg * R_of(yy[QUATERNION]).T @ (np.cross(m, mb) / (m @ mb))
+            tau = 0.5 * (w_r - yy[RATES])
             f = np.cross(tau, EZ) / 0.083 + mg * EZ
             fn = np.linalg.norm(f)
             want.append([np.clip(np.arccos(f[2] / fn), 0, np.radians(30)), np.arctan2(f[1], f[0]),
@@ -364,7 +365,7 @@ def test_spin_drift_estimate_on_simulation(bern, psi_deg, observed):
     est = _median_estimate(r)
     assert abs(est - psi_deg) <= 5.0, est
     assert abs(est - observed) <= 1.0, est  # regression guard
-    m_meas = np.array([mnv_of(q) for q in r.y[0, ::50, 6:10]])
+    m_meas = np.array([mnv_of(q) for q in r.y[0, ::50, QUATERNION]])
     np.testing.assert_allclose(m_meas, r.m()[0, ::50], rtol=0, atol=1e-12)
     assert np.degrees(r.tilt()[0, -1]) < 15.0  # converging (observed 0.45 / 4.6 deg at 3 s)
 
@@ -400,7 +401,7 @@ def test_grouped_discrete_lqr_kalman_equals_separate_controllers():
     ds = [lqr_for_vehicle(v, dt=1e-3) for v in vs]
     g = GroupedDiscreteLQRKalman(ds, 3, MEAS_SIGMA, 0.1)
     x0 = np.vstack([np.tile(hover_state(d.model.hover, 0.0), (3, 1)) for d in ds])
-    x0[:, 10:13] *= 1.02
+    x0[:, RATES] *= 1.02
     r = simulate([vs[0]] * 3 + [vs[1]] * 3, g, x0, 0.5)
     for i, (v, d) in enumerate(zip(vs, ds)):
         ri = simulate(v, DiscreteLQRKalman(d, MEAS_SIGMA, 0.1), x0[3 * i:3 * i + 3], 0.5)
@@ -427,3 +428,56 @@ def test_zyz_precession_is_inclination_azimuth(rng):
         assert abs(np.angle(np.exp(1j * (th1 - a)))) < 1e-12
         assert abs(th2 - b) < 1e-12
         assert abs(np.angle(np.exp(1j * (ths - a - c)))) < 1e-12
+
+
+def test_controller_protocol_saturation_flags(mono, mono_hover, bern, bern_hover):
+    """Every controller derives from Controller and declares saturation_flags: None (no own clamps) by
+    default, the clamp flags for the MNV laws, forwarded by the wrappers; a structural controller without
+    the method reports no flags, one with it is counted by simulate like the actuator limits."""
+    from spinlin.sim.controllers import Controller, GroupedMNV, clamp_flags
+    from spinlin.sim.controllers.wrappers import GoalFrameController, SpinErrorController, StackedController
+
+    import spinlin.sim.controllers.lqr_control as lq
+    import spinlin.sim.controllers.mnv as mn
+    import spinlin.sim.controllers.wrappers as wr
+
+    for cls in (lq.LQRController, lq.GroupedDiscreteLQRKalman, lq.DiscreteLQRKalman, lq.GroupedLQR, mn.MNVController,
+                mn.GroupedMNV, wr.StackedController, wr.SpinErrorController, wr.GoalFrameController, wr.EffortMeter):
+        assert Controller in cls.__mro__, cls
+    lqr = LQRController(lqr_for_vehicle(mono, hover=mono_hover))
+    assert isinstance(lqr, Controller) and lqr.saturation_flags(None) is None
+    np.testing.assert_array_equal(clamp_flags(lqr, None, 3), np.zeros(3, dtype=bool))
+    mnv = MNVController(bern)
+    y = np.tile(hover_state(bern_hover, 0.0), (2, 1))
+    y[1, RATES] += [30.0, 0.0, 0.0]  # a large rate error: alpha clamps at alpha_max
+    _, st = mnv.command(0.0, y, mnv.initial_state(2))
+    assert mnv.saturation_flags(st).tolist() == [False, True]
+    grouped = GroupedMNV(bern, [(1, 1.0, 0.7)], 2)
+    _, gst = grouped.command(0.0, y, grouped.initial_state(2))
+    assert grouped.saturation_flags(gst).tolist() == [False, True]
+    for wrapper in (SpinErrorController(mnv, [0.0, 0.0]), GoalFrameController(mnv, EZ)):
+        _, ws = wrapper.command(0.0, y, wrapper.initial_state(2))
+        assert wrapper.saturation_flags(ws).tolist() == [False, True]
+    stack = StackedController([(mnv, 2), (SpinErrorController(MNVController(bern, reference_code=True), [0.0]), 1)])
+    _, sst = stack.command(0.0, np.vstack([y, y[:1]]), stack.initial_state(3))
+    assert stack.saturation_flags(sst).tolist() == [False, True, False]
+
+    class Clamping:  # structural controller (not a Controller subclass) that reports every period
+        period, kind = 1e-3, "swashplateless"
+
+        def initial_state(self, n):
+            return None
+
+        def command(self, t, y, state):
+            return np.tile([0.0, 0.0, bern.hover_rotor_speed], (y.shape[0], 1)), state
+
+        def saturation_flags(self, state):
+            return np.array([True])
+
+    class Silent(Clamping):
+        saturation_flags = None
+
+    r = simulate(bern, Clamping(), hover_state(bern_hover, 0.0), 0.01)
+    assert r.saturation_count.tolist() == [10]
+    assert clamp_flags(Silent(), None, 2).tolist() == [False, False]
+    assert simulate(bern, Silent(), hover_state(bern_hover, 0.0), 0.01).saturation_count.tolist() == [0]

@@ -6,6 +6,7 @@ from scipy.integrate import solve_ivp
 
 from spinlin.model.catalogue import bernardes2023, monospinner
 from spinlin.model.dynamics import ModelParams, angular_momentum_E, kinetic_energy, state_derivative
+from spinlin.model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
 from spinlin.analysis.frames import hover_state, to_cl
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.linearize import linearize
@@ -95,7 +96,7 @@ def test_batch_of_different_vehicles(factory):
     assert np.max(np.abs(batch - single) / scale) <= 1e-15  # tolerance: rounding only
     # the members really differ (the comparison is not vacuous)
     same_x = np.array([state_derivative(ModelParams.from_vehicle(v), X[0], U[0]) for v in vehicles])
-    assert np.ptp(same_x[:, 10:13], axis=0).max() > 1e-3 * np.abs(same_x[:, 10:13]).max()
+    assert np.ptp(same_x[:, RATES], axis=0).max() > 1e-3 * np.abs(same_x[:, RATES]).max()
 
 
 def test_from_vehicles_rejects_mixed_options():
@@ -133,7 +134,7 @@ def _tumbling(n_extra=2):
 def _drifts(P, x0, u, x1, rotational_only):
     L0, L1 = angular_momentum_E(P, x0, u), angular_momentum_E(P, x1, u)
     if rotational_only:  # kinetic energy of rotation only (translation is accelerated by the thrust)
-        ke = lambda x: kinetic_energy(P, np.concatenate([x[:, :3], 0 * x[:, 3:6], x[:, 6:]], axis=1), u)  # noqa: E731
+        ke = lambda x: kinetic_energy(P, np.concatenate([x[:, POSITION], 0 * x[:, VELOCITY], x[:, QUATERNION.start:]], axis=1), u)  # noqa: E731
     else:
         ke = lambda x: kinetic_energy(P, x, u)  # noqa: E731
     dL = np.linalg.norm(L1 - L0, axis=-1) / np.linalg.norm(L0, axis=-1)
@@ -152,7 +153,7 @@ def test_conservation_gyro_off_inertial():
     assert np.all(dL <= 1e-8), dL  # tolerance 1e-8 relative over 10 s (DOP853, rtol 1e-12)
     assert np.all(dE <= 1e-8), dE
     # the body did tumble: body rates changed substantially (non-trivial test)
-    assert np.min(np.linalg.norm(x1[:, 10:13] - x0[:, 10:13], axis=-1)) > 0.5
+    assert np.min(np.linalg.norm(x1[:, RATES] - x0[:, RATES], axis=-1)) > 0.5
 
 
 def test_conservation_relative_full_gyro_zero_thrust():
@@ -168,7 +169,7 @@ def test_conservation_relative_full_gyro_zero_thrust():
     dL, dE = _drifts(P, x0, u, x1, rotational_only=False)
     assert np.all(dL <= 1e-8), dL  # tolerance 1e-8 relative over 10 s (DOP853, rtol 1e-12)
     assert np.all(dE <= 1e-8), dE
-    assert np.min(np.linalg.norm(x1[:, 10:13] - x0[:, 10:13], axis=-1)) > 0.5  # it tumbled
+    assert np.min(np.linalg.norm(x1[:, RATES] - x0[:, RATES], axis=-1)) > 0.5  # it tumbled
 
 
 def test_conservation_gyrostat_spinning_rotor():
@@ -182,12 +183,12 @@ def test_conservation_gyrostat_spinning_rotor():
     f_gs = 0.15 * veh.weight
     a = np.array([0.2, -0.1, 1.0]) / np.linalg.norm([0.2, -0.1, 1.0])
     u = np.tile(f_gs * a, (x0.shape[0], 1))
-    x0[:, 13] = f_gs
+    x0[:, MOTOR] = f_gs
     x1, _ = _rk4(P, x0, u, 1e-3, 2000, ZERO_G)
     dL, dE = _drifts(P, x0, u, x1, rotational_only=True)
     assert np.all(dL <= 1e-8), dL  # tolerance 1e-8 relative over 2 s
     assert np.all(dE <= 1e-8), dE
-    assert np.min(np.linalg.norm(x1[:, 10:13] - x0[:, 10:13], axis=-1)) > 0.5  # it tumbled
+    assert np.min(np.linalg.norm(x1[:, RATES] - x0[:, RATES], axis=-1)) > 0.5  # it tumbled
     # the rotor momentum is a sizeable part of h (else the gyro would not be tested)
     rotor_h = veh.I_Pz * np.sqrt(f_gs / veh.k_f)
     assert rotor_h > 0.5 * np.max(np.linalg.norm(angular_momentum_E(P, x0, u), axis=-1))
@@ -247,7 +248,7 @@ def test_quaternion_derivative_tangent(factory):
     X = _random_states(rng, 50, (0.5 * veh.weight, 1.5 * veh.weight))
     U = _random_inputs(rng, veh, 50)
     xd = state_derivative(ModelParams.from_vehicle(veh), X, U)
-    q, qd, w = X[:, 6:10], xd[:, 6:10], X[:, 10:13]
+    q, qd, w = X[:, QUATERNION], xd[:, QUATERNION], X[:, RATES]
     wn = np.linalg.norm(w, axis=1)
     assert np.max(np.abs(np.sum(q * qd, axis=1)) / wn) <= 1e-15
     assert np.max(np.abs(np.linalg.norm(qd, axis=1) - 0.5 * wn) / wn) <= 1e-15
@@ -269,4 +270,4 @@ def test_hover_state_is_rotating_equilibrium(mono, mono_hover):
     dev = np.abs(np.array(obs))
     assert dev.max() <= 1e-9, dev.max(axis=0)
     # and the E-frame state itself moves (the equilibrium is only stationary in the rotating frame)
-    assert np.linalg.norm(hover_state(mono_hover, 0.1)[6:10] - x0[6:10]) > 0.1
+    assert np.linalg.norm(hover_state(mono_hover, 0.1)[QUATERNION] - x0[QUATERNION]) > 0.1

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from spinlin.model.attitude import goal_mnv
+from spinlin.model.attitude import goal_mnv, tilt_angle
 from spinlin.model.catalogue import bernardes2023
 from spinlin.sim.controllers import DiscreteLQRKalman, LQRController, MNVController
 from spinlin.analysis.frames import from_cl, hover_state
@@ -27,6 +27,7 @@ from spinlin.analysis.linearize import discretize
 from spinlin.analysis.lqr import lqr_for_vehicle
 from spinlin.data.reference import load_reference_csv
 from spinlin.model.rotations import quat_from_axis_angle
+from spinlin.model.state import POSITION, QUATERNION, RATES, VELOCITY
 from spinlin.sim.simulation import (ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate)
 from spinlin.studies.perturb import perturb_vehicles
 
@@ -89,7 +90,7 @@ def test_reference_code_reproduces_csv(ref_csv):
     sel = slice(None, None, 10)  # 1 ms rows of the CSV
     np.testing.assert_allclose(r.t[sel], ref_csv[:, 0], rtol=0, atol=1e-12)
     m = r.m()[0][sel]
-    w = r.x[0, sel, 10:13]
+    w = r.rates[0, sel]
     dm = np.abs(m - ref_csv[:, 1:4]).max()
     dw = np.abs(w - ref_csv[:, 4:7]).max()
     w_peak = np.abs(ref_csv[:, 4:7]).max()  # 17.33 rad/s
@@ -159,11 +160,11 @@ def test_integrators_momentum(bern, bern_hover):
     dt = 1e-3 s, 5 s: rk4 and euler keep |v| = 1 to 1e-12 (observed exact), euler-body reaches
     (1 + (w dt)^2)^(n/2) = 2.1191 (observed to 4e-13)."""
     x0 = hover_state(bern_hover, 0.0)
-    x0[3:6] = [1.0, 0.0, 0.0]
+    x0[VELOCITY] = [1.0, 0.0, 0.0]
     wbar = bern_hover.omega_bar
     for integ in ("rk4", "euler", "euler-body"):
         r = simulate(bern, MNVController(bern), x0, 5.0, options=SimOptions(dt=1e-3, integrator=integ))
-        speed = np.linalg.norm(r.x[0, -1, 3:6])
+        speed = np.linalg.norm(r.velocity[0, -1])
         expect = 1.0 if integ != "euler-body" else (1.0 + (wbar * 1e-3) ** 2) ** (5000 / 2)
         assert abs(speed - expect) <= 1e-9 * expect, (integ, speed, expect)
     assert expect > 2.1
@@ -228,7 +229,7 @@ def test_monospinner_hand_launch(mono, mono_hover, mono_lqr):
         dev = np.zeros(13)
         dev[6] = dev[7] = np.radians(20.0)
         x = from_cl(mono_hover, dev, 0.0)
-        x[10:13] = fac * mono_hover.omega_B
+        x[RATES] = fac * mono_hover.omega_B
         x0.append(x)
     r = simulate(mono, mono_lqr, np.array(x0), 8.0, options=SimOptions(record_measured=False))
     assert list(r.status) == [ExitStatus.COMPLETED] * 2
@@ -415,7 +416,7 @@ def test_kernel_equals_numpy_bernardes_mnv(bern, bern_hover):
     """Kernel == numpy for the swashplateless plant under MNV, with random torques (Bernardes2023
     Sec. 7.3 type, scaled down) and sensor noise, 1 s: 1e-10 (observed 9e-16)."""
     x0 = hover_state(bern_hover, 0.0)
-    x0[6:10] = quat_from_axis_angle([1.0, 1.0, 0.0], np.radians(20.0))
+    x0[QUATERNION] = quat_from_axis_angle([1.0, 1.0, 0.0], np.radians(20.0))
     x0 = np.tile(x0, (2, 1))
     kw = dict(rng=11, sensor=SensorModel(sigma_rates=0.02, sigma_attitude=np.radians(0.2)),
               disturbances=Disturbances(torque_max=0.01))
@@ -444,7 +445,7 @@ def test_batch_of_perturbed_vehicles_equals_single_runs(mono, mono_hover, mono_l
     assert np.abs(rb.x[0] - rb.x[1]).max() > 1e-3  # the members really differ
     bs = _perturbed(bern, rng, 3)
     xb = np.tile(hover_state(bern_hover, 0.0), (3, 1))
-    xb[:, 6:10] = quat_from_axis_angle([0.0, 1.0, 0.0], np.radians(30.0))
+    xb[:, QUATERNION] = quat_from_axis_angle([0.0, 1.0, 0.0], np.radians(30.0))
     c = MNVController(bern)
     rb = simulate(bs, c, xb, 1.0)
     for i in range(3):
@@ -475,16 +476,19 @@ def test_exit_statuses(mono, mono_hover, mono_lqr):
     transient peak 28.75 rad/s at 1.08 s), max_rate = 27 rad/s (hover |w| = 25.66) -> OVER_SPIN
     at 0 < t_end < 1.1 s.  Records after t_end are NaN; the last valid state is finite."""
     x0 = np.tile(hover_state(mono_hover, 0.0), (4, 1))
-    x0[1, 10:13] = 1e200
-    x0[2, 0:3] = [9.9, 0.0, 0.0]
-    x0[2, 3:6] = [5.0, 0.0, 0.0]
+    x0[1, RATES] = 1e200
+    x0[2, POSITION] = [9.9, 0.0, 0.0]
+    x0[2, VELOCITY] = [5.0, 0.0, 0.0]
     dev = np.zeros(13)
     dev[6] = dev[7] = np.radians(20.0)
     x0[3] = from_cl(mono_hover, dev, 0.0)
-    x0[3, 10:13] = 0.7 * mono_hover.omega_B
+    x0[3, RATES] = 0.7 * mono_hover.omega_B
     r = simulate(mono, mono_lqr, x0, 2.0, options=SimOptions(exit_radius=10.0, max_rate=27.0))
     assert list(r.status) == [ExitStatus.COMPLETED, ExitStatus.DIVERGED, ExitStatus.LEFT_RADIUS,
                               ExitStatus.OVER_SPIN]
+    assert r.status.dtype.kind == "i"  # integer codes of the IntEnum
+    assert (r.status == ExitStatus.COMPLETED).tolist() == r.completed.tolist() == [True, False, False, False]
+    assert [ExitStatus(int(s)).name for s in r.status] == ["COMPLETED", "DIVERGED", "LEFT_RADIUS", "OVER_SPIN"]
     assert r.t_end[0] == pytest.approx(2.0)
     assert r.t_end[1] == pytest.approx(1e-3)
     assert r.t_end[2] == pytest.approx(0.021, abs=1.5e-3)
@@ -495,8 +499,8 @@ def test_exit_statuses(mono, mono_hover, mono_lqr):
         assert r.t[last] <= r.t_end[i] + 1e-9
         assert np.all(np.isnan(r.x[i, last + 1:]))
         assert np.all(np.isfinite(r.x[i, last]))
-    assert np.linalg.norm(r.x[2, np.isfinite(r.x[2, :, 0]), 0:3], axis=1).max() <= 10.0
-    assert np.linalg.norm(r.x[3, np.isfinite(r.x[3, :, 0]), 10:13], axis=1).max() <= 27.0
+    assert np.linalg.norm(r.position[2, np.isfinite(r.x[2, :, 0])], axis=1).max() <= 10.0
+    assert np.linalg.norm(r.rates[3, np.isfinite(r.x[3, :, 0])], axis=1).max() <= 27.0
 
 
 def test_input_validation(mono, mono_hover, mono_lqr, bern, bern_hover):
@@ -553,3 +557,32 @@ def test_block_rng_members_independent_of_batch_composition(mono, mono_hover, mo
     assert np.abs(r.x[0] - r.x[2]).max() > 0  # different seeds, different noise
     with pytest.raises(ValueError, match="equal blocks"):
         BlockRNG([np.random.default_rng(0)] * 4, 6)
+
+
+def test_result_labels(mono, mono_hover, mono_lqr):
+    """SimResult names the blocks of the state (spinlin.model.state): position, velocity, quaternion, rates
+    and motor_force are views of x with shapes (N, T, 3/3/4/3) and (N, T); m(), tilt() use the quaternion."""
+    x0 = np.tile(hover_state(mono_hover, 0.0), (2, 1))
+    r = simulate(mono, mono_lqr, x0, 0.05)
+    N, T = r.x.shape[:2]
+    for name, sl, k in (("position", POSITION, 3), ("velocity", VELOCITY, 3), ("quaternion", QUATERNION, 4),
+                        ("rates", RATES, 3)):
+        a = getattr(r, name)
+        assert a.shape == (N, T, k), name
+        assert np.shares_memory(a, r.x), name
+        np.testing.assert_array_equal(a, r.x[..., sl])
+    assert r.motor_force.shape == (N, T)
+    np.testing.assert_array_equal(r.motor_force, r.x[..., 13])
+    np.testing.assert_array_equal(r.rates, r.x[..., 10:13])  # the layout itself (SPEC §2)
+    np.testing.assert_array_equal(r.tilt(), tilt_angle(r.quaternion))
+
+
+def test_models_reexported_and_backend_checked(mono, mono_hover, mono_lqr):
+    """The sensor/actuator/disturbance models live in spinlin.sim.models and stay importable from
+    spinlin.sim.simulation; an unknown backend is a ValueError."""
+    from spinlin.sim import models, simulation
+
+    for name in ("SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances", "BlockRNG"):
+        assert getattr(simulation, name) is getattr(models, name)
+    with pytest.raises(ValueError, match="backend"):
+        simulate(mono, mono_lqr, hover_state(mono_hover, 0.0), 0.01, backend="cuda")

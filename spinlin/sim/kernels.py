@@ -16,6 +16,7 @@ import types
 import numpy as np
 
 from ..model.dynamics import G_E, ModelParams
+from ..model.state import MOTOR, N_STATES, POSITION, QUATERNION, RATES, VELOCITY
 
 # The simulator alternates short parallel kernel calls with numpy work on the main thread;
 # OpenMP workers that spin-wait after each call (the default ACTIVE policy) steal the second
@@ -41,6 +42,10 @@ except ImportError:  # pragma: no cover
     _prange = range
 
 __all__ = ["HAVE_NUMBA", "KernelParams", "advance"]
+
+# Offsets of the state blocks (spinlin.model.state) as plain ints: numba freezes module globals
+# into the compiled code, so the scalar loads below index by name at no cost.
+_S, _V, _Q, _W, _F, _NX = POSITION.start, VELOCITY.start, QUATERNION.start, RATES.start, MOTOR, N_STATES
 
 GYRO_CODES = {"full": 0, "off": 1, "reference-code": 2, "wrong-sign": 3}
 INTEGRATORS = {"rk4": 0, "euler": 1, "euler-body": 2}
@@ -69,7 +74,7 @@ class KernelParams:
         self.K_d = b(params.K_d, (n, 3))
         self.tau_mot = b(params.tau_mot, (n,))
         self.spin = b(params.spin_sign, (n,))
-        self.scratch = np.empty((n, 6, 14))
+        self.scratch = np.empty((n, 6, N_STATES))
 
 
 @_njit
@@ -109,12 +114,12 @@ def _deriv_one(x, cst, tau, force, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot,
                gyro, inertial, axial_drag, mirror, gx, gy, gz, out):
     fc, ax, ay, az, Ixx, Iyy, Izz, Ixy, Ixz, Iyz, j00, j01, j02, j11, j12, j22 = cst
     if tau_mot[i] > 0:
-        f = x[13]
-        out[13] = (fc - f) / tau_mot[i]
+        f = x[_F]
+        out[_F] = (fc - f) / tau_mot[i]
     else:
         f = fc
-        out[13] = 0.0
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        out[_F] = 0.0
+    qw, qx, qy, qz = x[_Q], x[_Q + 1], x[_Q + 2], x[_Q + 3]
     n2 = qw * qw + qx * qx + qy * qy + qz * qz
     s = 2.0 / n2
     R00 = 1 - s * (qy * qy + qz * qz); R01 = s * (qx * qy - qw * qz); R02 = s * (qx * qz + qw * qy)
@@ -128,22 +133,22 @@ def _deriv_one(x, cst, tau, force, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot,
         gby = R10 * gx + R11 * gy + R12 * gz
         gbz = R20 * gx + R21 * gy + R22 * gz
         bx, by, bz = Fx / m + gbx, Fy / m + gby, Fz / m + gbz
-        out[3] = R00 * bx + R01 * by + R02 * bz
-        out[4] = R10 * bx + R11 * by + R12 * bz
-        out[5] = R20 * bx + R21 * by + R22 * bz
+        out[_V] = R00 * bx + R01 * by + R02 * bz
+        out[_V + 1] = R10 * bx + R11 * by + R12 * bz
+        out[_V + 2] = R20 * bx + R21 * by + R22 * bz
     else:
-        out[3] = (R00 * Fx + R01 * Fy + R02 * Fz) / m + gx
-        out[4] = (R10 * Fx + R11 * Fy + R12 * Fz) / m + gy
-        out[5] = (R20 * Fx + R21 * Fy + R22 * Fz) / m + gz
-    out[3] += force[0] / m
-    out[4] += force[1] / m
-    out[5] += force[2] / m
-    out[0], out[1], out[2] = x[3], x[4], x[5]
-    wx, wy, wz = x[10], x[11], x[12]
-    out[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-    out[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
-    out[8] = 0.5 * (qw * wy - qx * wz + qz * wx)
-    out[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
+        out[_V] = (R00 * Fx + R01 * Fy + R02 * Fz) / m + gx
+        out[_V + 1] = (R10 * Fx + R11 * Fy + R12 * Fz) / m + gy
+        out[_V + 2] = (R20 * Fx + R21 * Fy + R22 * Fz) / m + gz
+    out[_V] += force[0] / m
+    out[_V + 1] += force[1] / m
+    out[_V + 2] += force[2] / m
+    out[_S], out[_S + 1], out[_S + 2] = x[_V], x[_V + 1], x[_V + 2]
+    wx, wy, wz = x[_W], x[_W + 1], x[_W + 2]
+    out[_Q] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    out[_Q + 1] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    out[_Q + 2] = 0.5 * (qw * wy - qx * wz + qz * wx)
+    out[_Q + 3] = 0.5 * (qw * wz + qx * wy - qy * wx)
     hx = Ixx * wx + Ixy * wy + Ixz * wz
     hy = Ixy * wx + Iyy * wy + Iyz * wz
     hz = Ixz * wx + Iyz * wy + Izz * wz
@@ -173,9 +178,9 @@ def _deriv_one(x, cst, tau, force, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot,
     tx = ry * Fz - rz * Fy + k * Fx + tdx - (wy * hz - wz * hy) + tau[0]
     ty = rz * Fx - rx * Fz + k * Fy + tdy - (wz * hx - wx * hz) + tau[1]
     tz = rx * Fy - ry * Fx + k * Fz + tdz - (wx * hy - wy * hx) + tau[2]
-    out[10] = j00 * tx + j01 * ty + j02 * tz
-    out[11] = j01 * tx + j11 * ty + j12 * tz
-    out[12] = j02 * tx + j12 * ty + j22 * tz
+    out[_W] = j00 * tx + j01 * ty + j02 * tz
+    out[_W + 1] = j01 * tx + j11 * ty + j12 * tz
+    out[_W + 2] = j02 * tx + j12 * ty + j22 * tz
 
 
 def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, inertia, r_P, n_P, I_Pd, I_Pz, k_f, kappa,
@@ -191,36 +196,36 @@ def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, ine
         steps_done[i] = n_sub
         cst = _member_setup(u[i], i, inertia, n_P, I_Pd, I_Pz, swash, gyro)
         for j in range(n_sub):
-            for c in range(14):
+            for c in range(_NX):
                 prev[c] = xi[c]
             ti = tau[j, i] if tau_per_step else tau[0, i]
             fi = force[j, i] if tau_per_step else force[0, i]
             if integ == 0:
                 _deriv_one(xi, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
                            gyro, inertial, axial_drag, mirror, gx, gy, gz, k1)
-                for c in range(14):
+                for c in range(_NX):
                     tmp[c] = xi[c] + 0.5 * dt * k1[c]
                 _deriv_one(tmp, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
                            gyro, inertial, axial_drag, mirror, gx, gy, gz, k2)
-                for c in range(14):
+                for c in range(_NX):
                     tmp[c] = xi[c] + 0.5 * dt * k2[c]
                 _deriv_one(tmp, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
                            gyro, inertial, axial_drag, mirror, gx, gy, gz, k3)
-                for c in range(14):
+                for c in range(_NX):
                     tmp[c] = xi[c] + dt * k3[c]
                 _deriv_one(tmp, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
                            gyro, inertial, axial_drag, mirror, gx, gy, gz, k4)
-                for c in range(14):
+                for c in range(_NX):
                     xi[c] = xi[c] + dt / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
             else:
                 _deriv_one(xi, cst, ti, fi, i, mass, r_P, I_Pz, k_f, kappa, K_d, tau_mot, spin,
                            gyro, inertial, axial_drag, mirror, gx, gy, gz, k1)
                 if integ == 1:
-                    for c in range(14):
+                    for c in range(_NX):
                         xi[c] = xi[c] + dt * k1[c]
                 else:
                     # Bernardes2023 (86)-(87): explicit Euler on the body-frame velocity
-                    qw, qx, qy, qz = xi[6], xi[7], xi[8], xi[9]
+                    qw, qx, qy, qz = xi[_Q], xi[_Q + 1], xi[_Q + 2], xi[_Q + 3]
                     s = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
                     R = np.empty((3, 3))
                     R[0, 0] = 1 - s * (qy * qy + qz * qz); R[0, 1] = s * (qx * qy - qw * qz); R[0, 2] = s * (qx * qz + qw * qy)
@@ -228,39 +233,39 @@ def _advance_impl(x, u, tau, force, active, n_sub, dt, integ, scratch, mass, ine
                     R[2, 0] = s * (qx * qz - qw * qy); R[2, 1] = s * (qy * qz + qw * qx); R[2, 2] = 1 - s * (qx * qx + qy * qy)
                     vB = np.empty(3); aB = np.empty(3)
                     for r in range(3):
-                        vB[r] = R[0, r] * xi[3] + R[1, r] * xi[4] + R[2, r] * xi[5]
-                        aB[r] = R[0, r] * k1[3] + R[1, r] * k1[4] + R[2, r] * k1[5]
-                    wx, wy, wz = xi[10], xi[11], xi[12]
+                        vB[r] = R[0, r] * xi[_V] + R[1, r] * xi[_V + 1] + R[2, r] * xi[_V + 2]
+                        aB[r] = R[0, r] * k1[_V] + R[1, r] * k1[_V + 1] + R[2, r] * k1[_V + 2]
+                    wx, wy, wz = xi[_W], xi[_W + 1], xi[_W + 2]
                     vn0 = vB[0] + dt * (aB[0] - (wy * vB[2] - wz * vB[1]))
                     vn1 = vB[1] + dt * (aB[1] - (wz * vB[0] - wx * vB[2]))
                     vn2 = vB[2] + dt * (aB[2] - (wx * vB[1] - wy * vB[0]))
                     for r in range(3):
-                        xi[r] = xi[r] + dt * (R[r, 0] * vB[0] + R[r, 1] * vB[1] + R[r, 2] * vB[2])
-                    for c in range(6, 14):
+                        xi[_S + r] = xi[_S + r] + dt * (R[r, 0] * vB[0] + R[r, 1] * vB[1] + R[r, 2] * vB[2])
+                    for c in range(_Q, _NX):  # quaternion, rates, motor: plain Euler
                         xi[c] = xi[c] + dt * k1[c]
-                    qn = np.sqrt(xi[6] ** 2 + xi[7] ** 2 + xi[8] ** 2 + xi[9] ** 2)
-                    for c in range(6, 10):
+                    qn = np.sqrt(xi[_Q] ** 2 + xi[_Q + 1] ** 2 + xi[_Q + 2] ** 2 + xi[_Q + 3] ** 2)
+                    for c in range(_Q, _Q + 4):
                         xi[c] /= qn
-                    qw, qx, qy, qz = xi[6], xi[7], xi[8], xi[9]
+                    qw, qx, qy, qz = xi[_Q], xi[_Q + 1], xi[_Q + 2], xi[_Q + 3]
                     R[0, 0] = 1 - 2 * (qy * qy + qz * qz); R[0, 1] = 2 * (qx * qy - qw * qz); R[0, 2] = 2 * (qx * qz + qw * qy)
                     R[1, 0] = 2 * (qx * qy + qw * qz); R[1, 1] = 1 - 2 * (qx * qx + qz * qz); R[1, 2] = 2 * (qy * qz - qw * qx)
                     R[2, 0] = 2 * (qx * qz - qw * qy); R[2, 1] = 2 * (qy * qz + qw * qx); R[2, 2] = 1 - 2 * (qx * qx + qy * qy)
                     for r in range(3):
-                        xi[3 + r] = R[r, 0] * vn0 + R[r, 1] * vn1 + R[r, 2] * vn2
-            qn = np.sqrt(xi[6] ** 2 + xi[7] ** 2 + xi[8] ** 2 + xi[9] ** 2)
-            for c in range(6, 10):
+                        xi[_V + r] = R[r, 0] * vn0 + R[r, 1] * vn1 + R[r, 2] * vn2
+            qn = np.sqrt(xi[_Q] ** 2 + xi[_Q + 1] ** 2 + xi[_Q + 2] ** 2 + xi[_Q + 3] ** 2)
+            for c in range(_Q, _Q + 4):
                 xi[c] /= qn
             code = 0
-            for c in range(14):
+            for c in range(_NX):
                 if not np.isfinite(xi[c]):
                     code = 1
-            if code == 0 and xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2] > exit_radius2:
+            if code == 0 and xi[_S] * xi[_S] + xi[_S + 1] * xi[_S + 1] + xi[_S + 2] * xi[_S + 2] > exit_radius2:
                 code = 2
-            if code == 0 and xi[10] * xi[10] + xi[11] * xi[11] + xi[12] * xi[12] > max_rate2:
+            if code == 0 and xi[_W] * xi[_W] + xi[_W + 1] * xi[_W + 1] + xi[_W + 2] * xi[_W + 2] > max_rate2:
                 code = 3
             if code != 0:
                 # the member stops; its last valid state (before this step) is kept
-                for c in range(14):
+                for c in range(_NX):
                     xi[c] = prev[c]
                 status[i] = code
                 steps_done[i] = j + 1

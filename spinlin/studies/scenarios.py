@@ -16,7 +16,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import stats
-from ..model.attitude import angle_between, body_axis, goal_axis, goal_mnv, middle_normal_vector, spin_drift_estimate
+from ..model.attitude import angle_between, body_axis, goal_axis, goal_mnv, spin_drift_estimate
+from ..model.state import position
 from .benchmark import (PLANTS, BatchRun, BenchmarkError, ControllerSpec, Plant, completed, default_specs,
                         run_batch, settling_time, tilted_states)
 from ..sim.controllers import DiscreteLQRKalman
@@ -137,8 +138,8 @@ def recovery_metrics(run: BatchRun, tol_deg: float = SETTLE_DEG) -> dict:
     err = np.degrees(run.attitude_error())
     st = settling_time(t, err, tol_deg)
     ok = completed(run.res) & np.isfinite(st) & (st <= 0.9 * t[-1])
-    x = run.res.x
-    d = np.hypot(x[:, :, 0] - x[:, :1, 0], x[:, :, 1] - x[:, :1, 1])
+    s = run.res.position
+    d = np.hypot(s[:, :, 0] - s[:, :1, 0], s[:, :, 1] - s[:, :1, 1])
     return {"success": ok, "settle": st, "peak_tilt": np.nanmax(err, axis=1), "final_tilt": err[:, -1],
             "drift": np.nanmax(d, axis=1), "effort": run.effort, "t_limit": run.t_limit,
             "sat_frequency": np.asarray(run.res.saturation_frequency, dtype=float)}
@@ -228,7 +229,7 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         n = size["track_n"]
         x0 = tilted_states(h, np.zeros(n), np.zeros(n), np.ones(n), rng.uniform(0, 2 * math.pi, n))
         run = run_batch(plant, att, x0, seg * len(TABLE3), goal=goal, m_bar=m_bar)
-        t, nE = run.res.t, body_axis(run.res.x[..., 6:10])
+        t, nE = run.res.t, body_axis(run.res.quaternion)
         G = np.array([goal(tt) for tt in t])  # (T, 3)
         err_all = _angle_deg(nE, G[None])
         for s in att:
@@ -251,7 +252,7 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         step = math.radians(20.0)
         g = np.array([math.sin(step), 0.0, math.cos(step)])
         r = run_batch(plant, att, x0, size["step_T"], goal=g)
-        nE = body_axis(r.res.x[..., 6:10])
+        nE = body_axis(r.res.quaternion)
         prog_all = np.degrees(np.arctan2(nE[..., 0], nE[..., 2]))  # progress along the great circle e_z -> g
         for s in att:
             i = r.select(s.key)
@@ -265,12 +266,13 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
         if pos:
             d = rng.uniform(-math.pi, math.pi, m)
             x0p = tilted_states(h, np.zeros(m), np.zeros(m), np.ones(m), rng.uniform(0, 2 * math.pi, m))
-            x0p[:, 0] -= np.cos(d)
-            x0p[:, 1] -= np.sin(d)
+            s0 = position(x0p)  # a view: moves the start
+            s0[:, 0] -= np.cos(d)
+            s0[:, 1] -= np.sin(d)
             r = run_batch(plant, pos, x0p, size["step_T"])
             for s in pos:
                 i = r.select(s.key)
-                xy = r.res.x[i][:, :, 0:2]
+                xy = r.res.position[i][:, :, 0:2]
                 dist = np.hypot(xy[:, :, 0], xy[:, :, 1])
                 along = -(xy[:, :, 0] * np.cos(d)[:, None] + xy[:, :, 1] * np.sin(d)[:, None])  # toward origin is +
                 over = np.maximum(0.0, np.nanmax(-along, axis=1)) * 100  # past the reference, % of 1 m
@@ -463,7 +465,7 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
                            rng.uniform(0, 2 * math.pi, m))
         run = run_batch(plant, specs, x0, T, psi=np.radians(psi))
         met = recovery_metrics(run)
-        mvec = middle_normal_vector(run.res.x[..., 6:10])
+        mvec = run.res.m()
         est = spin_drift_estimate(run.res.t, mvec, np.array([0.0, 0.0, 1.0]), r_min=1e-3)
         win = (run.res.t >= 0.5) & (run.res.t <= 3.0)
         final = met["final_tilt"]

@@ -18,26 +18,33 @@ from ...analysis.linearize import LinearModel
 from ...analysis.estimation import kalman_gain, measured_states
 from ...analysis.lqr import LQRDesign
 from ...model.rotations import quat_to_rotmat
-from .base import thrust_vector_to_actuator
+from ...model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
+from .base import Controller, thrust_vector_to_actuator
 
 __all__ = ["measured_deviation", "grouped_deviation", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman",
            "attitude_only_model", "kalman_gain", "GroupedLQR"]
 
+#: Order of the measured deviation (Zhang2019 (58): the 12-state system without yaw, plus f_P).
 _ALL = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "p", "q", "r", "f_P")
+# Offsets as plain ints for the compiled row loop (numba folds them into the scalar loads):
+# the E-frame state (spinlin.model.state) ...
+_S, _V, _Q, _W = POSITION.start, VELOCITY.start, QUATERNION.start, RATES.start
+# ... and the deviation it is mapped to.
+_DS, _DV, _DPHI, _DTHETA, _DW, _DF = (_ALL.index(n) for n in ("s_x", "v_x", "phi", "theta", "p", "f_P"))
 
 
 def _deviation_numpy(R_CB, s_C_bar, v_C_bar, omega_bar, f_bar, y, s_ref):
-    R_EB = quat_to_rotmat(y[..., 6:10])
+    R_EB = quat_to_rotmat(y[..., QUATERNION])
     R_CE = np.einsum("ij,...kj->...ik", R_CB, R_EB)  # R^CB (R^EB)^T
-    ds = y[..., 0:3] - s_ref
+    ds = y[..., POSITION] - s_ref
     s_C = np.einsum("...ij,...j->...i", R_CE, ds) - s_C_bar
-    v_C = np.einsum("...ij,...j->...i", R_CE, y[..., 3:6]) - v_C_bar
+    v_C = np.einsum("...ij,...j->...i", R_CE, y[..., VELOCITY]) - v_C_bar
     ez = R_CE[..., :, 2]  # e_z^E in C
     theta = -np.arcsin(np.clip(ez[..., 0], -1.0, 1.0))
     phi = np.arctan2(ez[..., 1], ez[..., 2])
-    w_C = np.einsum("ij,...j->...i", R_CB, y[..., 10:13])
+    w_C = np.einsum("ij,...j->...i", R_CB, y[..., RATES])
     w_C[..., 2] -= omega_bar
-    df = y[..., 13] - f_bar
+    df = y[..., MOTOR] - f_bar
     return np.concatenate([s_C, v_C, phi[..., None], theta[..., None], w_C, df[..., None]], axis=-1)
 
 
@@ -51,31 +58,31 @@ def _deviation_rows(R_CBs, s_C_bars, v_C_bars, omega_bars, f_bars, per, y, s_ref
         v_C_bar = v_C_bars[gi]
         omega_bar = omega_bars[gi]
         f_bar = f_bars[gi]
-        qw, qx, qy, qz = y[n, 6], y[n, 7], y[n, 8], y[n, 9]
+        qw, qx, qy, qz = y[n, _Q], y[n, _Q + 1], y[n, _Q + 2], y[n, _Q + 3]
         sc = 2.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
         E00 = 1 - sc * (qy * qy + qz * qz); E01 = sc * (qx * qy - qw * qz); E02 = sc * (qx * qz + qw * qy)
         E10 = sc * (qx * qy + qw * qz); E11 = 1 - sc * (qx * qx + qz * qz); E12 = sc * (qy * qz - qw * qx)
         E20 = sc * (qx * qz - qw * qy); E21 = sc * (qy * qz + qw * qx); E22 = 1 - sc * (qx * qx + qy * qy)
-        d0 = y[n, 0] - s_ref[0]; d1 = y[n, 1] - s_ref[1]; d2 = y[n, 2] - s_ref[2]
+        d0 = y[n, _S] - s_ref[0]; d1 = y[n, _S + 1] - s_ref[1]; d2 = y[n, _S + 2] - s_ref[2]
         # R^BE = (R^EB)^T: b = R^BE a has b_j = sum_k E_kj a_k
         sb0 = E00 * d0 + E10 * d1 + E20 * d2
         sb1 = E01 * d0 + E11 * d1 + E21 * d2
         sb2 = E02 * d0 + E12 * d1 + E22 * d2
-        vb0 = E00 * y[n, 3] + E10 * y[n, 4] + E20 * y[n, 5]
-        vb1 = E01 * y[n, 3] + E11 * y[n, 4] + E21 * y[n, 5]
-        vb2 = E02 * y[n, 3] + E12 * y[n, 4] + E22 * y[n, 5]
+        vb0 = E00 * y[n, _V] + E10 * y[n, _V + 1] + E20 * y[n, _V + 2]
+        vb1 = E01 * y[n, _V] + E11 * y[n, _V + 1] + E21 * y[n, _V + 2]
+        vb2 = E02 * y[n, _V] + E12 * y[n, _V + 1] + E22 * y[n, _V + 2]
         zb0, zb1, zb2 = E20, E21, E22  # e_z^E in B
         for i in range(3):
-            out[n, i] = R_CB[i, 0] * sb0 + R_CB[i, 1] * sb1 + R_CB[i, 2] * sb2 - s_C_bar[i]
-            out[n, 3 + i] = R_CB[i, 0] * vb0 + R_CB[i, 1] * vb1 + R_CB[i, 2] * vb2 - v_C_bar[i]
-            out[n, 8 + i] = R_CB[i, 0] * y[n, 10] + R_CB[i, 1] * y[n, 11] + R_CB[i, 2] * y[n, 12]
+            out[n, _DS + i] = R_CB[i, 0] * sb0 + R_CB[i, 1] * sb1 + R_CB[i, 2] * sb2 - s_C_bar[i]
+            out[n, _DV + i] = R_CB[i, 0] * vb0 + R_CB[i, 1] * vb1 + R_CB[i, 2] * vb2 - v_C_bar[i]
+            out[n, _DW + i] = R_CB[i, 0] * y[n, _W] + R_CB[i, 1] * y[n, _W + 1] + R_CB[i, 2] * y[n, _W + 2]
         ez0 = R_CB[0, 0] * zb0 + R_CB[0, 1] * zb1 + R_CB[0, 2] * zb2
         ez1 = R_CB[1, 0] * zb0 + R_CB[1, 1] * zb1 + R_CB[1, 2] * zb2
         ez2 = R_CB[2, 0] * zb0 + R_CB[2, 1] * zb1 + R_CB[2, 2] * zb2
-        out[n, 6] = np.arctan2(ez1, ez2)
-        out[n, 7] = -np.arcsin(min(1.0, max(-1.0, ez0)))
-        out[n, 10] -= omega_bar
-        out[n, 11] = y[n, 13] - f_bar
+        out[n, _DPHI] = np.arctan2(ez1, ez2)
+        out[n, _DTHETA] = -np.arcsin(min(1.0, max(-1.0, ez0)))
+        out[n, _DW + 2] -= omega_bar
+        out[n, _DF] = y[n, MOTOR] - f_bar
 
 
 try:  # compiled row loop; numpy fallback otherwise
@@ -126,7 +133,7 @@ def grouped_deviation(R_CB, s_C, v_C, omega_bar, thrust, per: int, y: np.ndarray
     s_ref : ndarray (3,) [m]
     """
     y = np.ascontiguousarray(y, dtype=float)
-    out = np.empty((y.shape[0], 12))
+    out = np.empty((y.shape[0], len(_ALL)))
     args = (np.ascontiguousarray(R_CB, dtype=float), np.ascontiguousarray(s_C, dtype=float),
             np.ascontiguousarray(v_C, dtype=float), np.ascontiguousarray(omega_bar, dtype=float),
             np.ascontiguousarray(thrust, dtype=float))
@@ -161,7 +168,7 @@ def _to_command(design_model: LinearModel, hover: HoverSolution, u: np.ndarray) 
 
 
 @dataclass
-class LQRController:
+class LQRController(Controller):
     """Static state feedback ``u = -K x`` at the control rate (Zhang2019 (44)-(45)).
 
     Parameters
@@ -198,7 +205,7 @@ class LQRController:
         return _to_command(self.design.model, self.hover, u), state
 
 
-class GroupedDiscreteLQRKalman:
+class GroupedDiscreteLQRKalman(Controller):
     """``G`` discrete LQR + steady-state Kalman designs (Zhang2019 (46)-(50)) flown at once.
 
     Design ``g`` drives the rows ``g per ... (g + 1) per - 1`` of the batch (a design sweep:
@@ -314,7 +321,7 @@ class DiscreteLQRKalman(GroupedDiscreteLQRKalman):
         self.K_f, self.P = self.K_fs[0], self.Ps[0]
 
 
-class GroupedLQR:
+class GroupedLQR(Controller):
     """``G`` static LQR gains (Zhang2019 (44)-(45)) on one hover, flown at once.
 
     Group ``g`` drives rows ``g per ... (g + 1) per - 1``.  Gains designed on a sub-model (e.g. the

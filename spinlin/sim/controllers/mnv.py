@@ -23,7 +23,9 @@ import numpy as np
 
 from ...model.attitude import middle_normal_vector
 from ...model.rotations import cross, quat_to_rotmat
+from ...model.state import QUATERNION, RATES
 from ...model.vehicle import GRAVITY, Vehicle
+from .base import Controller
 
 __all__ = ["MNVController", "GroupedMNV"]
 
@@ -60,7 +62,7 @@ def _thesis_actuation(vehicle: Vehicle, Omega: float, Lambda: float, f_c: np.nda
 
 
 @dataclass
-class MNVController:
+class MNVController(Controller):
     """MNV controller of order ``kappa`` with rate PID.
 
     Parameters
@@ -128,8 +130,7 @@ class MNVController:
     def initial_state(self, n: int):
         return {"prev_dw": np.full((n, 3), np.nan), "int_dw": np.zeros((n, 3)), "saturated": np.zeros(n, dtype=bool)}
 
-    @staticmethod
-    def saturation_flags(state) -> np.ndarray:
+    def saturation_flags(self, state) -> np.ndarray:
         """Members whose last command hit the controller's own limits (alpha_max, Lambda / rotor band).
 
         The MNV law clamps its commands itself ((9.6), SPEC §7 item 4), so the actuator
@@ -142,8 +143,8 @@ class MNVController:
         return _attitude_error_B(q, m_bar, self.kappa) @ self._P.T
 
     def command(self, t: float, y: np.ndarray, state):
-        q = y[..., 6:10]
-        w = y[..., 10:13]
+        q = y[..., QUATERNION]
+        w = y[..., RATES]
         mb = self.goal(t)
         dw = self.desired_rates(q, mb) - w
         v = self.vehicle
@@ -167,7 +168,7 @@ class MNVController:
         return cmd, {"prev_dw": dw, "int_dw": integ, "saturated": sat}
 
 
-class GroupedMNV:
+class GroupedMNV(Controller):
     """``G`` thesis-form MNV controllers (scalar gains, ``K_d = K_i = 0``) flown at once.
 
     Group ``g`` drives rows ``g per ... (g + 1) per - 1`` of the batch with order ``kappa_g`` and
@@ -214,12 +215,12 @@ class GroupedMNV:
             raise ValueError(f"GroupedMNV: built for {self.P.size} members, got {n}")
         return {"saturated": np.zeros(n, dtype=bool)}
 
-    @staticmethod
-    def saturation_flags(state) -> np.ndarray:
+    def saturation_flags(self, state) -> np.ndarray:
+        """Members whose last command hit alpha_max or Lambda ((9.6), as :meth:`MNVController.saturation_flags`)."""
         return state["saturated"]
 
     def command(self, t: float, y: np.ndarray, state):
-        q, w = y[:, 6:10], y[:, 10:13]
+        q, w = y[:, QUATERNION], y[:, RATES]
         err_B = _attitude_error_B(q, _unit_goal(self.m_bar, t), self.kappa)
         tau_over_h = self.K_p[:, None] * (self.P[:, None] * err_B - w)  # (8.30), (8.32)
         f_c = cross(tau_over_h, _EZ)  # (8.35)

@@ -14,16 +14,13 @@ import numpy as np
 
 from ...model.attitude import apply_spin_error
 from ...model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+from ...model.state import POSITION, QUATERNION, VELOCITY
+from .base import Controller, clamp_flags
 
 __all__ = ["StackedController", "SpinErrorController", "GoalFrameController", "goal_frame_quaternion", "EffortMeter"]
 
 
-def _flags(controller, state, n: int) -> np.ndarray:
-    f = getattr(controller, "saturation_flags", None)
-    return np.asarray(f(state), dtype=bool) if f is not None else np.zeros(n, dtype=bool)
-
-
-class StackedController:
+class StackedController(Controller):
     """Several controllers for consecutive blocks of one simulated batch (same period and kind).
 
     Parameters
@@ -66,10 +63,10 @@ class StackedController:
 
     def saturation_flags(self, state) -> np.ndarray:
         """The parts' own clamp flags (see :class:`spinlin.sim.controllers.base.Controller`), stacked."""
-        return np.concatenate([_flags(c, s, k) for (c, k), s in zip(self.parts, state)])
+        return np.concatenate([clamp_flags(c, s, k) for (c, k), s in zip(self.parts, state)])
 
 
-class SpinErrorController:
+class SpinErrorController(Controller):
     """Per-member spin-angle error ``psi_i + drift t`` on the measured attitude (BernardesThesis (9.21)).
 
     For one member this is exactly ``SensorModel(spin_error=psi, spin_drift=drift)``; the wrapper
@@ -94,15 +91,17 @@ class SpinErrorController:
     def initial_state(self, n):
         if self.psi.size not in (1, n):
             raise ValueError(f"SpinErrorController: {self.psi.size} spin errors for {n} members")
+        self._n = n
         return self.inner.initial_state(n)
 
     def command(self, t, y, state):
         y = y.copy()
-        y[:, 6:10] = apply_spin_error(y[:, 6:10], np.broadcast_to(self.psi + self.drift * t, (y.shape[0],)))
+        y[:, QUATERNION] = apply_spin_error(y[:, QUATERNION], np.broadcast_to(self.psi + self.drift * t, (y.shape[0],)))
         return self.inner.command(t, y, state)
 
     def saturation_flags(self, state) -> np.ndarray:
-        return _flags(self.inner, state, self.psi.size)
+        """The inner controller's own clamp flags (n,) (none: all False)."""
+        return clamp_flags(self.inner, state, self._n)
 
 
 def goal_frame_quaternion(goal_E: np.ndarray) -> np.ndarray:
@@ -129,7 +128,7 @@ def goal_frame_quaternion(goal_E: np.ndarray) -> np.ndarray:
     return quat_from_axis_angle(axis / s, angle)
 
 
-class GoalFrameController:
+class GoalFrameController(Controller):
     """Make a hover regulator track a goal body axis by measuring in a rotated world frame.
 
     The measured state is expressed in the frame ``E'`` obtained by the smallest rotation that takes
@@ -162,16 +161,17 @@ class GoalFrameController:
         qg = goal_frame_quaternion(g)
         Rg = quat_to_rotmat(qg)
         y = y.copy()
-        y[:, 0:3] = y[:, 0:3] @ Rg.T
-        y[:, 3:6] = y[:, 3:6] @ Rg.T
-        y[:, 6:10] = quat_mul(np.broadcast_to(qg, y[:, 6:10].shape), y[:, 6:10])
+        y[:, POSITION] = y[:, POSITION] @ Rg.T
+        y[:, VELOCITY] = y[:, VELOCITY] @ Rg.T
+        y[:, QUATERNION] = quat_mul(np.broadcast_to(qg, y[:, QUATERNION].shape), y[:, QUATERNION])
         return self.inner.command(t, y, state)
 
     def saturation_flags(self, state) -> np.ndarray:
-        return _flags(self.inner, state, self._n)
+        """The inner controller's own clamp flags (n,) (none: all False)."""
+        return clamp_flags(self.inner, state, self._n)
 
 
-class EffortMeter:
+class EffortMeter(Controller):
     """Accumulate the control effort of a swashplateless controller at every control period.
 
     From the command limited as the actuator limits it (``alpha <= alpha_max``, rotor speed in the
@@ -237,4 +237,5 @@ class EffortMeter:
         return cmd, {"inner": inner, "effort": effort, "t_limit": t_lim}
 
     def saturation_flags(self, state) -> np.ndarray:
-        return _flags(self.inner, state["inner"], self._n)
+        """The inner controller's own clamp flags (n,) (none: all False)."""
+        return clamp_flags(self.inner, state["inner"], self._n)

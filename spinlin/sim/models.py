@@ -1,0 +1,338 @@
+"""Sensor, actuator and disturbance models of the simulator (SPEC §5-§7).
+
+:class:`SensorModel` turns true states into measurements (white Gaussian noise per
+channel, spin-angle error BernardesThesis (9.21)); :class:`ActuatorModel` turns
+controller commands into the plant input (actuator noise Zhang2019 (50), thrust or
+swashplate limits, the reference code's one-command direction delay) using the batch's
+:class:`ActuatorLimits`; :class:`Disturbances` draws torques and forces per plant step;
+:class:`BlockRNG` gives blocks of batch members independent random streams.  All are used
+by :func:`spinlin.sim.simulation.simulate` (and importable from :mod:`spinlin.sim.simulation`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..model.actuation import thrust_vector_to_actuator
+from ..model.attitude import apply_spin_error
+from ..model.rotations import quat_mul
+from ..model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
+from ..model.vehicle import GRAVITY, Vehicle
+
+__all__ = ["SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances", "BlockRNG"]
+
+_SIGMAS = ("sigma_position", "sigma_velocity", "sigma_attitude", "sigma_rates", "sigma_motor")
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Measurement model: white Gaussian noise per channel and a spin-angle error.
+
+    Parameters
+    ----------
+    sigma_position : float
+        Position noise [m] (each axis).
+    sigma_velocity : float
+        Velocity noise [m/s].
+    sigma_attitude : float
+        Attitude noise [rad]: a small body-axis rotation ``exp(dtheta/2)``, ``dtheta ~ N(0, sigma^2 I)``.
+    sigma_rates : float
+        Body-rate noise [rad/s].
+    sigma_motor : float
+        Motor-force noise [N].
+    spin_error : float
+        Constant spin-angle error ``psi_0`` [rad], ``q' = q (x) q_psi`` (BernardesThesis (9.21)).
+    spin_drift : float
+        Drift rate of the spin error [rad/s] (BernardesThesis Sim. 4: 25 deg/s).
+    """
+
+    sigma_position: float = 0.0
+    sigma_velocity: float = 0.0
+    sigma_attitude: float = 0.0
+    sigma_rates: float = 0.0
+    sigma_motor: float = 0.0
+    spin_error: float = 0.0
+    spin_drift: float = 0.0
+
+    def __post_init__(self):
+        for k in _SIGMAS:
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"SensorModel.{k} = {v!r} must be finite and >= 0")
+
+    @property
+    def noisy(self) -> bool:
+        """Whether any channel has noise (then the simulator needs an ``rng``)."""
+        return any(getattr(self, k) > 0 for k in _SIGMAS)
+
+    def psi(self, t: float) -> float:
+        """Spin-angle error at time ``t`` [s], in [rad]."""
+        return self.spin_error + self.spin_drift * t
+
+    def measure(self, x: np.ndarray, t: float, rng: np.random.Generator) -> np.ndarray:
+        """Measured 14-states of the true states ``x`` (n, 14) at time ``t`` [s].
+
+        Draws, in this order and only for the channels with noise: position, velocity,
+        attitude, rates, motor force; then applies the spin-angle error ``psi(t)``.
+        """
+        y = x.copy()
+        n = x.shape[0]
+        if self.sigma_position > 0:
+            y[:, POSITION] += self.sigma_position * rng.standard_normal((n, 3))
+        if self.sigma_velocity > 0:
+            y[:, VELOCITY] += self.sigma_velocity * rng.standard_normal((n, 3))
+        if self.sigma_attitude > 0:
+            dq = np.empty((n, 4))
+            dq[:, 0] = 1.0
+            dq[:, 1:] = (0.5 * self.sigma_attitude) * rng.standard_normal((n, 3))
+            dq /= np.sqrt(np.sum(dq * dq, axis=1))[:, None]
+            y[:, QUATERNION] = quat_mul(y[:, QUATERNION], dq)
+        if self.sigma_rates > 0:
+            y[:, RATES] += self.sigma_rates * rng.standard_normal((n, 3))
+        if self.sigma_motor > 0:
+            y[:, MOTOR] += self.sigma_motor * rng.standard_normal(n)
+        psi = self.psi(t)
+        if psi != 0.0:
+            y[:, QUATERNION] = apply_spin_error(y[:, QUATERNION], np.full(n, psi))
+        return y
+
+
+@dataclass(frozen=True, eq=False)
+class ActuatorLimits:
+    """Per-member actuator limits of a batch (built by :meth:`of`).
+
+    Attributes
+    ----------
+    kind : str
+        'fixed-axis' or 'swashplateless'.
+    k_f : float or ndarray (N,)
+        Thrust coefficient [N s^2] (``ModelParams.k_f`` of the batch).
+    lower, upper : ndarray (N,)
+        Thrust band ``[f_min, f_max]`` [N] (fixed-axis) or rotor-speed band
+        ``rotor_speed_band * sqrt(m g / k_f)`` [rad/s] (swashplateless).
+    alpha_max : ndarray (N,) or None
+        Swashplate tilt limit [rad] (swashplateless only).
+    """
+
+    kind: str
+    k_f: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    alpha_max: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, vehicles: Sequence[Vehicle], k_f) -> "ActuatorLimits":
+        """Limits of the batch ``vehicles`` (one vehicle or N), thrust coefficient ``k_f`` [N s^2]."""
+        vlist = list(vehicles)
+        kind = vlist[0].kind
+        if kind == "fixed-axis":
+            return cls(kind, k_f, np.array([v.f_min for v in vlist]), np.array([v.f_max for v in vlist]))
+        mass = np.array([v.mass for v in vlist])
+        omega_h = np.sqrt(mass * GRAVITY / np.array([v.k_f for v in vlist]))
+        band = np.array([v.rotor_speed_band for v in vlist])
+        return cls(kind, k_f, band[:, 0] * omega_h, band[:, 1] * omega_h, np.array([v.alpha_max for v in vlist]))
+
+
+@dataclass(frozen=True)
+class ActuatorModel:
+    """Actuator model.
+
+    Parameters
+    ----------
+    sigma : float
+        Additive white actuator noise [N] on the thrust (fixed-axis, Zhang2019 (50)) or on
+        each thrust-vector component in B (swashplateless), drawn once per control period and
+        added before the limits (the true input saturates, as in the covariance analysis).
+    saturate : bool
+        Apply thrust limits ``[f_min, f_max]`` (fixed-axis) or ``alpha <= alpha_max`` and
+        the rotor-speed band (swashplateless).
+    direction_delay : int
+        Apply the swashplate direction ``(alpha, beta)`` this many commands late
+        (SPEC §7 item 3: 1 in the reference code).
+    """
+
+    sigma: float = 0.0
+    saturate: bool = True
+    direction_delay: int = 0
+
+    def __post_init__(self):
+        if not (np.isfinite(self.sigma) and self.sigma >= 0):
+            raise ValueError(f"ActuatorModel.sigma = {self.sigma!r} must be finite and >= 0 N")
+        if self.direction_delay not in (0, 1):
+            raise ValueError(f"ActuatorModel.direction_delay = {self.direction_delay!r} must be 0 or 1")
+
+    def apply(self, cmd: np.ndarray, limits: ActuatorLimits, prev_dir: np.ndarray, rng):
+        """Plant input for the commands ``cmd`` of one control period.
+
+        Parameters
+        ----------
+        cmd : ndarray (N, 1) or (N, 3)
+            ``f_com`` [N] (fixed-axis) or ``(alpha [rad], beta [rad], rotor speed [rad/s])``.
+        limits : ActuatorLimits
+        prev_dir : ndarray (N, 2)
+            Swashplate direction ``(alpha, beta)`` [rad] of the previous command (used with
+            ``direction_delay``; unused for fixed-axis vehicles).
+        rng : numpy.random.Generator or BlockRNG
+            Source of the actuator noise (drawn only when ``sigma > 0``).
+
+        Returns
+        -------
+        u : ndarray (N, 1) or (N, 3)
+            Input of :func:`spinlin.model.dynamics.state_derivative`: thrust [N] or thrust vector in B [N].
+        applied : ndarray (N, 1) or (N, 3)
+            The command the plant received, in the units of ``cmd``.
+        saturated : ndarray (N,) of bool
+            Members whose input a limit changed.
+        direction : ndarray (N, 2)
+            ``(alpha, beta)`` [rad] of this command (the next call's ``prev_dir``).
+        """
+        n = cmd.shape[0]
+        fixed = limits.kind == "fixed-axis"
+        noise = rng.standard_normal((n, 1 if fixed else 3)) * self.sigma if self.sigma > 0 else None
+        if not fixed:
+            return self._swashplate(cmd, limits, prev_dir, noise)
+        f = cmd[:, 0] + (noise[:, 0] if noise is not None else 0.0)
+        if self.saturate:
+            fc = np.clip(f, limits.lower, limits.upper)
+            sat = fc != f
+            f = fc
+        else:
+            sat = np.zeros(n, dtype=bool)
+        u = f[:, None]
+        return u, u, sat, prev_dir
+
+    def _swashplate(self, cmd, limits: ActuatorLimits, prev_dir, noise):
+        """Swashplate: noise on the commanded thrust vector, then the limits (as Zhang2019 (50):
+        the true input is command + noise, and it is the true input that saturates)."""
+        k_f = limits.k_f
+        alpha, beta, rotor = cmd[:, 0], cmd[:, 1], cmd[:, 2]
+        if noise is not None:
+            r0 = np.stack([np.sin(alpha) * np.cos(beta), np.sin(alpha) * np.sin(beta), np.cos(alpha)], axis=-1)
+            F_true = (k_f * rotor**2)[..., None] * r0 + noise
+            alpha, beta, rotor = np.moveaxis(thrust_vector_to_actuator(F_true, k_f), -1, 0)
+        sat = np.zeros(cmd.shape[0], dtype=bool)
+        if self.saturate:
+            a_c = np.clip(alpha, 0.0, limits.alpha_max)
+            r_c = np.clip(rotor, limits.lower, limits.upper)
+            sat = (a_c != alpha) | (r_c != rotor)
+            alpha, rotor = a_c, r_c
+        if self.direction_delay:
+            use_a, use_b = prev_dir[:, 0], prev_dir[:, 1]
+        else:
+            use_a, use_b = alpha, beta
+        r = np.stack([np.sin(use_a) * np.cos(use_b), np.sin(use_a) * np.sin(use_b), np.cos(use_a)], axis=-1)
+        F = (k_f * rotor**2)[..., None] * r
+        applied = np.stack([use_a, use_b, rotor], axis=-1)
+        return F, applied, sat, np.stack([alpha, beta], axis=-1)
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """External disturbances.
+
+    Parameters
+    ----------
+    torque_max : float
+        Random torque each plant step, uniform in ``[-torque_max, torque_max]`` per body
+        axis [N m] (Bernardes2023 Sim. 2: "random torques of up to 0.09 N m").
+    torque_sigma : float
+        Gaussian random torque per axis [N m].
+    force_sigma : float
+        Gaussian random force per axis in E [N].
+    impulses : tuple of (t [s], torque_B (3,) or (N, 3) [N m], duration [s])
+        Torque pulses (Bernardes2023 Sim. 2: magnitudes up to 26 N m); an (N, 3) torque gives
+        each member of a batch its own pulse (Monte Carlo over pulse directions and sizes).
+    """
+
+    torque_max: float = 0.0
+    torque_sigma: float = 0.0
+    force_sigma: float = 0.0
+    impulses: tuple = ()
+
+    @property
+    def active(self) -> bool:
+        """Whether any disturbance is on (then the simulator needs an ``rng``)."""
+        return self.torque_max > 0 or self.torque_sigma > 0 or self.force_sigma > 0 or bool(self.impulses)
+
+    def pulses(self, n: int) -> list[tuple[float, np.ndarray, float]]:
+        """The impulses as ``(t0 [s], torque [N m] (3,) or (n, 3), duration [s])``, checked for ``n`` members."""
+        out = [(float(t0), np.asarray(tq, dtype=float), float(d)) for t0, tq, d in self.impulses]
+        for t0, tq, _ in out:
+            if tq.shape not in ((3,), (n, 3)):
+                raise ValueError(f"Disturbances.impulses: torque of shape {tq.shape} at t = {t0} s must be (3,) or "
+                                 f"({n}, 3) N m")
+        return out
+
+    def sample(self, k0: int, n_sub: int, n: int, dt: float, rng, pulses) -> tuple:
+        """Torques in B [N m] and forces in E [N], each (n_sub, n, 3) or None, for plant steps ``k0 .. k0 + n_sub - 1``.
+
+        Parameters
+        ----------
+        k0, n_sub : int
+            First plant step and number of steps.
+        n : int
+            Members.
+        dt : float
+            Plant step [s].
+        rng : numpy.random.Generator or BlockRNG
+            Draws (uniform torques, Gaussian torques, Gaussian forces, in this order).
+        pulses : list
+            :meth:`pulses` of this model.
+
+        Returns
+        -------
+        (tau, force) : ndarray (n_sub, n, 3) or None each
+            ``(None, None)`` when no disturbance is on; ``force`` is None without ``force_sigma``.
+        """
+        if not self.active:
+            return None, None
+        tau = np.zeros((n_sub, n, 3))
+        if self.torque_max > 0:
+            tau += rng.uniform(-self.torque_max, self.torque_max, (n_sub, n, 3))
+        if self.torque_sigma > 0:
+            tau += self.torque_sigma * rng.standard_normal((n_sub, n, 3))
+        if pulses:
+            tt = (k0 + np.arange(n_sub)) * dt
+            for t0, tq, d in pulses:
+                on = (tt >= t0 - 1e-12) & (tt < t0 + d - 1e-12)
+                tau[on] += tq
+        force = self.force_sigma * rng.standard_normal((n_sub, n, 3)) if self.force_sigma > 0 else None
+        return tau, force
+
+
+class BlockRNG:
+    """Independent random streams for contiguous blocks of batch members.
+
+    ``BlockRNG(generators, n)``: member block ``b`` (``n / len(generators)`` members) draws
+    from ``generators[b]`` only, so a block's trajectories do not depend on which other
+    blocks share the batch (design sweeps group several points in one simulation while
+    every point keeps its own seed).  Draws have the member axis first (``(n, ...)``) or
+    second (``(steps, n, ...)``).
+    """
+
+    def __init__(self, generators, n: int):
+        self.gens = list(generators)
+        if not self.gens or n % len(self.gens):
+            raise ValueError(f"BlockRNG: {n} members cannot be split into {len(self.gens)} equal blocks")
+        self.n = n
+        self.per = n // len(self.gens)
+
+    def _draw(self, method, shape, *args):
+        axis = 0 if shape[0] == self.n else 1
+        if shape[axis] != self.n:
+            raise ValueError(f"BlockRNG: shape {shape} has no member axis of length {self.n}")
+        sub = list(shape)
+        sub[axis] = self.per
+        return np.concatenate([getattr(g, method)(*args, size=tuple(sub)) for g in self.gens], axis=axis)
+
+    def standard_normal(self, shape):
+        """Standard normal draws of ``shape`` (member axis first or second)."""
+        shape = (shape,) if np.isscalar(shape) else tuple(shape)
+        return self._draw("standard_normal", shape)
+
+    def uniform(self, low, high, shape):
+        """Uniform draws in ``[low, high)`` of ``shape`` (member axis first or second)."""
+        return self._draw("uniform", tuple(shape), low, high)
