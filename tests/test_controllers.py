@@ -432,8 +432,9 @@ def test_zyz_precession_is_inclination_azimuth(rng):
 
 def test_controller_protocol_saturation_flags(mono, mono_hover, bern, bern_hover):
     """Every controller derives from Controller and declares saturation_flags: None (no own clamps) by
-    default, the clamp flags for the MNV laws, forwarded by the wrappers; a structural controller without
-    the method reports no flags, one with it is counted by simulate like the actuator limits."""
+    default, the clamp flags for the MNV laws, forwarded by the wrappers (a stack fills parts without
+    flags with False); a structural controller without the method reports none, one with it is counted
+    by simulate like the actuator limits."""
     from spinlin.sim.controllers import Controller, GroupedMNV, clamp_flags
     from spinlin.sim.controllers.wrappers import GoalFrameController, SpinErrorController, StackedController
 
@@ -446,7 +447,7 @@ def test_controller_protocol_saturation_flags(mono, mono_hover, bern, bern_hover
         assert Controller in cls.__mro__, cls
     lqr = LQRController(lqr_for_vehicle(mono, hover=mono_hover))
     assert isinstance(lqr, Controller) and lqr.saturation_flags(None) is None
-    np.testing.assert_array_equal(clamp_flags(lqr, None, 3), np.zeros(3, dtype=bool))
+    assert clamp_flags(lqr, None) is None
     mnv = MNVController(bern)
     y = np.tile(hover_state(bern_hover, 0.0), (2, 1))
     y[1, RATES] += [30.0, 0.0, 0.0]  # a large rate error: alpha clamps at alpha_max
@@ -479,5 +480,8 @@ def test_controller_protocol_saturation_flags(mono, mono_hover, bern, bern_hover
 
     r = simulate(bern, Clamping(), hover_state(bern_hover, 0.0), 0.01)
     assert r.saturation_count.tolist() == [10]
-    assert clamp_flags(Silent(), None, 2).tolist() == [False, False]
+    assert clamp_flags(Silent(), None) is None
+    assert StackedController([(Silent(), 1), (Clamping(), 1)]).saturation_flags([None, None]).tolist() == [
+        False, True]
+    assert SpinErrorController(Silent(), [0.0]).saturation_flags(None) is None
     assert simulate(bern, Silent(), hover_state(bern_hover, 0.0), 0.01).saturation_count.tolist() == [0]

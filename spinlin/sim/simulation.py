@@ -442,7 +442,9 @@ def _closed_loop(run: _Run, controller, sensor: SensorModel, actuator: ActuatorM
                 cmd, cstate = controller.command(t, y, cstate)
                 cmd = np.asarray(cmd, dtype=float).reshape(N, run.nc)
                 u, applied, sat, prev_dir = actuator.apply(cmd, run.limits, prev_dir, run.rng)
-                sat = sat | clamp_flags(controller, cstate, N)
+                own = clamp_flags(controller, cstate)
+                if own is not None:
+                    sat = sat | own
                 if k < n_steps:
                     sat_count += sat & active
                     n_ctrl += 1

@@ -55,23 +55,21 @@ class Controller(Protocol):
         return None
 
 
-def clamp_flags(controller, state: Any, n: int) -> np.ndarray:
-    """The controller's own clamp flags as an (n,) bool array (all False when it reports none).
+def clamp_flags(controller, state: Any) -> np.ndarray | None:
+    """The controller's own clamp flags as an (n,) bool array, or None when it reports none.
 
     Parameters
     ----------
     controller : Controller
         A :class:`Controller` subclass, or any object with its members (one without a
-        ``saturation_flags`` method reports no flags).
+        ``saturation_flags`` method reports none).
     state : Any
         Its state after the last command.
-    n : int
-        Number of members.
 
     Returns
     -------
-    ndarray (n,) of bool
+    ndarray (n,) of bool, or None
     """
     method = getattr(controller, "saturation_flags", None)  # structural controllers may omit it
     flags = None if method is None else method(state)
-    return np.zeros(n, dtype=bool) if flags is None else np.asarray(flags, dtype=bool)
+    return None if flags is None else np.asarray(flags, dtype=bool)

@@ -61,9 +61,13 @@ class StackedController(Controller):
             i += k
         return np.concatenate(out, axis=0), new
 
-    def saturation_flags(self, state) -> np.ndarray:
-        """The parts' own clamp flags (see :class:`spinlin.sim.controllers.base.Controller`), stacked."""
-        return np.concatenate([clamp_flags(c, s, k) for (c, k), s in zip(self.parts, state)])
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The parts' own clamp flags (see :class:`spinlin.sim.controllers.base.Controller`), stacked
+        (parts without flags count as not clamped; None when no part reports any)."""
+        flags = [clamp_flags(c, s) for (c, _), s in zip(self.parts, state)]
+        if all(f is None for f in flags):
+            return None
+        return np.concatenate([np.zeros(k, dtype=bool) if f is None else f for (_, k), f in zip(self.parts, flags)])
 
 
 class SpinErrorController(Controller):
@@ -91,7 +95,6 @@ class SpinErrorController(Controller):
     def initial_state(self, n):
         if self.psi.size not in (1, n):
             raise ValueError(f"SpinErrorController: {self.psi.size} spin errors for {n} members")
-        self._n = n
         return self.inner.initial_state(n)
 
     def command(self, t, y, state):
@@ -99,9 +102,9 @@ class SpinErrorController(Controller):
         y[:, QUATERNION] = apply_spin_error(y[:, QUATERNION], np.broadcast_to(self.psi + self.drift * t, (y.shape[0],)))
         return self.inner.command(t, y, state)
 
-    def saturation_flags(self, state) -> np.ndarray:
-        """The inner controller's own clamp flags (n,) (none: all False)."""
-        return clamp_flags(self.inner, state, self._n)
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state)
 
 
 def goal_frame_quaternion(goal_E: np.ndarray) -> np.ndarray:
@@ -153,7 +156,6 @@ class GoalFrameController(Controller):
         self.kind = inner.kind
 
     def initial_state(self, n):
-        self._n = n
         return self.inner.initial_state(n)
 
     def command(self, t, y, state):
@@ -166,9 +168,9 @@ class GoalFrameController(Controller):
         y[:, QUATERNION] = quat_mul(np.broadcast_to(qg, y[:, QUATERNION].shape), y[:, QUATERNION])
         return self.inner.command(t, y, state)
 
-    def saturation_flags(self, state) -> np.ndarray:
-        """The inner controller's own clamp flags (n,) (none: all False)."""
-        return clamp_flags(self.inner, state, self._n)
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state)
 
 
 class EffortMeter(Controller):
@@ -213,7 +215,6 @@ class EffortMeter(Controller):
             self._band = np.asarray(vehicle.rotor_speed_band, dtype=float) * vehicle.hover_rotor_speed
 
     def initial_state(self, n):
-        self._n = n
         self.effort, self.t_limit = np.zeros(n), np.zeros(n)
         return {"inner": self.inner.initial_state(n), "effort": self.effort, "t_limit": self.t_limit}
 
@@ -236,6 +237,6 @@ class EffortMeter(Controller):
         self.effort, self.t_limit = effort, t_lim  # the simulator does not return controller states
         return cmd, {"inner": inner, "effort": effort, "t_limit": t_lim}
 
-    def saturation_flags(self, state) -> np.ndarray:
-        """The inner controller's own clamp flags (n,) (none: all False)."""
-        return clamp_flags(self.inner, state["inner"], self._n)
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state["inner"])
