@@ -14,16 +14,13 @@ import numpy as np
 
 from ...model.attitude import apply_spin_error
 from ...model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
+from ...model.state import POSITION, QUATERNION, VELOCITY
+from .base import Controller, clamp_flags
 
 __all__ = ["StackedController", "SpinErrorController", "GoalFrameController", "goal_frame_quaternion", "EffortMeter"]
 
 
-def _flags(controller, state, n: int) -> np.ndarray:
-    f = getattr(controller, "saturation_flags", None)
-    return np.asarray(f(state), dtype=bool) if f is not None else np.zeros(n, dtype=bool)
-
-
-class StackedController:
+class StackedController(Controller):
     """Several controllers for consecutive blocks of one simulated batch (same period and kind).
 
     Parameters
@@ -64,12 +61,16 @@ class StackedController:
             i += k
         return np.concatenate(out, axis=0), new
 
-    def saturation_flags(self, state) -> np.ndarray:
-        """The parts' own clamp flags (see :class:`spinlin.sim.controllers.base.Controller`), stacked."""
-        return np.concatenate([_flags(c, s, k) for (c, k), s in zip(self.parts, state)])
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The parts' own clamp flags (see :class:`spinlin.sim.controllers.base.Controller`), stacked
+        (parts without flags count as not clamped; None when no part reports any)."""
+        flags = [clamp_flags(c, s) for (c, _), s in zip(self.parts, state)]
+        if all(f is None for f in flags):
+            return None
+        return np.concatenate([np.zeros(k, dtype=bool) if f is None else f for (_, k), f in zip(self.parts, flags)])
 
 
-class SpinErrorController:
+class SpinErrorController(Controller):
     """Per-member spin-angle error ``psi_i + drift t`` on the measured attitude (BernardesThesis (9.21)).
 
     For one member this is exactly ``SensorModel(spin_error=psi, spin_drift=drift)``; the wrapper
@@ -98,11 +99,12 @@ class SpinErrorController:
 
     def command(self, t, y, state):
         y = y.copy()
-        y[:, 6:10] = apply_spin_error(y[:, 6:10], np.broadcast_to(self.psi + self.drift * t, (y.shape[0],)))
+        y[:, QUATERNION] = apply_spin_error(y[:, QUATERNION], np.broadcast_to(self.psi + self.drift * t, (y.shape[0],)))
         return self.inner.command(t, y, state)
 
-    def saturation_flags(self, state) -> np.ndarray:
-        return _flags(self.inner, state, self.psi.size)
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state)
 
 
 def goal_frame_quaternion(goal_E: np.ndarray) -> np.ndarray:
@@ -129,7 +131,7 @@ def goal_frame_quaternion(goal_E: np.ndarray) -> np.ndarray:
     return quat_from_axis_angle(axis / s, angle)
 
 
-class GoalFrameController:
+class GoalFrameController(Controller):
     """Make a hover regulator track a goal body axis by measuring in a rotated world frame.
 
     The measured state is expressed in the frame ``E'`` obtained by the smallest rotation that takes
@@ -154,7 +156,6 @@ class GoalFrameController:
         self.kind = inner.kind
 
     def initial_state(self, n):
-        self._n = n
         return self.inner.initial_state(n)
 
     def command(self, t, y, state):
@@ -162,16 +163,17 @@ class GoalFrameController:
         qg = goal_frame_quaternion(g)
         Rg = quat_to_rotmat(qg)
         y = y.copy()
-        y[:, 0:3] = y[:, 0:3] @ Rg.T
-        y[:, 3:6] = y[:, 3:6] @ Rg.T
-        y[:, 6:10] = quat_mul(np.broadcast_to(qg, y[:, 6:10].shape), y[:, 6:10])
+        y[:, POSITION] = y[:, POSITION] @ Rg.T
+        y[:, VELOCITY] = y[:, VELOCITY] @ Rg.T
+        y[:, QUATERNION] = quat_mul(np.broadcast_to(qg, y[:, QUATERNION].shape), y[:, QUATERNION])
         return self.inner.command(t, y, state)
 
-    def saturation_flags(self, state) -> np.ndarray:
-        return _flags(self.inner, state, self._n)
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state)
 
 
-class EffortMeter:
+class EffortMeter(Controller):
     """Accumulate the control effort of a swashplateless controller at every control period.
 
     From the command limited as the actuator limits it (``alpha <= alpha_max``, rotor speed in the
@@ -213,7 +215,6 @@ class EffortMeter:
             self._band = np.asarray(vehicle.rotor_speed_band, dtype=float) * vehicle.hover_rotor_speed
 
     def initial_state(self, n):
-        self._n = n
         self.effort, self.t_limit = np.zeros(n), np.zeros(n)
         return {"inner": self.inner.initial_state(n), "effort": self.effort, "t_limit": self.t_limit}
 
@@ -236,5 +237,6 @@ class EffortMeter:
         self.effort, self.t_limit = effort, t_lim  # the simulator does not return controller states
         return cmd, {"inner": inner, "effort": effort, "t_limit": t_lim}
 
-    def saturation_flags(self, state) -> np.ndarray:
-        return _flags(self.inner, state["inner"], self._n)
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state["inner"])
