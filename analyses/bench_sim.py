@@ -20,7 +20,6 @@ from spinlin.sim.controllers.factory import make_controller
 from spinlin.analysis.frames import hover_state
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.saturation import NoiseModel
-from spinlin.sim.noise import actuator_model, sensor_model
 from spinlin.sim.simulation import SimOptions, simulate
 
 NOISE = NoiseModel()  # SPEC §5 defaults
@@ -45,7 +44,7 @@ def _setup(seed: int, n: int):
     rng = np.random.default_rng(seed)
     x0 = np.tile(hover_state(h, 0.0), (n, 1))
     x0[:, RATES] *= 1 + 0.05 * rng.standard_normal((n, 1))
-    return v, ctrl, x0, sensor_model(NOISE)
+    return v, ctrl, x0, NOISE.sensor()
 
 
 def main(argv=None) -> int:
@@ -59,7 +58,7 @@ def main(argv=None) -> int:
         for n in args.batches:
             v, ctrl, x0, sensor = _setup(args.seed, n)
             opts = SimOptions(record_every=100, record_measured=False)
-            kw = dict(sensor=sensor, actuator=actuator_model(NOISE)) if noise == "on" else {}
+            kw = dict(sensor=sensor, actuator=NOISE.actuator()) if noise == "on" else {}
             t0 = time.perf_counter()
             r = simulate(v, ctrl, x0, args.duration, rng=args.seed, options=opts, **kw)
             dt = time.perf_counter() - t0
@@ -69,7 +68,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for i in range(args.loop_vehicles):
         simulate(v, ctrl, x0[i], args.loop_duration, rng=args.seed + i, sensor=sensor,
-                 actuator=actuator_model(NOISE), options=SimOptions(record_every=100, record_measured=False),
+                 actuator=NOISE.actuator(), options=SimOptions(record_every=100, record_measured=False),
                  backend="numpy")
     loop_rate = args.loop_vehicles * int(round(args.loop_duration / 1e-3)) / (time.perf_counter() - t0)
     print(f"simulation throughput (monospinner LQR, RK4 1 ms, 1 kHz control, {args.duration:g} s)")

@@ -34,10 +34,10 @@ _EXPORTS = {
     "pbh": "analysis.controllability", "analyze": "analysis.controllability",
     "reduced_tests": "analysis.controllability",
     "design_lqr": "analysis.lqr", "lqr_for_vehicle": "analysis.lqr", "LQRDesign": "analysis.lqr",
-    "NoiseModel": "analysis.saturation", "saturation_analysis": "analysis.saturation",
+    "NoiseModel": "model.noise", "saturation_analysis": "analysis.saturation",
     # simulation
     "simulate": "sim.simulation", "SimOptions": "sim.simulation", "SimResult": "sim.simulation",
-    "SensorModel": "sim.simulation", "ActuatorModel": "sim.simulation", "ExitStatus": "sim.simulation",
+    "SensorModel": "model.noise", "ActuatorModel": "model.noise", "ExitStatus": "sim.simulation",
     "LQRController": "sim.controllers", "DiscreteLQRKalman": "sim.controllers", "MNVController": "sim.controllers",
     # errors
     "SpinlinError": "errors", "VehicleValidationError": "errors", "UnknownVehicleError": "errors",

@@ -2,7 +2,7 @@
 
 The CLI (``spinlin simulate``), the benchmark and the design maps must fly the same controllers
 (:mod:`spinlin.sim.controllers.factory`), draw the same SPEC §5 noise (:class:`NoiseModel`,
-:mod:`spinlin.sim.noise`) and build tilted initial states the same way
+:meth:`NoiseModel.sensor` / :meth:`NoiseModel.actuator`) and build tilted initial states the same way
 (:mod:`spinlin.analysis.frames`).
 """
 
@@ -25,7 +25,6 @@ from spinlin.model.state import QUATERNION, RATES
 from spinlin.sim.controllers import DiscreteLQRKalman, LQRController, MNVController
 from spinlin.sim.controllers import factory as F
 from spinlin.sim.metrics import at_limit_fraction
-from spinlin.sim.noise import actuator_model, sensor_model
 from spinlin.sim.simulation import simulate
 from spinlin.studies import benchmark as B
 from spinlin.studies.roa import ROAInputError
@@ -83,10 +82,10 @@ def test_noise_model_is_the_one_source():
     assert ms["s_y"] == 1e-3 and ms["theta"] == n.sigma_attitude and ms["r"] == 0.02 and ms["f_P"] == 0.01
     assert n.meas_sigma(("phi", "q")) == {"phi": n.sigma_attitude, "q": 0.02}
     assert n.scaled(3.0).as_dict() == {k: 3.0 * v for k, v in n.as_dict().items()}
-    s = sensor_model(n, spin_error=0.1)
+    s = n.sensor(spin_error=0.1)
     assert (s.sigma_position, s.sigma_velocity, s.sigma_attitude, s.sigma_rates, s.sigma_motor, s.spin_error) == \
         (1e-3, 0.0, n.sigma_attitude, 0.02, 0.01, 0.1)
-    a = actuator_model(n, direction_delay=1)
+    a = n.actuator(direction_delay=1)
     assert (a.sigma, a.direction_delay, a.saturate) == (0.1, 1, True)
     with pytest.raises(ValueError, match="no measurement noise"):
         n.meas_sigma(("v_x",))

@@ -578,9 +578,10 @@ def test_result_labels(mono, mono_hover, mono_lqr):
 
 
 def test_models_reexported_and_backend_checked(mono, mono_hover, mono_lqr):
-    """The sensor/actuator/disturbance models live in spinlin.sim.models and stay importable from
+    """The sensor/actuator/disturbance models live in spinlin.model.noise and stay importable from
     spinlin.sim.simulation; an unknown backend is a ValueError."""
-    from spinlin.sim import models, simulation
+    from spinlin.model import noise as models
+    from spinlin.sim import simulation
 
     for name in ("SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances", "BlockRNG"):
         assert getattr(simulation, name) is getattr(models, name)

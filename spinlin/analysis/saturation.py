@@ -37,7 +37,6 @@ The 2-D tail of ``u_perp`` (a generalised chi-square) is integrated exactly in o
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import scipy.integrate
@@ -47,90 +46,13 @@ from .estimation import kalman_gain, measured_states
 from .hover import HoverSolution, solve_hover
 from .linearize import discretize
 from .lqr import design_lqr, design_model
+from ..model.noise import MEASURED_STATES, NoiseModel, _SIGMA_FIELDS  # noqa: F401 (re-exported)
 from ..model.vehicle import Vehicle
 
 __all__ = ["NoiseModel", "MEASURED_STATES", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",
            "log_quadform_tail_2d", "swashplate_corrections"]
 
 LOG10E = np.log10(np.e)
-
-
-#: Names of the measured states of Zhang2019 (48) (every state of the largest design model but the
-#: velocities); :meth:`NoiseModel.meas_sigma` keys its dictionary by them.
-MEASURED_STATES = ("s_x", "s_y", "s_z", "phi", "theta", "p", "q", "r", "f_P")
-_SIGMA_FIELDS = ("sigma_position", "sigma_attitude", "sigma_rates", "sigma_motor", "sigma_actuator")
-
-
-@dataclass(frozen=True)
-class NoiseModel:
-    """Noise standard deviations of SPEC §5 (the paper's measured values are unpublished).
-
-    The one place where the SPEC §5 defaults are typed.  The simulation's sensor and actuator
-    models of these sigmas are :func:`spinlin.sim.noise.sensor_model` and
-    :func:`spinlin.sim.noise.actuator_model` (the sim layer sits above this one), the Kalman
-    filter's measurement sigmas :meth:`meas_sigma`.
-
-    Parameters
-    ----------
-    sigma_position : float
-        [m] (default 1 mm).
-    sigma_attitude : float
-        Roll/pitch [rad] (default 0.5 deg).
-    sigma_rates : float
-        Body rates [rad/s] (default 0.02).
-    sigma_motor : float
-        Motor force [N] (default 0.01).
-    sigma_actuator : float
-        Actuator noise [N] (default 0.1), Zhang2019 (50).
-    """
-
-    sigma_position: float = 1e-3
-    sigma_attitude: float = float(np.radians(0.5))
-    sigma_rates: float = 0.02
-    sigma_motor: float = 0.01
-    sigma_actuator: float = 0.1
-
-    def __post_init__(self):
-        for k in _SIGMA_FIELDS:
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise ValueError(f"NoiseModel.{k} = {v!r} must be a finite number > 0")
-
-    def sigma_of(self, state: str) -> float:
-        """Measurement sigma of a state name (units of the state)."""
-        if state.startswith("s_"):
-            return self.sigma_position
-        if state in ("phi", "theta", "psi"):
-            return self.sigma_attitude
-        if state in ("p", "q", "r"):
-            return self.sigma_rates
-        if state == "f_P":
-            return self.sigma_motor
-        raise ValueError(f"NoiseModel: no measurement noise for state {state!r}")
-
-    def meas_sigma(self, states: Sequence[str] = MEASURED_STATES) -> dict[str, float]:
-        """Measurement sigmas by state name, Zhang2019 (47)-(48).
-
-        Parameters
-        ----------
-        states : sequence of str
-            Linear-model state names (default :data:`MEASURED_STATES`); e.g.
-            ``spinlin.analysis.estimation.measured_states(model)``.
-
-        Returns
-        -------
-        dict
-            ``{name: sigma}`` in the units of each state ([m], [rad], [rad/s], [N]), the form
-            :class:`spinlin.sim.controllers.DiscreteLQRKalman` takes.
-        """
-        return {s: self.sigma_of(s) for s in states}
-
-    def scaled(self, factor: float) -> "NoiseModel":
-        """Every sigma multiplied by ``factor`` [-] (> 0)."""
-        return NoiseModel(**{k: getattr(self, k) * factor for k in _SIGMA_FIELDS})
-
-    def as_dict(self) -> dict:
-        return {k: getattr(self, k) for k in _SIGMA_FIELDS}
 
 
 def extended_system(A: np.ndarray, B: np.ndarray, K: np.ndarray, K_f: np.ndarray, C: np.ndarray):

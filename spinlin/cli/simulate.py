@@ -1,7 +1,7 @@
 """``spinlin simulate``: one closed-loop run from (a perturbation of) the relaxed hover.
 
 The controllers come from :mod:`spinlin.sim.controllers.factory`, the initial state from
-:func:`spinlin.analysis.frames.initial_state`, the noise from :mod:`spinlin.sim.noise`, the
+:func:`spinlin.analysis.frames.initial_state`, the noise from :class:`spinlin.model.noise.NoiseModel`, the
 figure from :func:`spinlin.report.plotting.plot_simulation`; this module parses, checks and prints.
 """
 
@@ -70,7 +70,6 @@ def _check_options(args: argparse.Namespace) -> None:
 def build_simulation(args: argparse.Namespace, v: Vehicle, hover: HoverSolution):
     """Controller, sensor, actuator and options of ``spinlin simulate`` (``ValueError`` on bad combinations)."""
     from ..sim.controllers.factory import CONTROL_PERIOD, make_controller
-    from ..sim.noise import actuator_model, sensor_model
     from ..sim.simulation import ActuatorModel, SensorModel, SimOptions
 
     _check_options(args)
@@ -81,7 +80,7 @@ def build_simulation(args: argparse.Namespace, v: Vehicle, hover: HoverSolution)
     noise = NoiseModel()  # SPEC §5 defaults: the filter of lqr-discrete, and the sensor / actuator with --noise
     delay = {"direction_delay": 1} if ref else {}  # SPEC §7: the swashplate direction one command late
     if args.noise:
-        sensor, actuator = sensor_model(noise), actuator_model(noise, **delay)
+        sensor, actuator = noise.sensor(), noise.actuator(**delay)
     else:
         sensor, actuator = SensorModel(), ActuatorModel(**delay)
     options = SimOptions(dt=dt)

@@ -5,7 +5,7 @@ reference-code cross-validation), controller sampled at its own period with
 zero-order hold, sensor model (white Gaussian noise per channel, spin-angle error
 BernardesThesis (9.21)), actuator model (motor lag in the plant, thrust limits or
 swashplate limits, actuator noise Zhang2019 (50)) and disturbances
-(:mod:`spinlin.sim.models`).  ``N`` vehicles (possibly with different parameters)
+(:mod:`spinlin.model.noise`).  ``N`` vehicles (possibly with different parameters)
 advance in one vectorised loop; each member ends with an :class:`ExitStatus`, never
 an exception.
 
@@ -33,7 +33,7 @@ from ..model.state import MOTOR, N_STATES, POSITION, QUATERNION, RATES, VELOCITY
 from ..model.vehicle import Vehicle
 from .controllers.base import clamp_flags
 from .kernels import HAVE_NUMBA, KernelParams, advance
-from .models import ActuatorLimits, ActuatorModel, BlockRNG, Disturbances, SensorModel
+from ..model.noise import ActuatorLimits, ActuatorModel, BlockRNG, Disturbances, SensorModel
 
 __all__ = ["ExitStatus", "SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances", "SimOptions", "SimResult",
            "BlockRNG", "simulate"]

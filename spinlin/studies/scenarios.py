@@ -24,7 +24,6 @@ from ..sim.controllers.factory import discrete_lqr_kalman, position_lqr_design
 from .perturb import PARAMETER_GROUPS, perturb_parameters
 from ..data.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from ..analysis.saturation import NoiseModel, saturation_analysis
-from ..sim.noise import actuator_model, sensor_model
 from ..sim.simulation import Disturbances
 
 __all__ = ["SIZES", "SCENARIOS", "run_scenarios", "recovery_metrics", "pareto_front", "scenario_recovery",
@@ -370,7 +369,7 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
 
             rng = _child(seed, f"noise-x{sc:g}", plant.key)
             x0 = tilted_states(h, np.zeros(n), np.zeros(n), np.ones(n), rng.uniform(0, 2 * math.pi, n))
-            run = run_batch(plant, ss, x0, T, sensor=sensor_model(nm), actuator=actuator_model(nm),
+            run = run_batch(plant, ss, x0, T, sensor=nm.sensor(), actuator=nm.actuator(),
                             rng=rng, controllers={s.key: kalman for s in ss if s.family == "lqr_pos"})
             err = np.degrees(run.attitude_error())
             sel_t = run.res.t >= t_skip

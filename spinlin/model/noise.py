@@ -1,5 +1,9 @@
-"""Sensor, actuator and disturbance models of the simulator (SPEC §5-§7).
+"""Noise, sensor, actuator and disturbance models (SPEC §5-§7).
 
+:class:`NoiseModel` is the one place where the SPEC §5 noise sigmas are typed: the covariance
+analysis of Zhang2019 (47)-(54) (:mod:`spinlin.analysis.saturation`) reads them, and
+:meth:`NoiseModel.sensor` / :meth:`NoiseModel.actuator` give the simulator's models of the same
+noise.
 :class:`SensorModel` turns true states into measurements (white Gaussian noise per
 channel, spin-angle error BernardesThesis (9.21)); :class:`ActuatorModel` turns
 controller commands into the plant input (actuator noise Zhang2019 (50), thrust or
@@ -7,6 +11,7 @@ swashplate limits, the reference code's one-command direction delay) using the b
 :class:`ActuatorLimits`; :class:`Disturbances` draws torques and forces per plant step;
 :class:`BlockRNG` gives blocks of batch members independent random streams.  All are used
 by :func:`spinlin.sim.simulation.simulate` (and importable from :mod:`spinlin.sim.simulation`).
+They are pure data plus the per-step maps, so they sit in the model layer beside the vehicle.
 """
 
 from __future__ import annotations
@@ -16,15 +21,126 @@ from typing import Sequence
 
 import numpy as np
 
-from ..model.actuation import thrust_vector_to_actuator
-from ..model.attitude import apply_spin_error
-from ..model.rotations import quat_mul
-from ..model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
-from ..model.vehicle import GRAVITY, Vehicle
+from .actuation import thrust_vector_to_actuator
+from .attitude import apply_spin_error
+from .rotations import quat_mul
+from .state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
+from .vehicle import GRAVITY, Vehicle
 
-__all__ = ["SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances", "BlockRNG"]
+__all__ = ["NoiseModel", "MEASURED_STATES", "SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances",
+           "BlockRNG"]
 
 _SIGMAS = ("sigma_position", "sigma_velocity", "sigma_attitude", "sigma_rates", "sigma_motor")
+
+
+#: Names of the measured states of Zhang2019 (48) (every state of the largest design model but the
+#: velocities); :meth:`NoiseModel.meas_sigma` keys its dictionary by them.
+MEASURED_STATES = ("s_x", "s_y", "s_z", "phi", "theta", "p", "q", "r", "f_P")
+_SIGMA_FIELDS = ("sigma_position", "sigma_attitude", "sigma_rates", "sigma_motor", "sigma_actuator")
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Noise standard deviations of SPEC §5 (the paper's measured values are unpublished).
+
+    The one place where the SPEC §5 defaults are typed.  The simulation's sensor and actuator
+    models of these sigmas are :meth:`sensor` and :meth:`actuator`, the Kalman filter's
+    measurement sigmas :meth:`meas_sigma`.
+
+    Parameters
+    ----------
+    sigma_position : float
+        [m] (default 1 mm).
+    sigma_attitude : float
+        Roll/pitch [rad] (default 0.5 deg).
+    sigma_rates : float
+        Body rates [rad/s] (default 0.02).
+    sigma_motor : float
+        Motor force [N] (default 0.01).
+    sigma_actuator : float
+        Actuator noise [N] (default 0.1), Zhang2019 (50).
+    """
+
+    sigma_position: float = 1e-3
+    sigma_attitude: float = float(np.radians(0.5))
+    sigma_rates: float = 0.02
+    sigma_motor: float = 0.01
+    sigma_actuator: float = 0.1
+
+    def __post_init__(self):
+        for k in _SIGMA_FIELDS:
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"NoiseModel.{k} = {v!r} must be a finite number > 0")
+
+    def sigma_of(self, state: str) -> float:
+        """Measurement sigma of a state name (units of the state)."""
+        if state.startswith("s_"):
+            return self.sigma_position
+        if state in ("phi", "theta", "psi"):
+            return self.sigma_attitude
+        if state in ("p", "q", "r"):
+            return self.sigma_rates
+        if state == "f_P":
+            return self.sigma_motor
+        raise ValueError(f"NoiseModel: no measurement noise for state {state!r}")
+
+    def meas_sigma(self, states: Sequence[str] = MEASURED_STATES) -> dict[str, float]:
+        """Measurement sigmas by state name, Zhang2019 (47)-(48).
+
+        Parameters
+        ----------
+        states : sequence of str
+            Linear-model state names (default :data:`MEASURED_STATES`); e.g.
+            ``spinlin.analysis.estimation.measured_states(model)``.
+
+        Returns
+        -------
+        dict
+            ``{name: sigma}`` in the units of each state ([m], [rad], [rad/s], [N]), the form
+            :class:`spinlin.sim.controllers.DiscreteLQRKalman` takes.
+        """
+        return {s: self.sigma_of(s) for s in states}
+
+    def scaled(self, factor: float) -> "NoiseModel":
+        """Every sigma multiplied by ``factor`` [-] (> 0)."""
+        return NoiseModel(**{k: getattr(self, k) * factor for k in _SIGMA_FIELDS})
+
+    def as_dict(self) -> dict:
+        """The five sigmas by field name (SI units)."""
+        return {k: getattr(self, k) for k in _SIGMA_FIELDS}
+
+    def sensor(self, **changes) -> "SensorModel":
+        """The measurement noise as a :class:`SensorModel` for the simulator.
+
+        Parameters
+        ----------
+        **changes
+            Further :class:`SensorModel` fields, e.g. ``spin_error`` [rad], ``spin_drift`` [rad/s].
+
+        Returns
+        -------
+        SensorModel
+            Position [m], roll/pitch attitude [rad], body-rate [rad/s] and motor-force [N] sigmas
+            of this model; the velocity is not measured (Zhang2019 (48)): ``sigma_velocity = 0``.
+        """
+        return SensorModel(sigma_position=self.sigma_position, sigma_attitude=self.sigma_attitude,
+                           sigma_rates=self.sigma_rates, sigma_motor=self.sigma_motor, **changes)
+
+    def actuator(self, **changes) -> "ActuatorModel":
+        """The actuator noise as an :class:`ActuatorModel` for the simulator.
+
+        Parameters
+        ----------
+        **changes
+            Further :class:`ActuatorModel` fields, e.g. ``direction_delay`` (SPEC §7 item 3).
+
+        Returns
+        -------
+        ActuatorModel
+            ``sigma = sigma_actuator`` [N], the additive thrust noise of Zhang2019 (50).
+        """
+        return ActuatorModel(sigma=self.sigma_actuator, **changes)
 
 
 @dataclass(frozen=True)
