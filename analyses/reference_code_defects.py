@@ -63,7 +63,7 @@ SPEC_TILT = {"t_below_2deg_full": 1.51, "tilt_6s_wrong_sign": 67.0}
 # --------------------------------------------------------------------------- configurations
 def reference_initial_state(v) -> np.ndarray:
     """SPEC §7 item 5: 45° about y, omega_0 = (0, 0, 0.3 0.02 Omega_h), at rest."""
-    omega_h = math.sqrt(v.mass * GRAVITY / v.k_f)
+    omega_h = v.hover_rotor_speed
     return np.concatenate([np.zeros(6), quat_from_axis_angle([0, 1, 0], math.radians(45.0)),
                            [0.0, 0.0, 0.3 * 0.02 * omega_h], [v.mass * GRAVITY]])
 
@@ -165,7 +165,7 @@ def part_gyro(sizes) -> dict:
                                 "status": ExitStatus(int(res.status[0])).name.lower()}
     v = bernardes2023()
     h = solve_hover(v)
-    omega_h = math.sqrt(v.mass * GRAVITY / v.k_f)
+    omega_h = v.hover_rotor_speed
     Iz = float((v.inertia + np.diag([v.I_Pd, v.I_Pd, v.I_Pz]))[2, 2])
     out["momentum"] = {"rotor_J_pz_Omega_h": v.I_Pz * omega_h, "reference_code_J_pz": v.I_Pz,
                        "body_Iz_omega_bar": Iz * h.omega_bar, "omega_bar": h.omega_bar, "Omega_h": omega_h}
@@ -204,7 +204,7 @@ def part_euler(sizes) -> dict:
     out = {"hover": {}, "torque_free": {}, "runtime": {}, "omega_bar": wbar}
     dur = sizes["euler_duration"]
     x0 = np.concatenate([[0, 0, 0, 1.0, 0, 0], [1.0, 0, 0, 0], [0, 0, wbar], [v.mass * GRAVITY]])  # 1 m/s along x
-    omega_h = math.sqrt(v.mass * GRAVITY / v.k_f)
+    omega_h = v.hover_rotor_speed
     cases = (("rk4 1 ms", "rk4", 1e-3), ("euler-body 0.1 ms", "euler-body", 1e-4),
              ("euler-body 1 ms", "euler-body", 1e-3), ("euler (E-frame v) 1 ms", "euler", 1e-3))
     for label, integ, dt in cases:

@@ -16,7 +16,7 @@ from .hover import HoverSolution
 from ..errors import InputError
 from ..model.rotations import (Rz, euler_xyz_passive, quat_from_axis_angle, quat_mul, quat_to_rotmat,
                                rotmat_from_euler_xyz_passive, rotmat_to_quat)
-from ..model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
+from ..model.state import CL, MOTOR, POSITION, QUATERNION, RATES, VELOCITY
 
 __all__ = ["hover_state", "to_cl", "from_cl", "wrap_angle", "tilt_attitude", "horizontal_axis", "tilted_states",
            "INITIAL_KEYS", "initial_state"]
@@ -74,14 +74,14 @@ def from_cl(hover: HoverSolution, x_cl: np.ndarray, t: float | np.ndarray = 0.0)
     """Inverse of :func:`to_cl`: E-frame 14-state from a C/L deviation (12 or 13 entries)."""
     x_cl = np.asarray(x_cl, dtype=float)
     t = np.broadcast_to(np.asarray(t, dtype=float), x_cl.shape[:-1])
-    R_CL = rotmat_from_euler_xyz_passive(x_cl[..., 6], x_cl[..., 7], x_cl[..., 8])
+    R_CL = rotmat_from_euler_xyz_passive(x_cl[..., CL.PHI], x_cl[..., CL.THETA], x_cl[..., CL.PSI])
     R_CE = R_CL @ Rz(hover.omega_bar * t)
     R_EC = np.swapaxes(R_CE, -1, -2)
     R_EB = R_EC @ hover.R_CB
-    s = np.einsum("...ij,...j->...i", R_EC, x_cl[..., 0:3] + hover.s_C)
-    v = np.einsum("...ij,...j->...i", R_EC, x_cl[..., 3:6] + hover.v_C)
-    w = np.einsum("ji,...j->...i", hover.R_CB, x_cl[..., 9:12] + np.array([0.0, 0.0, hover.omega_bar]))
-    df = x_cl[..., 12:13] if x_cl.shape[-1] > 12 else np.zeros(x_cl.shape[:-1] + (1,))
+    s = np.einsum("...ij,...j->...i", R_EC, x_cl[..., CL.POSITION] + hover.s_C)
+    v = np.einsum("...ij,...j->...i", R_EC, x_cl[..., CL.VELOCITY] + hover.v_C)
+    w = np.einsum("ji,...j->...i", hover.R_CB, x_cl[..., CL.RATES] + np.array([0.0, 0.0, hover.omega_bar]))
+    df = x_cl[..., CL.MOTOR:CL.MOTOR + 1] if x_cl.shape[-1] > CL.MOTOR else np.zeros(x_cl.shape[:-1] + (1,))
     return np.concatenate([s, v, rotmat_to_quat(R_EB), w, df + hover.thrust], axis=-1)
 
 

@@ -18,7 +18,7 @@ from ..analysis.frames import INITIAL_KEYS, initial_state
 from ..analysis.hover import HoverSolution, solve_hover
 from ..analysis.saturation import NoiseModel
 from ..model.attitude import spin_axis_tilt
-from ..model.state import QUATERNION
+from ..model.state import CL, QUATERNION
 from ..model.vehicle import Vehicle
 from ..report.text import text_table
 from .common import check_dt, load_vehicle, num
@@ -141,7 +141,7 @@ def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
                    actuator=actuator, options=options)
     x = res.x[0]
     ok = np.all(np.isfinite(x), axis=-1)
-    pos_err = np.linalg.norm(res.to_cl(hover)[0][ok, 0:3], axis=-1)  # |delta s^C| (C/L deviation, Zhang2019 (32))
+    pos_err = np.linalg.norm(res.to_cl(hover)[0][ok, CL.POSITION], axis=-1)  # |delta s^C| (C/L deviation, Zhang2019 (32))
     tilt = spin_axis_tilt(hover.n_a_B, x[ok, QUATERNION])
     status = ExitStatus(int(res.status[0]))
     mnv = args.controller == "mnv"

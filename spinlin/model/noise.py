@@ -25,7 +25,7 @@ from .actuation import thrust_vector_to_actuator
 from .attitude import apply_spin_error
 from .rotations import quat_mul
 from .state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
-from .vehicle import GRAVITY, Vehicle
+from .vehicle import Vehicle
 
 __all__ = ["NoiseModel", "MEASURED_STATES", "SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances",
            "BlockRNG"]
@@ -246,8 +246,7 @@ class ActuatorLimits:
         kind = vlist[0].kind
         if kind == "fixed-axis":
             return cls(kind, k_f, np.array([v.f_min for v in vlist]), np.array([v.f_max for v in vlist]))
-        mass = np.array([v.mass for v in vlist])
-        omega_h = np.sqrt(mass * GRAVITY / np.array([v.k_f for v in vlist]))
+        omega_h = np.array([v.hover_rotor_speed for v in vlist])
         band = np.array([v.rotor_speed_band for v in vlist])
         return cls(kind, k_f, band[:, 0] * omega_h, band[:, 1] * omega_h, np.array([v.alpha_max for v in vlist]))
 
