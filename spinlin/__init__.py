@@ -39,6 +39,7 @@ _EXPORTS = {
     "simulate": "sim.simulation", "SimOptions": "sim.simulation", "SimResult": "sim.simulation",
     "SensorModel": "model.noise", "ActuatorModel": "model.noise", "ExitStatus": "sim.simulation",
     "LQRController": "sim.controllers", "DiscreteLQRKalman": "sim.controllers", "MNVController": "sim.controllers",
+    "make_controller": "sim.controllers.factory",
     # errors
     "SpinlinError": "errors", "VehicleValidationError": "errors", "UnknownVehicleError": "errors",
     "NoHoverSolution": "errors", "NotStabilizableError": "errors",
