@@ -66,3 +66,31 @@ def test_analyze_of_a_discrete_model_uses_the_unit_disc(mono, mono_hover):
     rep = spinlin.analyze(still)
     assert rep.stabilizable and not rep.controllable
     assert not spinlin.pbh(still.A, still.B, discrete=False).stabilizable
+
+
+def test_readme_quick_start_prints_what_it_says(capsys):
+    # the README's first example and the output it shows (SPEC §2.1 hover, PBH margin, LQR gain)
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text[text.index("## Quick start"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    shown = re.search(r"```text\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == shown
+
+
+def test_readme_second_example_runs(capsys):
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text[text.index("Closed loop and saturation"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("[0] ")  # ExitStatus.COMPLETED
+    assert float(lines[0].split()[1]) < 0.01  # m: LQR holds the hover under SPEC §5 noise
+    assert lines[1] == "-3.67"  # Zhang2019 (54), SPEC §5: about -3.7 at 0.2 N
+    assert lines[2].startswith("[ True]")
