@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.spinlin-installed
 
-.PHONY: install report report-full test test-all bench clean
+.PHONY: install report report-full test test-all bench mutation clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -38,8 +38,18 @@ test: $(STAMP)
 test-all: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -q
 
+# Mutation testing (dev only, not in CI; hours on 2 cores): mutmut on the core modules of
+# [tool.mutmut] in pyproject.toml; resumable (re-run continues where it stopped). Writes
+# mutation-scores.txt (killed / total per module) and mutation-survivors.txt (one mutant a line;
+# `$(VENV)/bin/mutmut show NAME` prints its diff). MUTMUT_ARGS passes options, e.g. --max-children 2.
+MUTMUT_ARGS ?= --max-children 2
+mutation: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[mutation]'
+	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) || true
+	$(PY) tests/mutation_scores.py --mutmut $(VENV)/bin/mutmut --scores mutation-scores.txt --survivors mutation-survivors.txt
+
 bench: $(STAMP)
 	$(PY) analyses/bench_pipeline.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache mutants
