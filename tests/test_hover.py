@@ -298,3 +298,52 @@ def test_rotor_speed_relative_to_body_right_handed(mono):
     assert wa > 1.0  # the right-handed hover still spins with n_P . w > 0 (observed 13.8 rad/s)
     expected = abs(math.sqrt(h.thrust / v.k_f) - wa)
     assert abs(h.rotor_speed - expected) <= 1e-3 * expected
+
+
+# ------------------------------------------------------------------------------------- mirror symmetry
+MIRRORS = [np.diag([-1.0, 1.0, 1.0]), np.diag([1.0, -1.0, 1.0]), np.diag([1.0, 1.0, -1.0])]
+
+
+def _mirrored(v, M):
+    """The mirror image of ``v`` through a body plane: positions and axes (vectors) x M, inertia M I M,
+    propeller handedness swapped (a mirror turns a left-handed screw into a right-handed one)."""
+    other = {"left": "right", "right": "left"}[v.handedness]
+    return v.replace(r_P=M @ v.r_P, n_P=M @ v.n_P, inertia=M @ v.inertia @ M, handedness=other)
+
+
+@pytest.mark.parametrize("maker", [monospinner, bernardes2023])
+@pytest.mark.parametrize("k", range(3))
+def test_mirror_image_hovers_with_mirrored_rates(maker, k):
+    """Mirror symmetry of Zhang2019 (2)-(7) (a right-handed vehicle is the mirror image of a left-handed one):
+    angular velocity is a pseudovector, so the mirror vehicle's relative equilibrium is omega' = det(M) M omega
+    = -M omega at the same thrust f along M n_P; d omega/dt there is zero to rounding (1e-9 of the torque scale).
+    With the handedness NOT swapped (a reflected body keeping a left-handed propeller) it is not an equilibrium.
+    Seeded +-10 % perturbations of the principal moments make the vehicle generic (no accidental symmetry)."""
+    from spinlin.model.dynamics import ModelParams, body_angular_acceleration
+
+    rng = np.random.default_rng(100 + k)
+    v = maker()
+    lam, V = np.linalg.eigh(v.inertia)
+    lam = lam * (1 + 0.1 * rng.uniform(-1, 1, 3))
+    lam[2] = min(lam[2], 0.99 * (lam[0] + lam[1]))  # keep the triangle inequality of principal moments
+    v = v.replace(inertia=V @ np.diag(lam) @ V.T)
+    h = solve_hover(v)
+    scale = float(np.linalg.norm(v.inertia @ h.omega_B) * h.omega_bar)  # |I w| |w| [N m], torque scale
+    for M in MIRRORS:
+        w = _mirrored(v, M)
+        wm = -M @ h.omega_B
+        acc = body_angular_acceleration(ModelParams.from_vehicle(w), wm, np.asarray(h.thrust), M @ v.n_P)
+        assert np.linalg.norm(w.inertia @ acc) <= 1e-9 * scale, acc
+        same_hand = w.replace(handedness=v.handedness)
+        acc2 = body_angular_acceleration(ModelParams.from_vehicle(same_hand), wm, np.asarray(h.thrust), M @ v.n_P)
+        assert np.linalg.norm(same_hand.inertia @ acc2) >= 1e-3 * scale
+
+
+@pytest.mark.xfail(strict=True, reason="solver limitation: solve_hover searches only spins with n_P . omega > 0 "
+                   "(Zhang2019 (11) with n_a = omega/|omega| up); the mirror image of a left-handed vehicle hovers "
+                   "with omega pointing down (n_P . omega < 0) and is not found")
+def test_solver_finds_the_mirror_image_hover(mono):
+    h = solve_hover(mono)
+    M = MIRRORS[1]
+    sols = solve_hover(_mirrored(mono, M), all_solutions=True)
+    assert any(np.allclose(s.omega_B, -M @ h.omega_B, rtol=1e-6) for s in sols)
