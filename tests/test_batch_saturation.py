@@ -27,8 +27,9 @@ import pytest
 import scipy.linalg
 import scipy.special
 
+from spinlin.analysis.batch import discrete as bd
 from spinlin.analysis.batch import saturation as bs
-from spinlin.analysis.batch.pipeline import linearize_batch, solve_hover_batch
+from spinlin.analysis.batch.hover import linearize_batch, solve_hover_batch
 from spinlin.model.catalogue import bernardes2023, monospinner
 from spinlin.model.dynamics import ModelParams
 from spinlin.analysis.saturation import LOG10E, NoiseModel, extended_system, log_quadform_tail_2d, saturation_analysis
@@ -264,7 +265,7 @@ def test_solvers_flag_failures():
     # singular member in a batched inverse: NaN for it, exact for the others
     M = rng.standard_normal((3, 5, 5))
     M[1] = 0.0
-    for inv in (bs._inv, bs._inv_numpy):  # compiled kernel and the numpy fallback
+    for inv in (bd._inv, bd._inv_numpy):  # compiled kernel and the numpy fallback
         Mi = inv(M)
         assert np.isnan(Mi[1]).all()
         for i in (0, 2):

@@ -108,7 +108,7 @@ def test_continuation_grid_no_isolated_failures_and_no_zeros(band_grid):
 def test_continuation_repairs_branch_jumps(band_grid):
     """Without continuation the independent solves leave a line of high-thrust (f > f_max) points inside
     the region of the low-thrust branch; continuation brings them back (smooth thrust map)."""
-    from spinlin.analysis.batch.pipeline import solve_hover_batch
+    from spinlin.analysis.batch.hover import solve_hover_batch
 
     hg = band_grid
     pts = [(-0.28, 0.15), (-0.30, 0.16)]

@@ -307,7 +307,7 @@ def hover_chunk_point(point: dict, rng: np.random.Generator | None = None) -> di
     dict
         ``omega_B`` (list of 3-lists [rad/s], NaN where no solution), ``thrust`` [N] (NaN where none).
     """
-    from ..analysis.batch.pipeline import solve_hover_batch
+    from ..analysis.batch.hover import solve_hover_batch
 
     vs = [design_vehicle(x, y) for x, y in zip(point["x"], point["y"])]
     h = solve_hover_batch(vs, search=True)
@@ -356,7 +356,7 @@ def continue_hover(xs, ys, omega_B: np.ndarray, max_passes: int | None = None,
         Points whose solution came from continuation.
     passes : int
     """
-    from ..analysis.batch.pipeline import solve_hover_batch
+    from ..analysis.batch.hover import solve_hover_batch
 
     w = np.array(omega_B, dtype=float)
     ny, nx = w.shape[:2]

@@ -5,28 +5,31 @@ share ``kind``, ``gyro``, ``thrust_speed``, ``drag_model`` and whether ``tau_mot
 points of a design sweep or a Monte Carlo over parameters).  Every stage is a few numpy calls on
 arrays with a leading batch axis:
 
-1. hover and linearisation -- :func:`spinlin.analysis.batch.pipeline.solve_hover_batch`,
-   :func:`spinlin.analysis.batch.pipeline.linearize_batch` (reduced, motor-augmented model (43) for fixed-axis
+1. hover and linearisation -- :func:`spinlin.analysis.batch.hover.solve_hover_batch`,
+   :func:`spinlin.analysis.batch.hover.linearize_batch` (reduced, motor-augmented model (43) for fixed-axis
    vehicles with motor lag, as :func:`spinlin.analysis.lqr.design_model`);
-2. :func:`zoh_batch` -- zero-order hold (46): the exponential of the stacked ``(N, n+m, n+m)``
-   block matrices ``[[A, B], [0, 0]] dt`` (:func:`expm_batch`, equal to ``scipy.linalg.expm``
-   to rounding and 5x faster on the stack);
-3. :func:`dlqr_batch` -- discrete LQR (Zhang2019 Sec. 4 weights) from the DARE solved by the
-   structure-preserving doubling algorithm :func:`dare_sda`;
-4. :func:`dlqe_batch` -- steady-state Kalman filter (47)-(49) from the dual DARE (same solver);
-5. extended closed loop (51)-(53) (:func:`extended_system_batch`, with the corrected (52) of
-   :mod:`spinlin.analysis.saturation`: ``K_f C_d B_d w_act`` in the estimate row) and the discrete
-   Lyapunov equation (54a) by doubling (``P = sum_k A^k Q A^kT`` summed by repeated squaring,
-   :func:`dlyap_batch`; the pipeline runs it on the block-triangular form of the separation
-   principle, ``_lyap_separated``), input covariance (54b);
+2. :func:`~spinlin.analysis.batch.discrete.zoh_batch` -- zero-order hold (46): the exponential of the
+   stacked ``(N, n+m, n+m)`` block matrices ``[[A, B], [0, 0]] dt``
+   (:func:`~spinlin.analysis.batch.discrete.expm_batch`, equal to ``scipy.linalg.expm`` to rounding
+   and 5x faster on the stack);
+3. :func:`~spinlin.analysis.batch.discrete.dlqr_batch` -- discrete LQR (Zhang2019 Sec. 4 weights)
+   from the DARE solved by the structure-preserving doubling algorithm
+   :func:`~spinlin.analysis.batch.discrete.dare_sda`;
+4. :func:`~spinlin.analysis.batch.kalman.dlqe_batch` -- steady-state Kalman filter (47)-(49) from the
+   dual DARE (same solver);
+5. extended closed loop (51)-(53) (:func:`~spinlin.analysis.batch.kalman.extended_system_batch`, with
+   the corrected (52) of :mod:`spinlin.analysis.saturation`: ``K_f C_d B_d w_act`` in the estimate row)
+   and the discrete Lyapunov equation (54a) by doubling (``P = sum_k A^k Q A^kT`` summed by repeated
+   squaring, :func:`~spinlin.analysis.batch.kalman.dlyap_batch`; the pipeline runs it on the
+   block-triangular form of the separation principle, ``_lyap_separated``), input covariance (54b);
 6. log-probabilities of leaving the actuator limits per step (``scipy.special.log_ndtr`` and, for
-   the swashplate cone, :func:`log_quadform_tail_2d_batch`).
+   the swashplate cone, :func:`log_quadform_tail_2d_batch`, in this module).
 
 Why hand-written: python-control (``dlqr``, ``dlqe``, ``dlyap``), scipy
 (``solve_discrete_are``, ``solve_discrete_lyapunov``) and slycot solve one system per call (QZ /
 Schur based, not vectorised over a batch), and none of them offers a batched DARE or Stein
 solver.  The doubling algorithms used here need only batched matrix products and one small
-batched inverse per step (compiled with numba when available, :func:`_inv`).  Each solver is
+batched inverse per step (compiled with numba when available, ``discrete._inv``).  Each solver is
 checked against python-control in ``tests/test_batch_saturation.py`` (relative difference
 <= 1e-9) and every member's result is verified (convergence, residual), so no result is
 returned unchecked.
@@ -40,10 +43,14 @@ Members that fail at some stage (no hover, DARE not converged / not stabilising,
 doubling not converging = extended loop not stable, non-finite values) are flagged by boolean
 masks and carry NaN in every float output; the batch never raises for a member.  Input
 validation errors are ``ValueError``.
+
+The stage functions live in :mod:`.discrete` and :mod:`.kalman`; their public names are also
+available here, the saturation pipeline's public API.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Sequence
@@ -51,10 +58,15 @@ from typing import Sequence
 import numpy as np
 import scipy.special
 
-from .pipeline import HoverArrays, _as_batch_pair, _mT, linearize_batch, pbh_batch, solve_hover_batch, state_names, zhang_costs_batch
 from ...model.dynamics import ModelParams
-from ..saturation import LOG10E, NoiseModel, SaturationResult, swashplate_corrections
 from ...model.vehicle import GRAVITY, Vehicle
+from ..saturation import LOG10E, NoiseModel, SaturationResult, swashplate_corrections
+from ._arrays import _finite, _mT, _sym
+from .controllability import pbh_batch
+from .discrete import dare_sda, dlqr_batch, expm_batch, zoh_batch
+from .hover import HoverArrays, linearize_batch, solve_hover_batch, state_names
+from .kalman import _lyap_separated, dlqe_batch, dlyap_batch, extended_system_batch
+from .lqr import zhang_costs_batch
 
 __all__ = [
     "expm_batch",
@@ -68,572 +80,6 @@ __all__ = [
     "SaturationBatch",
     "saturation_batch",
 ]
-
-
-def _sym(a: np.ndarray) -> np.ndarray:
-    return 0.5 * (a + _mT(a))
-
-
-def _fro(a: np.ndarray) -> np.ndarray:
-    """Frobenius norms of a batch (N, p, q) (faster than ``np.linalg.norm(axis=(1, 2))``)."""
-    return np.sqrt(np.einsum("nij,nij->n", a, a))
-
-
-def _trace(a: np.ndarray) -> np.ndarray:
-    return np.einsum("nii->n", a)
-
-
-def _finite(a: np.ndarray) -> np.ndarray:
-    return np.isfinite(a).reshape(a.shape[0], -1).all(axis=1)
-
-
-def _inv_numpy(M: np.ndarray) -> np.ndarray:
-    """Batched inverse (LAPACK through numpy); exactly singular members get NaN instead of an
-    exception for the whole batch."""
-    try:
-        return np.linalg.inv(M)
-    except np.linalg.LinAlgError:
-        out = np.full_like(M, np.nan)
-        for i in range(M.shape[0]):  # rare: only when some member is exactly singular
-            try:
-                out[i] = np.linalg.inv(M[i])
-            except np.linalg.LinAlgError:
-                pass
-        return out
-
-
-def _inv_kernel_py(M: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled below
-    """LU with partial pivoting (``getrf``) and the solve against the identity, member by member.
-
-    numpy's batched ``inv`` calls LAPACK once per 12 x 12 matrix (copy to Fortran order, gesv):
-    3-9 us per member on this 2-core machine, the largest single cost of the doubling loops;
-    this compiled loop takes 1.5-4 us.  Singular (zero pivot) or non-finite members give NaN.
-    """
-    N, n, _ = M.shape
-    a = np.empty((n, n))
-    perm = np.empty(n, np.int64)
-    for k in range(N):
-        for i in range(n):
-            for j in range(n):
-                a[i, j] = M[k, i, j]
-        singular = False
-        for c in range(n):
-            p = c
-            best = abs(a[c, c])
-            for r in range(c + 1, n):
-                v = abs(a[r, c])
-                if v > best:
-                    best = v
-                    p = r
-            perm[c] = p
-            if not best > 0.0:  # zero or NaN pivot
-                singular = True
-                break
-            if p != c:
-                for j in range(n):
-                    t = a[c, j]
-                    a[c, j] = a[p, j]
-                    a[p, j] = t
-            piv = 1.0 / a[c, c]
-            for r in range(c + 1, n):
-                a[r, c] *= piv
-                f = a[r, c]
-                for j in range(c + 1, n):
-                    a[r, j] -= f * a[c, j]
-        if singular:
-            for i in range(n):
-                for j in range(n):
-                    out[k, i, j] = np.nan
-            continue
-        for i in range(n):
-            for j in range(n):
-                out[k, i, j] = 1.0 if i == j else 0.0
-        for c in range(n):
-            p = perm[c]
-            if p != c:
-                for j in range(n):
-                    t = out[k, c, j]
-                    out[k, c, j] = out[k, p, j]
-                    out[k, p, j] = t
-        for r in range(1, n):  # L y = P e (unit lower triangle)
-            for c in range(r):
-                f = a[r, c]
-                for j in range(n):
-                    out[k, r, j] -= f * out[k, c, j]
-        for r in range(n - 1, -1, -1):  # U x = y
-            for c in range(r + 1, n):
-                f = a[r, c]
-                for j in range(n):
-                    out[k, r, j] -= f * out[k, c, j]
-            d = 1.0 / a[r, r]
-            for j in range(n):
-                out[k, r, j] *= d
-
-
-try:  # compiled inverse when numba is available (a dependency; numpy fallback otherwise)
-    import numba as _numba
-
-    _inv_kernel = _numba.njit(cache=True, fastmath=False)(_inv_kernel_py)
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    _inv_kernel = None
-    HAVE_NUMBA = False
-
-
-def _inv(M: np.ndarray) -> np.ndarray:
-    """Batched inverse of (N, n, n); NaN for singular or non-finite members, never an exception."""
-    if _inv_kernel is None:
-        return _inv_numpy(M)
-    M = np.ascontiguousarray(M, dtype=float)
-    out = np.empty_like(M)
-    _inv_kernel(M, out)
-    return out
-
-
-def _check_batch(name: str, a, shape_tail: tuple, N: int | None = None) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail or (N is not None and a.shape[0] != N):
-        want = ("N" if N is None else str(N),) + tuple(str(s) for s in shape_tail)
-        raise ValueError(f"{name} must have shape ({', '.join(want)}), got {a.shape}")
-    return a
-
-
-def _weights(name: str, W, N: int, k: int) -> np.ndarray:
-    """(k, k) or (N, k, k) symmetric weight, broadcast to (N, k, k)."""
-    W = np.asarray(W, dtype=float)
-    if W.shape not in ((k, k), (N, k, k)):
-        raise ValueError(f"{name} must have shape ({k}, {k}) or ({N}, {k}, {k}), got {W.shape}")
-    if not np.all(np.isfinite(W)):
-        raise ValueError(f"{name} must be finite")
-    scale = max(float(np.max(np.abs(W))), 1e-300)
-    if not np.allclose(W, _mT(W), rtol=0, atol=1e-12 * scale):
-        raise ValueError(f"{name} must be symmetric")
-    if float(np.min(np.linalg.eigvalsh(W))) < -1e-12 * scale:
-        raise ValueError(f"{name} must be positive semidefinite")
-    return np.broadcast_to(W, (N, k, k))
-
-
-# --------------------------------------------------------------------------- (46) ZOH
-def expm_batch(M: np.ndarray, *, theta: float = 0.25, degree: int = 12) -> np.ndarray:
-    """Matrix exponentials of a batch (N, k, k) by Taylor series with scaling and squaring.
-
-    ``exp(M) = exp(M / 2^s)^(2^s)`` with ``s`` chosen (for the whole batch) so that
-    ``max |M|_1 / 2^s <= theta``; the truncated series of degree ``q`` then has relative error
-    ``<= theta^(q+1) / (q+1)!`` (2.4e-18 for the defaults), evaluated by Horner's rule with
-    ``q`` batched products.  For a ZOH at 1 kHz ``|A dt|_1 ~ 0.1``, so ``s = 0``; on 2000 stacked
-    13 x 13 monospinner blocks 4 us per member against 12 us for ``scipy.linalg.expm`` (Pade),
-    agreeing to 1e-16 (checked in ``tests/test_batch_saturation.py``).
-    """
-    M = np.asarray(M, dtype=float)
-    k = M.shape[-1]
-    I = np.eye(k)
-    nrm = float(np.max(np.abs(M).sum(axis=-2))) if M.size else 0.0
-    s = max(0, int(np.ceil(np.log2(nrm / theta)))) if nrm > theta else 0
-    Ms = M / 2.0**s
-    E = I + Ms / degree
-    for j in range(degree - 1, 0, -1):
-        E = I + (Ms @ E) / j
-    for _ in range(s):
-        E = E @ E
-    return E
-
-
-def zoh_batch(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation of N continuous pairs (Zhang2019 (46)).
-
-    ``exp([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, I]]`` for all members at once
-    (the construction of ``control.sample_system(..., 'zoh')`` -> ``scipy.signal.cont2discrete``),
-    with :func:`expm_batch` on the stacked ``(N, n+m, n+m)`` block matrices.
-
-    Parameters
-    ----------
-    A : ndarray, shape (N, n, n)
-        [1/s].
-    B : ndarray, shape (N, n, m)
-    dt : float
-        Sample time [s] (> 0).
-
-    Returns
-    -------
-    A_d : ndarray, shape (N, n, n)
-    B_d : ndarray, shape (N, n, m)
-        NaN for members with non-finite input.
-    """
-    A, B = _as_batch_pair(A, B, "zoh_batch")
-    N, n, _ = A.shape
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"zoh_batch: dt = {dt!r} must be > 0 s")
-    m = B.shape[2]
-    Ad = np.full((N, n, n), np.nan)
-    Bd = np.full((N, n, m), np.nan)
-    idx = np.flatnonzero(_finite(A) & _finite(B))
-    if idx.size:
-        M = np.zeros((idx.size, n + m, n + m))
-        M[:, :n, :n] = A[idx] * dt
-        M[:, :n, n:] = B[idx] * dt
-        E = expm_batch(M)
-        Ad[idx], Bd[idx] = E[:, :n, :n], E[:, :n, n:]
-    return Ad, Bd
-
-
-# --------------------------------------------------------------------------- DARE
-def dare_sda(A: np.ndarray, G: np.ndarray, H: np.ndarray, *, tol: float = 1e-10, maxiter: int = 64):
-    """Stabilising solutions of ``X = A^T X (I + G X)^-1 A + H`` for a batch (structure-preserving doubling).
-
-    With ``G = B R^-1 B^T`` and ``H = Q`` this is the discrete algebraic Riccati equation
-    ``X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q``.  The doubling algorithm (SDA of
-    Chu, Fan & Lin 2005) iterates, from ``A_0 = A``, ``G_0 = G``, ``H_0 = H``::
-
-        W_k = I + G_k H_k
-        A_{k+1} = A_k W_k^-1 A_k
-        G_{k+1} = G_k + A_k W_k^-1 G_k A_k^T
-        H_{k+1} = H_k + A_k^T H_k W_k^-1 A_k
-
-    and ``H_k -> X`` quadratically, with error ``O(rho(A_cl)^(2^(k+1)))`` (``A_cl`` the closed
-    loop), ``A_k -> 0``.  After ``k`` steps ``H_k`` has summed ``2^k`` steps of the Riccati
-    recursion, so a closed loop with ``rho = 0.999`` (1 kHz, slow position modes) needs about
-    16 steps.  Each step is one batched n x n inverse (compiled, :func:`_inv`) and eight batched
-    products.  Only the members not yet converged are iterated.
-
-    Parameters
-    ----------
-    A, G, H : ndarray, shape (N, n, n)
-        ``G`` and ``H`` symmetric positive semidefinite.
-    tol : float
-        Stop a member when ``tr(H_{k+1} - H_k) <= tol tr(H_{k+1})`` (the increments are positive
-        semidefinite, so traces are nuclear norms).  With quadratic convergence the error of
-        ``H_{k+1}`` is then ~``tol^2``: the default 1e-10 gives ~1e-16 in practice (residuals
-        ~3e-16 on the monospinner batch).
-    maxiter : int
-
-    Returns
-    -------
-    X : ndarray, shape (N, n, n)
-        Last iterate (symmetrised); meaningful where ``converged``.
-    converged : ndarray of bool, shape (N,)
-        Converged with ``|A_k|_F <= 1e-3 |A|_F`` at exit (the doubling of a stabilising solution).
-    """
-    N, n, _ = A.shape
-    I = np.eye(n)
-    X = np.array(H, dtype=float)
-    conv = np.zeros(N, dtype=bool)
-    act = np.flatnonzero(_finite(A) & _finite(G) & _finite(H))
-    nA0 = _fro(A[act]) if act.size else np.zeros(0)
-    Ak, Gk, Hk = A[act], np.array(G[act]), np.array(H[act])
-    with np.errstate(all="ignore"):
-        for _ in range(int(maxiter)):
-            if act.size == 0:
-                break
-            Wi = _inv(I + Gk @ Hk)
-            Y1 = Wi @ Ak
-            AkT = _mT(Ak)
-            dH = AkT @ (Hk @ Y1)
-            Gk = Gk + Ak @ (Wi @ Gk) @ AkT
-            Ak = Ak @ Y1
-            Hk = Hk + dH
-            ndH, nH = _trace(dH), _trace(Hk)  # dH, H_k >= 0: traces are nuclear norms
-            fin = np.isfinite(ndH) & np.isfinite(nH)
-            stop = ~fin | (ndH <= tol * nH)
-            if stop.any():  # gather/scatter only when some member leaves
-                X[act[stop]] = Hk[stop]
-                conv[act[stop]] = fin[stop] & (_fro(Ak[stop]) <= 1e-3 * np.maximum(nA0[stop], 1e-300))
-                keep = ~stop
-                act, Ak, Gk, Hk, nA0 = act[keep], Ak[keep], Gk[keep], Hk[keep], nA0[keep]
-    # members still iterating at maxiter keep conv False
-    return _sym(X), conv
-
-
-def _dare_residual(A, B, Q, R, X):
-    """``|A^T X A - X - A^T X B (R + B^T X B)^-1 B^T X A + Q|_F / max(|Q|_F, |A^T X A|_F)`` and the gain."""
-    XA = X @ A
-    BtXA = _mT(B) @ XA
-    S = R + _mT(B) @ X @ B
-    S = np.where(_finite(S)[:, None, None], S, np.eye(S.shape[-1]))  # placeholders for failed members
-    K = np.linalg.solve(S, BtXA) if S.shape[-1] > 1 else BtXA / S
-    AtXA = _mT(A) @ XA
-    Res = AtXA - X - _mT(BtXA) @ K + Q
-    scale = np.maximum(_fro(Q), _fro(AtXA))
-    return _fro(Res) / np.maximum(scale, 1e-300), K
-
-
-def dlqr_batch(A: np.ndarray, B: np.ndarray, Q, R, *, tol: float = 1e-10, res_tol: float = 1e-8):
-    """Discrete LQR of N pairs, as ``control.dlqr`` (``u[k] = -K x[k]``, no cross term).
-
-    ``X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q``, ``K = (R + B^T X B)^-1 B^T X A``,
-    solved by :func:`dare_sda` (``G = B R^-1 B^T``).
-
-    Parameters
-    ----------
-    A : ndarray, shape (N, n, n)
-    B : ndarray, shape (N, n, m)
-    Q : ndarray, shape (n, n) or (N, n, n)
-        State weights [per step].
-    R : ndarray, shape (m, m) or (N, m, m)
-        Input weights (positive definite).
-    tol : float
-        Doubling stop tolerance (:func:`dare_sda`).
-    res_tol : float
-        Accept a member when the relative DARE residual is below this.
-
-    Returns
-    -------
-    K : ndarray, shape (N, m, n)
-    X : ndarray, shape (N, n, n)
-    ok : ndarray of bool, shape (N,)
-    residual : ndarray, shape (N,)
-        Relative residual (NaN where the doubling failed).
-
-    Notes
-    -----
-    ``ok`` requires convergence of the doubling (which includes ``A_k -> 0``, i.e. a
-    stabilising solution), a finite result and the residual check.  Members with ``ok`` False
-    have NaN in ``K`` and ``X``.
-    """
-    A, B = _as_batch_pair(A, B, "dlqr_batch")
-    N, n, _ = A.shape
-    m = B.shape[2]
-    Qb = _weights("dlqr_batch: Q", Q, N, n)
-    Rb = _weights("dlqr_batch: R", R, N, m)
-    if np.min(np.linalg.eigvalsh(Rb)) <= 0:
-        raise ValueError("dlqr_batch: R must be positive definite")
-    with np.errstate(all="ignore"):
-        G = B @ np.linalg.solve(Rb, _mT(B))
-        X, conv = dare_sda(A, _sym(G), Qb, tol=tol)
-        Xz = np.where(conv[:, None, None], X, 0.0)
-        res, K = _dare_residual(A, B, Qb, Rb, Xz)
-        ok = conv & (res < res_tol) & _finite(K) & _finite(X)
-    res = np.where(conv, res, np.nan)
-    return (np.where(ok[:, None, None], K, np.nan), np.where(ok[:, None, None], X, np.nan), ok, res)
-
-
-def dlqe_batch(A: np.ndarray, G: np.ndarray, C: np.ndarray, QN, RN, *, tol: float = 1e-10, res_tol: float = 1e-8):
-    """Steady-state Kalman filter of N systems, as :func:`spinlin.analysis.estimation.kalman_gain` (Zhang2019 (49)).
-
-    ``x[k+1] = A x[k] + G w[k]``, ``z[k] = C x[k] + v[k]``, ``cov w = QN``, ``cov v = RN``.
-    The a-priori error covariance ``P`` solves the dual DARE (``control.dlqe`` calls
-    ``dare(A^T, C^T, G QN G^T, RN)``), here with :func:`dare_sda` on
-    ``(A^T, C^T RN^-1 C, G QN G^T)``; the current-estimate gain of (49) is
-    ``K_f = P C^T (C P C^T + RN)^-1`` (the predictor gain of ``dlqe`` is ``A K_f``).
-
-    Parameters
-    ----------
-    A : ndarray, shape (N, n, n)
-    G : ndarray, shape (N, n, q)
-        Process-noise input (``B_d`` in (51)).
-    C : ndarray, shape (p, n) or (N, p, n)
-        Measurement matrix (48).
-    QN : ndarray, shape (q, q) or (N, q, q)
-        Process-noise covariance [N^2].
-    RN : ndarray, shape (p, p) or (N, p, p)
-        Measurement-noise covariance (positive definite).
-
-    Returns
-    -------
-    K_f : ndarray, shape (N, n, p)
-    P : ndarray, shape (N, n, n)
-    ok : ndarray of bool, shape (N,)
-    residual : ndarray, shape (N,)
-        Relative residual of the dual DARE.
-    """
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 3 or A.shape[1] != A.shape[2]:
-        raise ValueError(f"dlqe_batch: A must have shape (N, n, n), got {A.shape}")
-    N, n, _ = A.shape
-    G = np.asarray(G, dtype=float)
-    if G.ndim != 3 or G.shape[:2] != (N, n):
-        raise ValueError(f"dlqe_batch: G must have shape ({N}, {n}, q), got {G.shape}")
-    C = np.asarray(C, dtype=float)
-    if C.ndim == 2:
-        C = np.broadcast_to(C, (N,) + C.shape)
-    if C.ndim != 3 or C.shape[0] != N or C.shape[2] != n:
-        raise ValueError(f"dlqe_batch: C must have shape (p, {n}) or ({N}, p, {n}), got {np.shape(C)}")
-    p = C.shape[1]
-    QNb = _weights("dlqe_batch: QN", QN, N, G.shape[2])
-    RNb = _weights("dlqe_batch: RN", RN, N, p)
-    if np.min(np.linalg.eigvalsh(RNb)) <= 0:
-        raise ValueError("dlqe_batch: RN must be positive definite")
-    with np.errstate(all="ignore"):
-        CT = _mT(C)
-        At = _mT(A)
-        Gd = CT @ np.linalg.solve(RNb, C)
-        Hd = G @ QNb @ _mT(G)
-        P, conv = dare_sda(At, _sym(Gd), _sym(Hd), tol=tol)
-        Pz = np.where(conv[:, None, None], P, 0.0)
-        res, _ = _dare_residual(At, CT, _sym(Hd), RNb, Pz)
-        PCt = Pz @ CT
-        K_f = _mT(np.linalg.solve(C @ PCt + RNb, _mT(PCt)))  # (C P C^T + RN) symmetric
-        ok = conv & (res < res_tol) & _finite(K_f) & _finite(P)
-    res = np.where(conv, res, np.nan)
-    return (np.where(ok[:, None, None], K_f, np.nan), np.where(ok[:, None, None], P, np.nan), ok, res)
-
-
-# --------------------------------------------------------------------------- (54a) Lyapunov
-def dlyap_batch(A: np.ndarray, Q: np.ndarray, *, tol: float = 1e-15, maxiter: int = 64, res_tol: float = 1e-9):
-    """Solutions of the discrete Lyapunov (Stein) equations ``A P A^T - P + Q = 0`` for a batch.
-
-    ``P = sum_{k>=0} A^k Q A^kT`` summed by doubling (Smith's squared iteration)::
-
-        P_0 = Q, A_0 = A;   P_{j+1} = P_j + A_j P_j A_j^T,   A_{j+1} = A_j^2
-
-    so that ``P_j`` holds ``2^j`` terms (16 steps for ``rho(A) = 0.999``).  Only batched
-    products.  When ``Q`` excites every mode (``(A, Q^1/2)`` controllable, as ``B_e W B_e^T`` in
-    (54a)), convergence of the doubling is itself the certificate that ``rho(A) < 1``: a
-    non-decaying ``A^(2^j)`` never meets the stop test, an unstable one overflows.
-
-    Parameters
-    ----------
-    A : ndarray, shape (N, n, n)
-    Q : ndarray, shape (N, n, n)
-        Symmetric positive semidefinite.
-    tol : float
-        Stop a member when the increment ``|A_j P_j A_j^T|_F <= tol |P_j|_F``.
-    maxiter : int
-    res_tol : float
-        Accept when ``|A P A^T - P + Q|_F <= res_tol |P|_F``.
-
-    Returns
-    -------
-    P : ndarray, shape (N, n, n)
-        NaN where not ``ok``.
-    ok : ndarray of bool, shape (N,)
-    residual : ndarray, shape (N,)
-        Relative residual.
-    """
-    A = np.asarray(A, dtype=float)
-    if A.ndim != 3 or A.shape[1] != A.shape[2]:
-        raise ValueError(f"dlyap_batch: A must have shape (N, n, n), got {A.shape}")
-    N, n, _ = A.shape
-    Q = _check_batch("dlyap_batch: Q", Q, (n, n), N)
-    P = np.array(Q)
-    conv = np.zeros(N, dtype=bool)
-    act = np.flatnonzero(_finite(A) & _finite(Q))
-    Aj, Pj = A[act], P[act]
-    with np.errstate(all="ignore"):
-        for _ in range(int(maxiter)):
-            if act.size == 0:
-                break
-            inc = Aj @ Pj @ _mT(Aj)
-            Pj = _sym(Pj + inc)
-            P[act] = Pj
-            d, nP = _fro(inc), _fro(Pj)
-            fin = np.isfinite(d) & np.isfinite(nP)
-            done = fin & (d <= tol * nP)
-            conv[act[done]] = True
-            keep = fin & ~done
-            act, Aj, Pj = act[keep], Aj[keep], Pj[keep]
-            Aj = Aj @ Aj
-        Pz = np.where(conv[:, None, None], P, 0.0)
-        res = _fro(A @ Pz @ _mT(A) - Pz + Q) / np.maximum(_fro(Pz), 1e-300)
-        ok = conv & (res <= res_tol)
-    return np.where(ok[:, None, None], P, np.nan), ok, np.where(conv, res, np.nan)
-
-
-def _lyap_separated(F1, G1, F2, Q11, Q21, Q22, *, tol: float = 1e-10, maxiter: int = 64, res_tol: float = 1e-9):
-    """(54a) in the coordinates ``(x, e = x - x_hat)``, where the extended matrix is block triangular.
-
-    ``T = [[I, 0], [I, -I]]`` (``T = T^-1``) turns ``A_e`` into ``A' = T A_e T = [[F1, G1], [0, F2]]``
-    with ``F1 = A - B K``, ``G1 = B K``, ``F2 = (I - K_f C) A`` (separation principle) and the
-    noise input into ``B' = T B_e = [[0, B], [-K_f, (I - K_f C) B]]``.  The doubling of
-    :func:`dlyap_batch` runs on the n x n blocks of ``A'^T = [[x, 0], [y, z]]`` (``x = F1^T``,
-    ``y = G1^T``, ``z = F2^T``; with the transpose stored, every product has a plain or a
-    left-transposed operand, numpy's fast cases): the powers stay block triangular (4 block
-    products per squaring instead of one 2n x 2n product = 8 blocks) and the increment
-    ``A' P' A'^T`` of the symmetric ``P' = [[P11, P21^T], [P21, P22]]`` takes 9 block products.
-    About 2.5x faster than the 2n x 2n iteration.  ``P_ext = T P' T^T``.
-
-    Parameters
-    ----------
-    F1, G1, F2 : ndarray, shape (N, n, n)
-    Q11, Q21, Q22 : ndarray, shape (N, n, n)
-        Blocks of ``B' W B'^T`` (``Q21`` the lower-left one).
-
-    Returns
-    -------
-    P11, P21, P22 : ndarray, shape (N, n, n)
-        Blocks of ``P'`` (zero where not ``ok``).
-    ok : ndarray of bool, shape (N,)
-    residual : ndarray, shape (N,)
-        Relative residual of the transformed equation (equivalent to (54a) up to the
-        similarity ``T``, ``cond T = 2.6``).
-    """
-    mT = _mT
-
-    def increment(x, y, z, P11, P21, P22):  # blocks 11, 21, 22 of A' P' A'^T = At^T P' At
-        U = P11 @ x + mT(P21) @ y
-        V = P21 @ x + P22 @ y
-        return mT(x) @ U + mT(y) @ V, mT(z) @ V, mT(z) @ (P22 @ z)
-
-    x0, y0, z0 = (np.ascontiguousarray(mT(a)) for a in (F1, G1, F2))
-    N = F1.shape[0]
-    out = [Q11.copy(), Q21.copy(), Q22.copy()]
-    conv = np.zeros(N, dtype=bool)
-    act = np.flatnonzero(_finite(F1) & _finite(G1) & _finite(F2))
-    x, y, z = x0[act], y0[act], z0[act]
-    P11, P21, P22 = (o[act] for o in out)
-    with np.errstate(all="ignore"):
-        for _ in range(int(maxiter)):
-            if act.size == 0:
-                break
-            i11, i21, i22 = increment(x, y, z, P11, P21, P22)
-            P11, P21, P22 = P11 + i11, P21 + i21, P22 + i22
-            d = _trace(i11) + _trace(i22)  # A' P' A'^T and P' are >= 0: traces are nuclear norms
-            nP = _trace(P11) + _trace(P22)
-            fin = np.isfinite(d) & np.isfinite(nP)
-            stop = ~fin | (d <= tol * nP)
-            if stop.any():
-                for o, b in zip(out, (P11, P21, P22)):
-                    o[act[stop]] = b[stop]
-                conv[act[stop]] = fin[stop]
-                keep = ~stop
-                act, x, y, z, P11, P21, P22 = (a[keep] for a in (act, x, y, z, P11, P21, P22))
-            x, y, z = x @ x, y @ x + z @ y, z @ z  # At^2 = [[x^2, 0], [y x + z y, z^2]]
-        c = conv[:, None, None]
-        P11, P21, P22 = (np.where(c, b, 0.0) for b in out)
-        P11, P22 = _sym(P11), _sym(P22)
-        i11, i21, i22 = increment(x0, y0, z0, P11, P21, P22)
-        r = np.sqrt(_fro(i11 - P11 + Q11) ** 2 + 2 * _fro(i21 - P21 + Q21) ** 2 + _fro(i22 - P22 + Q22) ** 2)
-        nP = np.sqrt(_fro(P11) ** 2 + 2 * _fro(P21) ** 2 + _fro(P22) ** 2)
-        res = r / np.maximum(nP, 1e-300)
-        ok = conv & (res <= res_tol)
-    return P11, P21, P22, ok, np.where(conv, res, np.nan)
-
-
-def extended_system_batch(A, B, K, K_f, C):
-    """Batched :func:`spinlin.analysis.saturation.extended_system`: the matrices of Zhang2019 (53).
-
-    ``x_ext = (x, x_hat)``, ``w_ext = (w_meas (p), w_act (m))``::
-
-        A_e = [[A, -B K], [K_f C A, (I - K_f C) A - B K]],   B_e = [[0, B], [K_f, K_f C B]]
-        C_e = [0, -K],   D_e = [0, I]
-
-    (with the corrected (52): ``K_f C_d B_d w_act``, see :mod:`spinlin.analysis.saturation`).
-
-    Parameters
-    ----------
-    A (N, n, n), B (N, n, m), K (N, m, n), K_f (N, n, p), C (p, n) or (N, p, n)
-
-    Returns
-    -------
-    A_e (N, 2n, 2n), B_e (N, 2n, p + m), C_e (N, m, 2n), D_e (m, p + m)
-    """
-    N, n, m = B.shape
-    C = np.broadcast_to(C, (N,) + np.shape(C)[-2:])
-    p = C.shape[1]
-    KfC = K_f @ C
-    BK = B @ K
-    A_e = np.empty((N, 2 * n, 2 * n))
-    A_e[:, :n, :n] = A
-    A_e[:, :n, n:] = -BK
-    A_e[:, n:, :n] = KfC @ A
-    A_e[:, n:, n:] = A - KfC @ A - BK
-    B_e = np.zeros((N, 2 * n, p + m))
-    B_e[:, :n, p:] = B
-    B_e[:, n:, :p] = K_f
-    B_e[:, n:, p:] = KfC @ B
-    C_e = np.zeros((N, m, 2 * n))
-    C_e[:, :, n:] = -K
-    D_e = np.hstack([np.zeros((m, p)), np.eye(m)])
-    return A_e, B_e, C_e, D_e
 
 
 # --------------------------------------------------------------------------- tails
@@ -918,12 +364,12 @@ def saturation_batch(
     Q, R : ndarray, optional
         Discrete LQR weights, (n, n) / (m, m) or per member; default Zhang2019 Sec. 4.
     guess : array_like, optional
-        Starting body rates for :func:`spinlin.analysis.batch.pipeline.solve_hover_batch` [rad/s].
+        Starting body rates for :func:`spinlin.analysis.batch.hover.solve_hover_batch` [rad/s].
     check_pbh : bool
         Also run the discrete PBH test of :func:`spinlin.analysis.lqr.design_lqr`
-        (:func:`spinlin.analysis.batch.pipeline.pbh_batch`, about 40 % more run time) and flag members it calls
-        not stabilisable.  Without it a non-stabilisable member is still flagged, by the DARE
-        (no stabilising solution: the doubling does not converge).
+        (:func:`spinlin.analysis.batch.controllability.pbh_batch`, about 40 % more run time) and flag
+        members it calls not stabilisable.  Without it a non-stabilisable member is still flagged,
+        by the DARE (no stabilising solution: the doubling does not converge).
     timing : bool
         Record the wall time of each stage in ``stage_times`` [s].
 
@@ -936,11 +382,55 @@ def saturation_batch(
     ValueError
         Empty or mixed batch, bad ``dt`` or weights.
     """
-    import time
+    clock = _StageClock()
+    vehicles, params, motor = _checked_batch(vehicles, noise, dt)
+    N = len(vehicles)
+    # hover and design model (Zhang2019 (11)-(12), (34)/(36)/(43))
+    hov = solve_hover_batch(vehicles, guess, params=params)
+    clock.lap("hover")
+    Ac, Bc = linearize_batch(params, hov, reduced=True, motor=motor)
+    states = state_names(reduced=True, motor=motor)
+    clock.lap("linearize")
+    Ad, Bd = zoh_batch(Ac, Bc, float(dt))  # (46)
+    clock.lap("zoh")
+    K, lqr_ok, lqr_res = _discrete_lqr(hov, Ad, Bd, states, Q, R, check_pbh, clock)
+    meas, C, sig, K_f, kal_ok, kal_res = _kalman_filter(Ad, Bd, states, lqr_ok, noise)  # (47)-(49)
+    clock.lap("dlqe")
+    P_ext, P_u, sigma_u, lyap_ok, lyap_res = _covariances(Ad, Bd, K, K_f, C, sig, lqr_ok & kal_ok, noise)
+    clock.lap("lyapunov")
+    ok = hov.ok & lqr_ok & kal_ok & lyap_ok
+    parts, limits, log_p = _log_probabilities(vehicles, params, hov, P_u, sigma_u, ok)
+    nan1 = lambda a: np.where(ok.reshape((N,) + (1,) * (a.ndim - 1)), a, np.nan)  # noqa: E731
+    parts = {k: nan1(v) for k, v in parts.items()}
+    clock.lap("probability")
+    times = clock.finish()
+    return SaturationBatch(
+        vehicle_name=tuple(v.name for v in vehicles), kind=params.kind, dt=float(dt), noise=noise, states=states,
+        meas_states=meas, hovers=hov, A_d=Ad, B_d=Bd, K=nan1(K), K_f=nan1(K_f), C=C, P_ext=nan1(P_ext),
+        P_u=nan1(P_u), sigma_u=nan1(sigma_u), thrust=hov.thrust, log_p=nan1(log_p), log_p_parts=parts,
+        limits=limits, lqr_ok=lqr_ok, kalman_ok=kal_ok, lyapunov_ok=lyap_ok, lqr_residual=lqr_res,
+        kalman_residual=kal_res, lyapunov_residual=lyap_res, stage_times=times if timing else {},
+    )
 
-    clock = time.perf_counter
-    times = {}
-    t0 = clock()
+
+class _StageClock:
+    """Wall time of consecutive stages [s]: ``lap(name)`` closes a stage, ``finish()`` adds ``total``."""
+
+    def __init__(self) -> None:
+        self.times: dict = {}
+        self._t0 = self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        self.times[name] = time.perf_counter() - self._t
+        self._t = time.perf_counter()
+
+    def finish(self) -> dict:
+        self.times["total"] = time.perf_counter() - self._t0
+        return self.times
+
+
+def _checked_batch(vehicles, noise, dt):
+    """``(vehicles as a list, ModelParams, motor-augmented?)`` of a valid :func:`saturation_batch` call."""
     vehicles = list(vehicles)
     if not vehicles:
         raise ValueError("saturation_batch: need at least one vehicle")
@@ -948,32 +438,21 @@ def saturation_batch(
         raise ValueError(f"saturation_batch: noise must be a NoiseModel, got {type(noise).__name__}")
     if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
         raise ValueError(f"saturation_batch: dt = {dt!r} must be > 0 s")
-    N = len(vehicles)
     params = ModelParams.from_vehicles(vehicles)  # ValueError for mixed options
-    kind = params.kind
     motor_flags = {v.kind == "fixed-axis" and v.tau_mot > 0 for v in vehicles}
     if len(motor_flags) > 1:
         raise ValueError("saturation_batch: some vehicles have tau_mot > 0 and some not; the design model "
                          "(motor-augmented or not) must be shared across the batch")
-    motor = motor_flags.pop()
+    return vehicles, params, motor_flags.pop()
 
-    # hover and design model (Zhang2019 (11)-(12), (34)/(36)/(43))
-    hov = solve_hover_batch(vehicles, guess, params=params)
-    times["hover"] = clock() - t0
-    t1 = clock()
-    Ac, Bc = linearize_batch(params, hov, reduced=True, motor=motor)
-    states = state_names(reduced=True, motor=motor)
-    n, m = Bc.shape[1], Bc.shape[2]
-    times["linearize"] = clock() - t1
 
-    # (46) ZOH
-    t1 = clock()
-    Ad, Bd = zoh_batch(Ac, Bc, float(dt))
-    times["zoh"] = clock() - t1
+def _discrete_lqr(hov, Ad, Bd, states, Q, R, check_pbh: bool, clock: _StageClock):
+    """Discrete LQR (Zhang2019 Sec. 4 weights, as ``design_lqr`` on the discrete model): ``(K, ok, residual)``.
 
-    # discrete LQR (Zhang2019 Sec. 4 weights, as design_lqr on the discrete model)
-    t1 = clock()
-    Q0, R0 = zhang_costs_batch(states, m)
+    Members without hover or with a non-finite ZOH model (and, with ``check_pbh``, those the
+    discrete PBH test calls not stabilisable) are NaN-ed out before the DARE.
+    """
+    Q0, R0 = zhang_costs_batch(states, Bd.shape[2])
     Q = Q0 if Q is None else Q
     R = R0 if R is None else R
     alive = hov.ok & _finite(Ad) & _finite(Bd)
@@ -981,24 +460,30 @@ def saturation_batch(
         rep = pbh_batch(np.where(alive[:, None, None], Ad, np.nan), np.where(alive[:, None, None], Bd, np.nan),
                         discrete=True)
         alive &= rep.stabilizable
-        times["pbh"] = clock() - t1
-        t1 = clock()
+        clock.lap("pbh")
     Al = np.where(alive[:, None, None], Ad, np.nan)
     K, _, lqr_ok, lqr_res = dlqr_batch(Al, Bd, Q, R)
-    times["dlqr"] = clock() - t1
+    clock.lap("dlqr")
+    return K, lqr_ok, lqr_res
 
-    # (47)-(49) Kalman filter
-    t1 = clock()
+
+def _kalman_filter(Ad, Bd, states, lqr_ok, noise: NoiseModel):
+    """(47)-(49) on the members with an LQR gain: ``(measured states, C, their sigmas, K_f, ok, residual)``."""
+    n, m = Bd.shape[1], Bd.shape[2]
     meas = tuple(s for s in states if not s.startswith("v_"))  # (48), as estimation.measured_states
     C = np.eye(n)[[states.index(s) for s in meas]]
     sig = np.array([noise.sigma_of(s) for s in meas])
     Al = np.where(lqr_ok[:, None, None], Ad, np.nan)
     K_f, _, kal_ok, kal_res = dlqe_batch(Al, Bd, C, np.eye(m) * noise.sigma_actuator**2, np.diag(sig**2))
-    times["dlqe"] = clock() - t1
+    return meas, C, sig, K_f, kal_ok, kal_res
 
-    # (51)-(53) extended system, (54a) Lyapunov, (54b) input covariance
-    t1 = clock()
-    good = lqr_ok & kal_ok
+
+def _covariances(Ad, Bd, K, K_f, C, sig, good, noise: NoiseModel):
+    """(51)-(53) extended system, (54a) Lyapunov and (54b) input covariance of the members ``good``.
+
+    Returns ``(P_ext (N, 2n, 2n), P_u (N, m, m) [N^2], sigma_u (N, m) [N], lyapunov ok, residual)``.
+    """
+    N, n, m = Bd.shape
     P_ext = np.full((N, 2 * n, 2 * n), np.nan)
     lyap_ok = np.zeros(N, dtype=bool)
     lyap_res = np.full(N, np.nan)
@@ -1026,14 +511,21 @@ def saturation_batch(
         P_u = K @ Pxh @ _mT(K) + np.eye(m) * noise.sigma_actuator**2
         P_u = _sym(P_u)
         sigma_u = np.sqrt(np.diagonal(P_u, axis1=1, axis2=2))
-    times["lyapunov"] = clock() - t1
+    return P_ext, P_u, sigma_u, lyap_ok, lyap_res
 
-    # probabilities per step
-    t1 = clock()
-    ok = hov.ok & lqr_ok & kal_ok & lyap_ok
+
+def _log_probabilities(vehicles, params: ModelParams, hov: HoverArrays, P_u, sigma_u, ok):
+    """Per-step log-probabilities of leaving each actuator limit, their union and the limits.
+
+    Fixed-axis: Gaussian tails of the thrust command at ``[f_min, f_max]``.  Swashplateless: the
+    rotor-speed band along ``n_P`` (with the sphere / cone corrections of
+    :func:`spinlin.analysis.saturation.swashplate_corrections`) and the tilt cone ``alpha_max``
+    (:func:`log_quadform_tail_2d_batch`).  Returns ``(parts, limits, log_p)``.
+    """
+    N = len(vehicles)
     f_bar = hov.thrust
     with np.errstate(invalid="ignore", divide="ignore"):
-        if kind == "fixed-axis":
+        if params.kind == "fixed-axis":
             f_lo = np.array([v.f_min for v in vehicles])
             f_hi = np.array([v.f_max for v in vehicles])
             l_lo, l_hi = _log_tails(f_bar, sigma_u[:, 0], f_lo, f_hi)
@@ -1061,14 +553,4 @@ def saturation_batch(
             parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
             limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": a_max}
         log_p = np.logaddexp.reduce(np.stack(list(parts.values())), axis=0)
-    nan1 = lambda a: np.where(ok.reshape((N,) + (1,) * (a.ndim - 1)), a, np.nan)  # noqa: E731
-    parts = {k: nan1(v) for k, v in parts.items()}
-    times["probability"] = clock() - t1
-    times["total"] = clock() - t0
-    return SaturationBatch(
-        vehicle_name=tuple(v.name for v in vehicles), kind=kind, dt=float(dt), noise=noise, states=states,
-        meas_states=meas, hovers=hov, A_d=Ad, B_d=Bd, K=nan1(K), K_f=nan1(K_f), C=C, P_ext=nan1(P_ext),
-        P_u=nan1(P_u), sigma_u=nan1(sigma_u), thrust=f_bar, log_p=nan1(log_p), log_p_parts=parts,
-        limits=limits, lqr_ok=lqr_ok, kalman_ok=kal_ok, lyapunov_ok=lyap_ok, lqr_residual=lqr_res,
-        kalman_residual=kal_res, lyapunov_residual=lyap_res, stage_times=times if timing else {},
-    )
+    return parts, limits, log_p
