@@ -83,7 +83,6 @@ def dlqe_batch(A: np.ndarray, G: np.ndarray, C: np.ndarray, QN, RN, *, tol: floa
     return (np.where(ok[:, None, None], K_f, np.nan), np.where(ok[:, None, None], P, np.nan), ok, res)
 
 
-
 def dlyap_batch(A: np.ndarray, Q: np.ndarray, *, tol: float = 1e-15, maxiter: int = 64, res_tol: float = 1e-9):
     """Solutions of the discrete Lyapunov (Stein) equations ``A P A^T - P + Q = 0`` for a batch.
 
