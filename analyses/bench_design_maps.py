@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from spinlin.studies import design_maps as dm
-from spinlin.studies.sweep import default_workers, make_executor
+from spinlin.studies.sweep_executors import default_workers, make_executor
 
 TARGET_S = 300.0
 

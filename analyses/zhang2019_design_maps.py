@@ -501,7 +501,7 @@ def render(res: dict, args) -> ReportWriter:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the analysis; returns the exit status (0)."""
-    from spinlin.studies.sweep import make_executor
+    from spinlin.studies.sweep_executors import make_executor
 
     args = parse_args(argv)
     executor = make_executor(args.workers, args.dask_scheduler)

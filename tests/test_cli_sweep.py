@@ -23,7 +23,7 @@ from spinlin import cli
 from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
 from spinlin.model.catalogue import monospinner
 from spinlin.analysis.saturation import NoiseModel, saturation_analysis
-from spinlin.studies.sweep import load_results, point_rng
+from spinlin.studies.sweep_records import load_results, point_rng
 from spinlin.studies.sweep_studies import saturation_point
 
 

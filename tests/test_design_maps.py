@@ -17,7 +17,7 @@ from spinlin.studies import design_maps as dm
 from spinlin.model.design import design_mass_properties, design_vehicle, load_design_geometry
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.saturation import NoiseModel, saturation_analysis
-from spinlin.studies.sweep import ProcessExecutor, SerialExecutor
+from spinlin.studies.sweep_executors import ProcessExecutor, SerialExecutor
 
 CHOSEN = (-0.32, -0.03)  # Zhang2019 Sec. 5.2.3
 

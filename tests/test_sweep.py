@@ -31,8 +31,9 @@ import pytest
 
 from spinlin.studies import sweep as sw
 from spinlin.studies import sweep_studies
-from spinlin.studies.sweep import (DaskExecutor, ProcessExecutor, SerialExecutor, Sweep, decode, encode, grid_points,
-                                   load_results, point_rng, point_seed, run_sweep)
+from spinlin.studies.sweep import Sweep, grid_points, run_sweep
+from spinlin.studies.sweep_executors import DaskExecutor, ProcessExecutor, SerialExecutor
+from spinlin.studies.sweep_records import decode, encode, load_results, point_rng, point_seed
 from spinlin.studies.sweep_studies import montecarlo_point, saturation_point
 
 TESTS_DIR = Path(__file__).resolve().parent
@@ -189,7 +190,8 @@ def test_dask_executor_unreachable():
 _CHILD = textwrap.dedent("""
     import importlib, sys
     sys.path.insert(0, {tests!r})
-    from spinlin.studies.sweep import ProcessExecutor, Sweep, run_sweep
+    from spinlin.studies.sweep import Sweep, run_sweep
+    from spinlin.studies.sweep_executors import ProcessExecutor
     mod = importlib.import_module({module!r})
     if __name__ == "__main__":
         spec = Sweep("sleepy", mod.sleepy_point, mod.draw_points({n}), seed={seed})

@@ -97,7 +97,8 @@ def _summary_text(spec, args, res, executor, axes, failures) -> str:
 
 def run_sweep_cmd(args: argparse.Namespace) -> tuple[dict, str]:
     """Run (or resume) the sweep; summarise counts, failures and the table path."""
-    from ..studies.sweep import make_executor, run_sweep
+    from ..studies.sweep import run_sweep
+    from ..studies.sweep_executors import make_executor
 
     spec, axes = sweep_from_args(args)
     if args.retry_failed and not args.resume:

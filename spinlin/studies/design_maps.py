@@ -154,7 +154,8 @@ def grid_axes(step: float, x_range: Sequence[float] | None = None, y_range: Sequ
 
 def _run_sweep(name, fn, points, seed, out_dir, executor, resume, quiet):
     """Run a sweep (temporary directory when ``out_dir`` is None); raise if a chunk failed."""
-    from .sweep import SerialExecutor, Sweep, run_sweep
+    from .sweep import Sweep, run_sweep
+    from .sweep_executors import SerialExecutor
 
     sweep = Sweep(name, fn, points, seed=seed)
     ctx = (tempfile.TemporaryDirectory(prefix="spinlin-design-maps-") if out_dir is None
