@@ -49,20 +49,29 @@ from ``spinlin.studies.sweep.point_rng(seed, i)`` -- the generator a one-point-p
 give it -- and in a grouped simulation from its own block stream (:class:`spinlin.sim.simulation.BlockRNG`),
 so its failure count does not depend on the chunking, the executor or the number of workers.
 
+Layout.  The hover-existence machinery (:func:`grid_axes`, :class:`HoverGrid`, :func:`continue_hover`) is
+in :mod:`spinlin.studies.design_hover`, the mismatch diagnostic in :mod:`spinlin.studies.design_mismatch`
+and the defaults in :mod:`spinlin.studies.design_defaults`; this module runs the sweeps and holds their
+point functions (sweep manifests name them by module:qualname) and the Monte Carlo, and exports the
+public names of all four.
+
 Units: positions [m], rates [rad/s], thrust [N], times [s].
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import tempfile
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.design import design_vehicle, load_design_geometry
+from ..model.design import design_vehicle
+from .design_defaults import DEFAULT_PERTURBATION, DT, DURATION, EXIT_RADIUS, FAIL_RADIUS, N_VEHICLES
+from .design_hover import (SOURCE_CONTINUATION, SOURCE_DIRECT, SOURCE_NONE, HoverGrid, _hover_fields, continue_hover,
+                           grid_axes)
+from .design_mismatch import _MISMATCH_PARAMS, mismatch_spectral_radius, perturb_one
 from .perturb import perturb_vehicles
 from ..analysis.saturation import NoiseModel
 
@@ -97,61 +106,8 @@ __all__ = [
     "mismatch_table",
 ]
 
-#: Relative half-width of the uniform parameter perturbation (Zhang2019 Sec. 5.2.2 gives no value).
-DEFAULT_PERTURBATION = 0.10
-#: Perturbed vehicles per design point (Zhang2019 Sec. 5.2.2).
-N_VEHICLES = 200
-#: Simulated time [s] (Zhang2019 Sec. 5.2.2).
-DURATION = 10.0
-#: A vehicle ending farther than this from the reference position is a failure [m] (Zhang2019 Sec. 5.2.2).
-FAIL_RADIUS = 5.0
-#: The simulation stops a member farther than this from the origin (counted as failed) [m].
-EXIT_RADIUS = 50.0
-#: Controller sample time and plant step [s] (Zhang2019 (46): 1 kHz).
-DT = 1e-3
 
-SOURCE_NONE = 0  #: no hover solution found
-SOURCE_DIRECT = 1  #: found by the point's own solve
-SOURCE_CONTINUATION = 2  #: found by continuation from a neighbour's solution
-
-# 8-neighbourhood, fixed order (determines which neighbour's solution a point inherits first)
-_NEIGHBOURS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
-
-
-# --------------------------------------------------------------------------- grids
-def grid_axes(step: float, x_range: Sequence[float] | None = None, y_range: Sequence[float] | None = None,
-              *, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Grid axes over the design extent (default: ``[grid]`` of the geometry file) [m].
-
-    Parameters
-    ----------
-    step : float
-        Grid spacing [m]; the axes are ``lo + k step`` (rounded to 1e-9 m) up to ``hi``.  Ignored
-        when ``n`` is given.
-    x_range, y_range : (lo, hi), optional
-    n : int, optional
-        Instead of a step: ``n`` equally spaced points on each axis (end points included).
-    """
-    g = load_design_geometry()
-    xr = tuple(x_range) if x_range is not None else g.grid_x
-    yr = tuple(y_range) if y_range is not None else g.grid_y
-
-    def axis(lo, hi):
-        lo, hi = float(lo), float(hi)
-        if not hi > lo:
-            raise ValueError(f"grid range ({lo}, {hi}) must have hi > lo")
-        if n is not None:
-            if n < 2:
-                raise ValueError(f"grid n = {n} must be >= 2")
-            return np.round(np.linspace(lo, hi, int(n)), 9)
-        if not (np.isfinite(step) and step > 0):
-            raise ValueError(f"grid step = {step!r} must be > 0 m")
-        k = int(math.floor((hi - lo) / step + 1e-9))
-        return np.round(lo + step * np.arange(k + 1), 9)
-
-    return axis(*xr), axis(*yr)
-
-
+# --------------------------------------------------------------------------- sweeps
 def _run_sweep(name, fn, points, seed, out_dir, executor, resume, quiet):
     """Run a sweep (temporary directory when ``out_dir`` is None); raise if a chunk failed."""
     from .sweep import Sweep, run_sweep
@@ -186,113 +142,6 @@ def _rows_as_chunks(xs, ys, mask=None, extra=None):
 
 
 # --------------------------------------------------------------------------- hover existence
-@dataclass(frozen=True, eq=False)
-class HoverGrid:
-    """Relaxed hovers over a grid of electronics positions (arrays indexed ``[iy, ix]``).
-
-    Attributes
-    ----------
-    xs, ys : ndarray
-        Grid axes [m] (design frame D).
-    omega_B : ndarray (ny, nx, 3)
-        Hover body rates [rad/s]; NaN where no solution.
-    thrust : ndarray (ny, nx)
-        Hover thrust ``f_bar`` [N] (Zhang2019 (11)); NaN where no solution.
-    thrust_fraction : ndarray (ny, nx)
-        ``f_bar / f_max``; NaN where no solution.
-    source : ndarray of int (ny, nx)
-        :data:`SOURCE_NONE`, :data:`SOURCE_DIRECT` or :data:`SOURCE_CONTINUATION`.
-    f_max : float
-        Thrust limit of the design family [N].
-    passes : int
-        Continuation passes run.
-    direct_ok : ndarray of bool (ny, nx)
-        The point's own (independent) solve found a solution (before continuation).
-    """
-
-    xs: np.ndarray
-    ys: np.ndarray
-    omega_B: np.ndarray
-    thrust: np.ndarray
-    thrust_fraction: np.ndarray
-    source: np.ndarray
-    f_max: float
-    passes: int = 0
-    direct_ok: np.ndarray | None = None
-
-    @property
-    def n_direct_failures(self) -> int:
-        """Points the independent solves missed (before continuation)."""
-        return int(np.count_nonzero(~self.direct_ok)) if self.direct_ok is not None else 0
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.thrust.shape
-
-    @property
-    def exists(self) -> np.ndarray:
-        """Boolean map: a hover solution was found."""
-        return self.source != SOURCE_NONE
-
-    @property
-    def feasible(self) -> np.ndarray:
-        """Boolean map: a hover exists with ``f_bar <= f_max``."""
-        return self.exists & (np.nan_to_num(self.thrust, nan=np.inf) <= self.f_max)
-
-    @property
-    def existence_fraction(self) -> float:
-        return float(np.mean(self.exists))
-
-    @property
-    def feasible_fraction(self) -> float:
-        return float(np.mean(self.feasible))
-
-    @property
-    def n_continued(self) -> int:
-        return int(np.count_nonzero(self.source == SOURCE_CONTINUATION))
-
-    def index_of(self, x: float, y: float, tol: float = 1e-9) -> tuple[int, int] | None:
-        """Grid indices ``(iy, ix)`` of ``(x, y)`` or None when it is not a grid point."""
-        jx = int(np.argmin(np.abs(self.xs - x)))
-        iy = int(np.argmin(np.abs(self.ys - y)))
-        if abs(self.xs[jx] - x) <= tol and abs(self.ys[iy] - y) <= tol:
-            return iy, jx
-        return None
-
-    def isolated_failures(self) -> np.ndarray:
-        """Boolean map of points without a solution whose 4 neighbours (inside the grid) all have one."""
-        ok = self.exists
-        pad = np.pad(ok, 1, constant_values=True)
-        nb = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
-        return ~ok & nb
-
-    def subgrid(self, xs: Sequence[float], ys: Sequence[float]) -> "HoverGrid":
-        """The grid restricted to the axes ``xs``, ``ys`` (which must be grid points)."""
-        jx = [self.index_of(float(x), float(self.ys[0])) for x in xs]
-        iy = [self.index_of(float(self.xs[0]), float(y)) for y in ys]
-        if any(v is None for v in jx + iy):
-            raise ValueError("HoverGrid.subgrid: the requested axes are not on this grid")
-        jx = np.array([v[1] for v in jx])
-        iy = np.array([v[0] for v in iy])
-        sel = np.ix_(iy, jx)
-        return HoverGrid(xs=self.xs[jx].copy(), ys=self.ys[iy].copy(), omega_B=self.omega_B[sel].copy(),
-                         thrust=self.thrust[sel].copy(), thrust_fraction=self.thrust_fraction[sel].copy(),
-                         source=self.source[sel].copy(), f_max=self.f_max, passes=self.passes,
-                         direct_ok=None if self.direct_ok is None else self.direct_ok[sel].copy())
-
-    def guess(self, iy: int, ix: int):
-        """Hover rates of a point as a list (None where no solution)."""
-        return None if not self.exists[iy, ix] else [float(v) for v in self.omega_B[iy, ix]]
-
-    def summary(self) -> dict:
-        return {"shape": list(self.shape), "n_points": int(self.thrust.size),
-                "n_exists": int(np.count_nonzero(self.exists)), "existence_fraction": self.existence_fraction,
-                "n_feasible": int(np.count_nonzero(self.feasible)), "feasible_fraction": self.feasible_fraction,
-                "n_direct_failures": self.n_direct_failures, "n_continued": self.n_continued,
-                "continuation_passes": self.passes,
-                "n_isolated_failures": int(np.count_nonzero(self.isolated_failures()))}
-
-
 def hover_chunk_point(point: dict, rng: np.random.Generator | None = None) -> dict:
     """Sweep point function: independent relaxed-hover solves of a chunk of design points.
 
@@ -313,118 +162,6 @@ def hover_chunk_point(point: dict, rng: np.random.Generator | None = None) -> di
     vs = [design_vehicle(x, y) for x, y in zip(point["x"], point["y"])]
     h = solve_hover_batch(vs, search=True)
     return {"ij": point.get("ij"), "omega_B": h.omega_B.tolist(), "thrust": h.thrust.tolist()}
-
-
-def continue_hover(xs, ys, omega_B: np.ndarray, max_passes: int | None = None,
-                   rel_improvement: float = 1e-6, retry_ratio: float = 0.95,
-                   block: int = 20000) -> tuple[np.ndarray, np.ndarray, int]:
-    """Continuation from neighbours on a grid of hover rates (flood fill + branch repair).
-
-    Each pass retries, from the rates of every neighbour (8-neighbourhood) changed in the previous
-    pass, each point that has no solution or a thrust above that neighbour's by more than the factor
-    ``1 / retry_ratio`` (damped Newton from the guess, :func:`spinlin.analysis.batch.pipeline.solve_hover_batch` with
-    ``search=False``).  A point takes
-    the lowest-thrust converged result when it has no solution yet or when that result lowers its
-    thrust by more than ``rel_improvement``.  Passes repeat until nothing changes.
-
-    So a point gets the lowest-thrust hover reachable by continuation from its neighbours: the
-    scattered failures of the independent solves inside solvable regions are filled, and isolated
-    points where the independent multi-start landed on another (higher-thrust) branch are brought
-    back to their neighbours' branch (the choice :func:`spinlin.analysis.hover.solve_hover` also makes
-    among several solutions: the lowest thrust).
-
-    Parameters
-    ----------
-    xs, ys : ndarray
-        Axes [m].
-    omega_B : ndarray (ny, nx, 3)
-        Rates of the independent solves [rad/s] (NaN where none).
-    max_passes : int, optional
-        Limit on the passes (default: until nothing changes).
-    rel_improvement : float
-        Relative thrust decrease needed to replace an existing solution.
-    retry_ratio : float
-        A solved point is retried from a neighbour whose thrust is below ``retry_ratio`` times its own
-        (branch jumps are jumps of tens of per cent; smooth variation between neighbours is not retried).
-    block : int
-        Newton solves per batched call (memory bound).
-
-    Returns
-    -------
-    omega_B : ndarray (ny, nx, 3)
-        Updated copy.
-    continued : ndarray of bool (ny, nx)
-        Points whose solution came from continuation.
-    passes : int
-    """
-    from ..analysis.batch.hover import solve_hover_batch
-
-    w = np.array(omega_B, dtype=float)
-    ny, nx = w.shape[:2]
-    ok = np.all(np.isfinite(w), axis=-1)
-    f, _, _ = _hover_fields(xs, ys, w)
-    f = np.where(ok, f, np.inf)
-    continued = np.zeros((ny, nx), dtype=bool)
-    fresh = ok.copy()
-    passes = 0
-    while fresh.any() and (max_passes is None or passes < max_passes):
-        passes += 1
-        targets, sources = [], []
-        for dy, dx in _NEIGHBOURS:
-            # target (i, j) whose neighbour (i + dy, j + dx) is fresh and has a lower thrust (or target unsolved)
-            src = np.zeros((ny, nx), dtype=bool)
-            fs = np.full((ny, nx), np.inf)
-            i0, i1 = max(0, -dy), min(ny, ny - dy)
-            j0, j1 = max(0, -dx), min(nx, nx - dx)
-            src[i0:i1, j0:j1] = fresh[i0 + dy:i1 + dy, j0 + dx:j1 + dx]
-            fs[i0:i1, j0:j1] = f[i0 + dy:i1 + dy, j0 + dx:j1 + dx]
-            with np.errstate(invalid="ignore"):
-                t = np.argwhere(src & (~ok | (fs < f * retry_ratio)))
-            if t.size:
-                targets.append(t)
-                sources.append(t + np.array([dy, dx]))
-        if not targets:
-            break
-        T = np.vstack(targets)
-        S = np.vstack(sources)
-        cache: dict = {}
-        best = np.full((ny, nx), np.inf)
-        best_w = np.full((ny, nx, 3), np.nan)
-        for a in range(0, len(T), block):
-            Tb, Sb = T[a:a + block], S[a:a + block]
-            vs = []
-            for i, j in Tb:
-                key = (int(i), int(j))
-                if key not in cache:
-                    cache[key] = design_vehicle(float(xs[j]), float(ys[i]))
-                vs.append(cache[key])
-            h = solve_hover_batch(vs, guess=w[Sb[:, 0], Sb[:, 1]], search=False)
-            for k in np.flatnonzero(h.ok):  # neighbour order: ties go to the first
-                i, j = Tb[k]
-                if h.thrust[k] < best[i, j]:
-                    best[i, j] = h.thrust[k]
-                    best_w[i, j] = h.omega_B[k]
-        fresh = np.isfinite(best) & (~ok | (best < f * (1 - rel_improvement)))
-        w[fresh] = best_w[fresh]
-        f[fresh] = best[fresh]
-        ok |= fresh
-        continued |= fresh
-    return w, continued, passes
-
-
-def _hover_fields(xs, ys, w):
-    """Thrust (11) and thrust fraction of the rates ``w`` (ny, nx, 3); NaN where NaN."""
-    g = load_design_geometry()
-    from ..model.design import design_mass_properties
-    from ..model.vehicle import GRAVITY
-
-    X, Y = np.meshgrid(xs, ys)
-    mass, _, _ = design_mass_properties(X, Y, g)
-    v0 = design_vehicle(float(xs[0]), float(ys[0]))
-    n_P = v0.n_P
-    with np.errstate(invalid="ignore", divide="ignore"):
-        f = mass * GRAVITY * np.linalg.norm(w, axis=-1) / (w @ n_P)
-    return f, f / v0.f_max, float(v0.f_max)
 
 
 def hover_grid(xs: Sequence[float], ys: Sequence[float], *, executor=None, out_dir=None, resume: bool = False,
@@ -800,41 +537,6 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
 
 
 # --------------------------------------------------------------------------- robustness diagnostics
-def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(), dt: float = DT,
-                             hover=None, loop: str = "lqg") -> float:
-    """Spectral radius of the nominal discrete LQR + Kalman loop (46)-(50) closed around a perturbed plant.
-
-    The plant is the ZOH model of ``perturbed`` linearised about its own hover; the controller is the
-    nominal design (gain ``K`` and filter (49) with the nominal ``A_d``, ``B_d``, ``K_f``).  The
-    state coordinates of the two models are identified (their C-frames differ by the small tilt
-    of the hover axis, neglected).  ``> 1``: the Monte Carlo vehicle diverges (linearly).
-
-    Loop ``'lqg'``: ``x+ = A' x - B' K xh``, ``xh+ = (I - K_f C)(A xh - B K xh) + K_f C x+``;
-    ``'state'``: the same gain on the true state, ``x+ = (A' - B' K) x`` (no filter), for comparison.
-    """
-    if loop not in ("lqg", "state"):
-        raise ValueError(f"loop = {loop!r} must be 'lqg' or 'state'")
-    from ..analysis.estimation import kalman_gain, measured_states
-    from ..analysis.hover import solve_hover
-    from ..analysis.linearize import discretize
-    from ..analysis.lqr import design_model
-    from ..sim.controllers.factory import position_lqr_design
-
-    h = solve_hover(nominal) if hover is None else hover
-    design = position_lqr_design(nominal, h, dt=dt)  # the Monte Carlo's controller (montecarlo_chunk)
-    md, K = design.model, design.K
-    meas = measured_states(md)
-    K_f, C, _ = kalman_gain(md, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas)
-    mp = discretize(design_model(perturbed, solve_hover(perturbed, guess=h.omega_B)), dt)
-    A, B, Ap, Bp = md.A, md.B, mp.A, mp.B
-    if loop == "state":
-        return float(np.max(np.abs(np.linalg.eigvals(Ap - Bp @ K))))
-    n = A.shape[0]
-    pred = (np.eye(n) - K_f @ C) @ (A - B @ K)
-    M = np.block([[Ap, -Bp @ K], [K_f @ C @ Ap, pred - K_f @ C @ Bp @ K]])
-    return float(np.max(np.abs(np.linalg.eigvals(M))))
-
-
 def montecarlo_levels(x: float, y: float, omega, levels: Sequence[float], *, seed: int = 0,
                       n_vehicles: int = N_VEHICLES, duration: float = DURATION, fail_radius: float = FAIL_RADIUS,
                       exit_radius: float = EXIT_RADIUS, noise: NoiseModel = NoiseModel(), dt: float = DT,
@@ -857,25 +559,6 @@ def montecarlo_levels(x: float, y: float, omega, levels: Sequence[float], *, see
                                                                          "n_far", "median_final_distance")},
                     "n_vehicles": r["n_vehicles"]})
     return out
-
-
-_MISMATCH_PARAMS = ("I_xx", "I_yy", "I_zz", "I_xy", "mass", "K_d")
-
-
-def perturb_one(vehicle, param: str, rel: float):
-    """``vehicle`` with one parameter scaled by ``1 + rel`` (``I_xx``, ``I_yy``, ``I_zz``, ``I_xy``, ``mass``,
-    ``K_d`` = all three drag coefficients)."""
-    if param == "mass":
-        return vehicle.replace(mass=vehicle.mass * (1 + rel))
-    if param == "K_d":
-        return vehicle.replace(K_d=np.asarray(vehicle.K_d) * (1 + rel))
-    idx = {"I_xx": (0, 0), "I_yy": (1, 1), "I_zz": (2, 2), "I_xy": (0, 1)}.get(param)
-    if idx is None:
-        raise ValueError(f"param = {param!r} must be one of {', '.join(_MISMATCH_PARAMS)}")
-    I = np.array(vehicle.inertia, dtype=float)
-    I[idx] *= 1 + rel
-    I[idx[::-1]] = I[idx]
-    return vehicle.replace(inertia=I)
 
 
 def mismatch_point(point: dict, rng: np.random.Generator | None = None) -> dict:
