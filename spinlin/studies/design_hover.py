@@ -213,8 +213,6 @@ def continue_hover(xs, ys, omega_B: np.ndarray, max_passes: int | None = None,
         Points whose solution came from continuation.
     passes : int
     """
-    from ..analysis.batch.hover import solve_hover_batch
-
     w = np.array(omega_B, dtype=float)
     ny, nx = w.shape[:2]
     ok = np.all(np.isfinite(w), axis=-1)
@@ -225,47 +223,70 @@ def continue_hover(xs, ys, omega_B: np.ndarray, max_passes: int | None = None,
     passes = 0
     while fresh.any() and (max_passes is None or passes < max_passes):
         passes += 1
-        targets, sources = [], []
-        for dy, dx in _NEIGHBOURS:
-            # target (i, j) whose neighbour (i + dy, j + dx) is fresh and has a lower thrust (or target unsolved)
-            src = np.zeros((ny, nx), dtype=bool)
-            fs = np.full((ny, nx), np.inf)
-            i0, i1 = max(0, -dy), min(ny, ny - dy)
-            j0, j1 = max(0, -dx), min(nx, nx - dx)
-            src[i0:i1, j0:j1] = fresh[i0 + dy:i1 + dy, j0 + dx:j1 + dx]
-            fs[i0:i1, j0:j1] = f[i0 + dy:i1 + dy, j0 + dx:j1 + dx]
-            with np.errstate(invalid="ignore"):
-                t = np.argwhere(src & (~ok | (fs < f * retry_ratio)))
-            if t.size:
-                targets.append(t)
-                sources.append(t + np.array([dy, dx]))
-        if not targets:
+        pairs = _retry_pairs(fresh, ok, f, retry_ratio)
+        if pairs is None:
             break
-        T = np.vstack(targets)
-        S = np.vstack(sources)
-        cache: dict = {}
-        best = np.full((ny, nx), np.inf)
-        best_w = np.full((ny, nx, 3), np.nan)
-        for a in range(0, len(T), block):
-            Tb, Sb = T[a:a + block], S[a:a + block]
-            vs = []
-            for i, j in Tb:
-                key = (int(i), int(j))
-                if key not in cache:
-                    cache[key] = design_vehicle(float(xs[j]), float(ys[i]))
-                vs.append(cache[key])
-            h = solve_hover_batch(vs, guess=w[Sb[:, 0], Sb[:, 1]], search=False)
-            for k in np.flatnonzero(h.ok):  # neighbour order: ties go to the first
-                i, j = Tb[k]
-                if h.thrust[k] < best[i, j]:
-                    best[i, j] = h.thrust[k]
-                    best_w[i, j] = h.omega_B[k]
+        best, best_w = _best_from_neighbours(xs, ys, w, *pairs, block)
         fresh = np.isfinite(best) & (~ok | (best < f * (1 - rel_improvement)))
         w[fresh] = best_w[fresh]
         f[fresh] = best[fresh]
         ok |= fresh
         continued |= fresh
     return w, continued, passes
+
+
+def _retry_pairs(fresh: np.ndarray, ok: np.ndarray, f: np.ndarray, retry_ratio: float):
+    """Grid indices ``(targets (K, 2), sources (K, 2))`` of one continuation pass, or None.
+
+    A target ``(i, j)`` is retried from its neighbour ``(i + dy, j + dx)`` (8-neighbourhood, fixed
+    order) when the neighbour changed in the previous pass (``fresh``) and the target has no
+    solution or a thrust above the neighbour's by more than ``1 / retry_ratio``.
+    """
+    ny, nx = f.shape
+    targets, sources = [], []
+    for dy, dx in _NEIGHBOURS:
+        # target (i, j) whose neighbour (i + dy, j + dx) is fresh and has a lower thrust (or target unsolved)
+        src = np.zeros((ny, nx), dtype=bool)
+        fs = np.full((ny, nx), np.inf)
+        i0, i1 = max(0, -dy), min(ny, ny - dy)
+        j0, j1 = max(0, -dx), min(nx, nx - dx)
+        src[i0:i1, j0:j1] = fresh[i0 + dy:i1 + dy, j0 + dx:j1 + dx]
+        fs[i0:i1, j0:j1] = f[i0 + dy:i1 + dy, j0 + dx:j1 + dx]
+        with np.errstate(invalid="ignore"):
+            t = np.argwhere(src & (~ok | (fs < f * retry_ratio)))
+        if t.size:
+            targets.append(t)
+            sources.append(t + np.array([dy, dx]))
+    if not targets:
+        return None
+    return np.vstack(targets), np.vstack(sources)
+
+
+def _best_from_neighbours(xs, ys, w: np.ndarray, T: np.ndarray, S: np.ndarray, block: int):
+    """Damped Newton (no search) at every target ``T`` from the rates of its source ``S``, ``block``
+    solves per batched call; per target the lowest converged thrust [N] and its rates [rad/s]
+    (``inf`` / NaN where none converged)."""
+    from ..analysis.batch.hover import solve_hover_batch
+
+    ny, nx = w.shape[:2]
+    cache: dict = {}
+    best = np.full((ny, nx), np.inf)
+    best_w = np.full((ny, nx, 3), np.nan)
+    for a in range(0, len(T), block):
+        Tb, Sb = T[a:a + block], S[a:a + block]
+        vs = []
+        for i, j in Tb:
+            key = (int(i), int(j))
+            if key not in cache:
+                cache[key] = design_vehicle(float(xs[j]), float(ys[i]))
+            vs.append(cache[key])
+        h = solve_hover_batch(vs, guess=w[Sb[:, 0], Sb[:, 1]], search=False)
+        for k in np.flatnonzero(h.ok):  # neighbour order: ties go to the first
+            i, j = Tb[k]
+            if h.thrust[k] < best[i, j]:
+                best[i, j] = h.thrust[k]
+                best_w[i, j] = h.omega_B[k]
+    return best, best_w
 
 
 def _hover_fields(xs, ys, w):
