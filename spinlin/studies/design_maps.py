@@ -45,7 +45,7 @@ progress bars are the sweep runner's.  The chunks are evaluated in batches (one
 ``solve_hover_batch`` / ``saturation_batch`` call per chunk; one :func:`spinlin.sim.simulation.simulate`
 call per Monte Carlo chunk with :class:`spinlin.sim.controllers.GroupedDiscreteLQRKalman` flying one
 design per grid point).  Monte Carlo grid point ``i`` draws its perturbations and all its noise
-from ``spinlin.studies.sweep.point_rng(seed, i)`` -- the generator a one-point-per-grid-point sweep would
+from ``spinlin.studies.sweep_records.point_rng(seed, i)`` -- the generator a one-point-per-grid-point sweep would
 give it -- and in a grouped simulation from its own block stream (:class:`spinlin.sim.simulation.BlockRNG`),
 so its failure count does not depend on the chunking, the executor or the number of workers.
 
@@ -172,7 +172,7 @@ def hover_grid(xs: Sequence[float], ys: Sequence[float], *, executor=None, out_d
     ----------
     xs, ys : sequence of float
         Grid axes [m].
-    executor : spinlin.studies.sweep.Executor, optional
+    executor : spinlin.studies.sweep_executors.Executor, optional
         For the independent solves (default serial).
     out_dir : path, optional
         Sweep directory of the independent solves (default: a temporary directory).
