@@ -351,7 +351,6 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
     from ..analysis.frames import hover_state
     from ..analysis.hover import solve_hover
     from ..model.state import POSITION
-    from ..sim.noise import actuator_model, sensor_model
     from ..sim.simulation import ExitStatus, SimOptions, simulate
     from .sweep import point_rng
 
@@ -397,8 +396,8 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
         ctrl = grouped_lqr_kalman(designs, n, noise)
         n_steps = int(round(duration / dt))
         opts = SimOptions(dt=dt, record_every=n_steps, record_measured=False, exit_radius=exit_radius)
-        r = simulate(plants, ctrl, np.vstack(x0s), duration, rng=gens, sensor=sensor_model(noise),
-                     actuator=actuator_model(noise), options=opts)
+        r = simulate(plants, ctrl, np.vstack(x0s), duration, rng=gens, sensor=noise.sensor(),
+                     actuator=noise.actuator(), options=opts)
         st = np.asarray(r.status).reshape(len(active), n)
         dist = np.linalg.norm(r.x[:, -1, POSITION] - ctrl.s_ref, axis=1).reshape(len(active), n)
         steps = int(np.sum(np.round(r.t_end / dt)))

@@ -59,7 +59,7 @@ import numpy as np
 import scipy.special
 
 from ...model.dynamics import ModelParams
-from ...model.vehicle import GRAVITY, Vehicle
+from ...model.vehicle import Vehicle
 from ..saturation import LOG10E, NoiseModel, SaturationResult, swashplate_corrections
 from ._arrays import _finite, _mT, _sym
 from .controllability import pbh_batch
@@ -535,7 +535,7 @@ def _log_probabilities(vehicles, params: ModelParams, hov: HoverArrays, P_u, sig
             n_hat = hov.n_P_C / np.linalg.norm(hov.n_P_C, axis=1, keepdims=True)
             var_par = np.einsum("ni,nij,nj->n", n_hat, P_u, n_hat)
             k_f = params.k_f
-            omega_h = np.sqrt(params.mass * GRAVITY / k_f)
+            omega_h = np.array([v.hover_rotor_speed for v in vehicles])
             band = np.array([v.rotor_speed_band for v in vehicles])
             lo_f = k_f * (band[:, 0] * omega_h) ** 2
             hi_f = k_f * (band[:, 1] * omega_h) ** 2
