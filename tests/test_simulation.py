@@ -23,7 +23,7 @@ from spinlin.model.attitude import goal_mnv, tilt_angle
 from spinlin.model.catalogue import bernardes2023
 from spinlin.sim.controllers import DiscreteLQRKalman, LQRController, MNVController
 from spinlin.analysis.frames import from_cl, hover_state
-from spinlin.analysis.linearize import discretize
+from spinlin.analysis.linearize import discretize, linearize
 from spinlin.analysis.lqr import lqr_for_vehicle
 from spinlin.data.reference import load_reference_csv
 from spinlin.model.rotations import quat_from_axis_angle
@@ -174,43 +174,86 @@ def test_integrators_momentum(bern, bern_hover):
 # 2. Hover holds
 # ----------------------------------------------------------------------------------------------
 
-def _hold_deviation(r, hover):
-    cl = r.to_cl(hover)[0]
+def _hold_deviation(r, hover, member=0, after=0.0):
+    """max |C/L position| [m] and max |C/L roll, pitch| [rad] of ``member`` over the records at t >= ``after``."""
+    cl = r.to_cl(hover)[member][r.t >= after]
     return np.abs(cl[:, 0:3]).max(), np.abs(cl[:, 6:8]).max()
 
 
+#: C/L deviation (SPEC §1 order s, v, phi, theta, psi, omega, f_P) of the perturbed hover-hold member:
+#: 5 cm / 2 cm/s / 2 deg / 0.3 rad/s / 0.05 N.  Without feedback (u = f_bar) the position offset and the
+#: velocity never decay (the monospinner's open loop has the marginal modes 0 and +-omega_bar i, SPEC §2.1),
+#: so a controller that does not act leaves >= 5 cm where the closed loop leaves < 0.2 mm.
+HOLD_DEV = np.r_[0.05, -0.03, 0.02, 0.02, 0.01, -0.02, np.radians([2.0, -1.5]), 0.0, 0.3, -0.2, 0.1, 0.05]
+
+
+#: attitude-only perturbation for the attitude-only MNV law: C/L roll/pitch (3, -2) deg, rates (0.5, -0.3, 0.2) rad/s.
+MNV_HOLD_DEV = np.r_[np.zeros(6), np.radians([3.0, -2.0]), 0.0, 0.5, -0.3, 0.2, 0.0]
+
+
+def _hold_pair(hover, dev=HOLD_DEV):
+    """The exact relaxed hover and the perturbation ``dev`` (C/L, 13) of it (2 members)."""
+    return np.array([hover_state(hover, 0.0), from_cl(hover, dev, 0.0)])
+
+
 def test_hover_holds_monospinner_lqr(mono, mono_hover, mono_lqr):
-    """Zhang2019 (44)-(45): starting exactly at the relaxed hover, no noise, the continuous LQR at 1 kHz
-    keeps the C/L deviation within 1 mm / 1e-4 rad for 10 s (observed 2.0e-10 m, 2.8e-11 rad)."""
-    r = simulate(mono, mono_lqr, hover_state(mono_hover, 0.0), 10.0, options=SimOptions(record_measured=False))
-    assert r.status[0] == ExitStatus.COMPLETED
+    """Zhang2019 (44)-(45): the continuous LQR at 1 kHz, no noise, 10 s.  (a) Starting exactly at the relaxed
+    hover the C/L deviation stays within 1 mm / 1e-4 rad (observed 2.0e-10 m, 2.8e-11 rad).  (b) From the
+    HOLD_DEV perturbation (5 cm, 2 deg) it returns: over 9-10 s within 2e-4 m / 5e-5 rad (observed
+    3.9e-5 m, 1.0e-5 rad), which the open loop (K = 0, position offset kept) cannot give."""
+    r = simulate(mono, mono_lqr, _hold_pair(mono_hover), 10.0, options=SimOptions(record_measured=False))
+    assert list(r.status) == [ExitStatus.COMPLETED] * 2
     pos, att = _hold_deviation(r, mono_hover)
     assert pos <= 1e-3 and att <= 1e-4
     assert pos <= 1e-8 and att <= 1e-9, (pos, att)  # regression guard
+    pos, att = _hold_deviation(r, mono_hover, member=1, after=9.0)
+    assert pos <= 2e-4 and att <= 5e-5, (pos, att)
 
 
 def test_hover_holds_monospinner_discrete_lqr_kalman(mono, mono_hover):
-    """Zhang2019 (46)-(50): discrete LQR at 1 kHz with the steady-state Kalman filter (49), noise off,
-    from hover: within 1 mm / 1e-4 rad for 10 s (observed ~1e-10)."""
+    """Zhang2019 (46)-(50): discrete LQR at 1 kHz with the steady-state Kalman filter (49), noise off, 10 s.
+    (a) From hover: within 1 mm / 1e-4 rad (observed ~1e-10).  (b) From HOLD_DEV with the estimate starting
+    at 0 (the filter must find the deviation): over 9-10 s within 2e-4 m / 5e-5 rad (observed 6.5e-5 m,
+    1.7e-5 rad); without feedback or without filter gain the 5 cm offset stays."""
     d = lqr_for_vehicle(mono, hover=mono_hover, dt=1e-3)
     c = DiscreteLQRKalman(d, meas_sigma=MEAS_SIGMA, act_sigma=0.1)
-    r = simulate(mono, c, hover_state(mono_hover, 0.0), 10.0, options=SimOptions(record_measured=False))
-    assert r.status[0] == ExitStatus.COMPLETED
+    r = simulate(mono, c, _hold_pair(mono_hover), 10.0, options=SimOptions(record_measured=False))
+    assert list(r.status) == [ExitStatus.COMPLETED] * 2
     pos, att = _hold_deviation(r, mono_hover)
     assert pos <= 1e-3 and att <= 1e-4
     assert pos <= 1e-8 and att <= 1e-9, (pos, att)
+    pos, att = _hold_deviation(r, mono_hover, member=1, after=9.0)
+    assert pos <= 2e-4 and att <= 5e-5, (pos, att)
 
 
 @pytest.mark.parametrize("kw", [dict(), dict(kappa=0), dict(reference_code=True)], ids=["kappa1", "kappa0", "code"])
 def test_hover_holds_bernardes_mnv(bern, bern_hover, kw):
     """Bernardes2023 Sec. 6 / BernardesThesis (8.30)-(8.36): upright spin at hover, MNV (Table 2 gains,
-    or the reference code's), no noise: within 1 mm / 1e-4 rad for 10 s (observed 9e-14 m, 0 rad)."""
-    r = simulate(bern, MNVController(bern, **kw), hover_state(bern_hover, 0.0), 10.0,
+    or the reference code's), no noise, 10 s.  (a) From the hover: within 1 mm / 1e-4 rad (observed 9e-14 m,
+    0 rad).  (b) From MNV_HOLD_DEV (C/L roll/pitch (3, -2) deg, rate errors (0.5, -0.3, 0.2) rad/s; tilt 3.61 deg):
+    the tilt decays; the Table 2 gains with the slowest closed-loop mode -0.469 1/s of
+    test_linear_vs_nonlinear_bernardes_mnv: tilt(10 s) / tilt(5 s) = exp(-0.469 * 5) (rate fitted from
+    the two: -0.469 observed for kappa 0 and 1, asserted within 0.01), 0.036 deg at 10 s (asserted
+    < 0.1 deg); the reference-code gains are ~4x faster: rate -2.05 1/s fitted over 2-5 s (observed
+    -2.045, asserted within 0.03), < 1e-3 deg at 10 s (observed 0).  Without the rate loop (K_p = 0) the
+    tilt stays at ~4 deg."""
+    r = simulate(bern, MNVController(bern, **kw), _hold_pair(bern_hover, MNV_HOLD_DEV), 10.0,
                  options=SimOptions(record_measured=False))
-    assert r.status[0] == ExitStatus.COMPLETED
+    assert list(r.status) == [ExitStatus.COMPLETED] * 2
     pos, att = _hold_deviation(r, bern_hover)
     assert pos <= 1e-3 and att <= 1e-4
     assert pos <= 1e-10 and att <= 1e-10, (pos, att)
+    tilt = np.degrees(r.tilt()[1])
+    assert tilt[0] == pytest.approx(3.605, abs=1e-3)
+    k2, k5 = np.searchsorted(r.t, [2.0 - 1e-9, 5.0 - 1e-9])
+    if kw.get("reference_code"):
+        rate = np.log(tilt[k5] / tilt[k2]) / (r.t[k5] - r.t[k2])
+        assert rate == pytest.approx(-2.05, abs=0.03), rate
+        assert tilt[-1] <= 1e-3, tilt[-1]
+    else:
+        rate = np.log(tilt[-1] / tilt[k5]) / (r.t[-1] - r.t[k5])
+        assert rate == pytest.approx(-0.469, abs=0.01), rate
+        assert tilt[-1] <= 0.1, tilt[-1]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -221,9 +264,10 @@ def test_monospinner_hand_launch(mono, mono_hover, mono_lqr):
     """Zhang2019 Fig. 9: initial rates 30 % off the equilibrium (0.7 and 1.3 omega_bar) and roll and pitch
     20 deg off; the continuous LQR recovers.  Observed (8 s, RK4 1 ms): roll/pitch within 2 deg from
     4.74 s (0.7) and 5.66 s (1.3); max position deviation after 5 s 0.081 m and 0.237 m; thrust
-    saturated in 18 % and 25 % of the control periods.  Asserted: position within 0.5 m of the hover
-    circle after 5 s for both; roll/pitch within 2 deg after 5 s for 0.7 omega_bar and after 6 s for
-    1.3 omega_bar (it needs 5.66 s, longer than the 5 s of the brief)."""
+    saturated in 18.0 % and 25.3 % of the control periods.  Asserted: position within 0.5 m of the hover
+    circle after 5 s for both (and the observed 0.081 / 0.237 m within 0.02 m); roll/pitch within 2 deg after
+    5 s for 0.7 omega_bar and after 6 s for 1.3 omega_bar (it needs 5.66 s, longer than the 5 s of the
+    brief); the saturated fractions within 2 points of the observed (regression guards)."""
     x0 = []
     for fac in (0.7, 1.3):
         dev = np.zeros(13)
@@ -239,6 +283,7 @@ def test_monospinner_hand_launch(mono, mono_hover, mono_lqr):
     after5 = r.t >= 5.0
     after6 = r.t >= 6.0
     assert pos[:, after5].max() <= 0.5, pos[:, after5].max(axis=1)
+    np.testing.assert_allclose(pos[:, after5].max(axis=1), [0.081, 0.237], rtol=0, atol=0.02)
     assert rp[0, after5].max() <= 2.0, rp[0, after5].max()  # observed 1.33 deg
     assert rp[1, after6].max() <= 2.0, rp[1, after6].max()
     ts = [settle_time(r.t, rp[k]) for k in range(2)]
@@ -246,6 +291,7 @@ def test_monospinner_hand_launch(mono, mono_hover, mono_lqr):
     assert ts[1] is not None and 5.1 <= ts[1] <= 6.0, ts  # observed 5.66 s
     assert rp[:, -1].max() <= 0.5  # still converging at 8 s
     assert np.all(r.saturation_frequency > 0.05)  # the launch transient saturates the thrust
+    np.testing.assert_allclose(r.saturation_frequency, [0.180, 0.253], rtol=0, atol=0.02)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -289,15 +335,35 @@ def test_linear_vs_nonlinear_monospinner_lqr(mono, mono_hover, mono_lqr):
     assert 0.03 < np.abs(cl[0] / scales[0] - cont).max() < 0.3  # observed 0.099
 
 
+def _sampled_mnv_loop(v, hover, ctrl, T):
+    """x[k+1] = (A_d + B_d J) x[k]: ZOH (period T [s]) of spinlin.analysis.linearize's 12-state C/L model with
+    input delta F^C, J = dF^C/dx of the MNV command at hover (central differences, 1e-6), F^C = R^CB k_f
+    Omega^2 (s_a c_b, s_a s_b, c_a) (Bernardes2023 (19), (24))."""
+    md = discretize(linearize(v, hover), T)
+    eps = 1e-6
+    dev = np.zeros((24, 13))
+    dev[:12, :12], dev[12:, :12] = eps * np.eye(12), -eps * np.eye(12)
+    cmd, _ = ctrl.command(0.0, from_cl(hover, dev, 0.0), ctrl.initial_state(24))
+    a, b, w = cmd.T
+    F_B = (v.k_f * w**2)[:, None] * np.column_stack([np.sin(a) * np.cos(b), np.sin(a) * np.sin(b), np.cos(a)])
+    F_C = F_B @ hover.R_CB.T
+    J = (F_C[:12] - F_C[12:]).T / (2 * eps)
+    return md.A + md.B @ J
+
+
 def test_linear_vs_nonlinear_bernardes_mnv(bern, bern_hover):
     """BernardesThesis (8.30)-(8.36) on bernardes2023 (Table 2 gains, kappa = 1): linearise the sampled
     closed loop about the upright hover by central differences (one 1 ms control period, C/L
     coordinates of SPEC §1 with the fixed completion of the upright spin) and propagate it; the
     nonlinear response from perturbations of size delta follows with a second-order error (observed
     max|x/delta - x_lin| = 4.9e-4, 2.4e-4, 1.2e-4, ratio 4.00), and doubling the perturbation doubles
-    the deviation to 1 % (observed 2.8e-5 relative).  Closed-loop modes of the linearisation: the
-    nutation pair -118.7 +- 44.4i (shifted by the 17.33 rad/s frame rotation), -2.02, -0.469, and
-    neutral modes (positions, velocities and spin phase are not controlled by the attitude-only MNV)."""
+    the deviation to 1 % (observed 2.8e-5 relative).  The same sampled loop built from the linear plant
+    (linearize + ZOH) and the Jacobian of the MNV command agrees entrywise (1e-6 of max|Phi|; observed
+    3.2e-9).  Closed-loop modes s = log(z)/T of the linearisation, asserted to half a unit of the printed
+    digits: the nutation pair -118.7 +- 44.4i (shifted by the 17.33 rad/s frame rotation), -2.02,
+    -0.469 +- 17.23i (observed -118.743 +- 44.423i, -2.0204, -0.4688 +- 17.2290i), and 7 neutral modes,
+    0 (x3) and +-omega_bar i (x2) within 1e-3 1/s (positions, velocities and spin phase are not
+    controlled by the attitude-only MNV)."""
     c = MNVController(bern)
     direction = np.random.default_rng(2).standard_normal(12)
     direction /= np.abs(direction).max()
@@ -321,6 +387,18 @@ def test_linear_vs_nonlinear_bernardes_mnv(bern, bern_hover):
         Phi[:, i] = (cl[3 + 2 * i, 1] - cl[4 + 2 * i, 1]) / (2 * eps)
     mu = np.abs(np.linalg.eigvals(Phi))
     assert mu.max() <= 1.0 + 1e-6 and np.sum(mu < 0.999) >= 3  # stable attitude, neutral rest
+    # the same sampled loop from the linear plant (SPEC §4 linearize, ZOH over the 1 ms period) and the
+    # Jacobian of the MNV command (as the thrust vector F^C), by another path than the simulation
+    Phi_lin = _sampled_mnv_loop(bern, bern_hover, c, 1e-3)
+    assert np.abs(Phi - Phi_lin).max() <= 1e-6 * np.abs(Phi).max(), np.abs(Phi - Phi_lin).max()
+    modes = np.log(np.linalg.eigvals(Phi).astype(complex)) / 1e-3  # s = log(z) / T
+    wbar = bern_hover.omega_bar  # 17.33 rad/s
+    for want, tol in ((-118.7 + 44.4j, 0.07), (-118.7 - 44.4j, 0.07), (-2.02, 0.005),
+                      (-0.469 + 17.23j, 0.005), (-0.469 - 17.23j, 0.005)):  # printed digits, half a unit
+        assert np.min(np.abs(modes - want)) <= tol, (want, modes)
+    neutral = np.abs(modes.real) <= 1e-3
+    assert neutral.sum() == 7, modes
+    assert np.all(np.minimum(np.abs(modes[neutral]), np.abs(np.abs(modes[neutral].imag) - wbar)) <= 1e-3), modes
     pred = np.empty((len(r.t), 12))
     xk = direction.copy()
     for k in range(len(r.t)):
@@ -379,10 +457,11 @@ def test_bernardes_simulation1_reference_gains(bern):
 
 def test_bernardes_simulation1_thesis_gains(bern):
     """Same with BernardesThesis Table 9.2 / Bernardes2023 Table 2 (kappa = 1, P = I, K_p = 0.7,
-    Omega = sqrt(m g/k_f)).  These gains are ~4x slower (tilt decays like exp(-0.47 t)): observed
-    |m - m_bar| before the switches 0, 0.198, 0.285, 0.246 (asserted < 0.35 and > 0.1: they do not
-    reach the goals in 2.5 s), tilt 24.7 deg at the return to 0 deg; with the last goal held 8.5 s
-    the final tilt is 1.46 deg (asserted < 2 deg)."""
+    Omega = sqrt(m g/k_f)).  These gains are ~4x slower (tilt decays like exp(-0.47 t), vs exp(-2.05 t)
+    for the code gains; both asserted in test_hover_holds_bernardes_mnv): observed |m - m_bar| before
+    the switches 0, 0.198, 0.285, 0.246 (asserted < 0.35 and > 0.1: they do not reach the goals in
+    2.5 s), tilt 24.7 deg at the return to 0 deg; with the last goal held 8.5 s the final tilt is
+    1.46 deg (asserted < 2 deg)."""
     c = MNVController(bern, kappa=1, m_bar=sim1_goal)
     r, errs = _run_sim1(bern, c, 4 * SIM1_SEGMENT + 8.5)
     assert r.status[0] == ExitStatus.COMPLETED
@@ -526,14 +605,19 @@ def test_input_validation(mono, mono_hover, mono_lqr, bern, bern_hover):
 
 
 def test_saturation_counting(mono, mono_hover, mono_lqr):
-    """Zhang2019 (50)/(54b): hover f = 2.119 N, f_max = 2.83 N.  With actuator noise sigma = 0.5 N
-    the thrust limit is active in some control periods (P(f > f_max) ~ 8 % for the noise alone;
-    observed ~8-9 %); with the limits off the count is 0 and the applied thrust exceeds f_max."""
+    """Zhang2019 (50)/(54b): hover f = 2.119 N, f_max = 2.83 N, f_min = 0.  With actuator noise sigma = 0.5 N
+    the thrust limit is active in some control periods: P(f_bar + w > f_max) = Q(1.415) = 7.85 % for the noise
+    alone (normal tail; f_min is 4.2 sigma away, 1e-5); the closed loop's own response to the noise only
+    adds variance.  Observed 8.85 % and 8.30 %; asserted for the mean over the 4000 periods: at least
+    7.85 % - 5 binomial SE (SE = 0.43 %), at most 12 %.  With the limits off the count is 0 and the
+    applied thrust exceeds f_max."""
     x0 = np.tile(hover_state(mono_hover, 0.0), (2, 1))
     r = simulate(mono, mono_lqr, x0, 2.0, rng=3, actuator=ActuatorModel(sigma=0.5))
     assert r.n_control_steps == 2000
     assert np.all(r.saturation_count > 0)
-    assert np.all((r.saturation_frequency > 0.03) & (r.saturation_frequency < 0.2)), r.saturation_frequency
+    p_noise = 0.0785
+    se = np.sqrt(p_noise * (1 - p_noise) / 4000)
+    assert p_noise - 5 * se <= r.saturation_frequency.mean() <= 0.12, r.saturation_frequency
     assert np.nanmax(r.applied) <= mono.f_max + 1e-12
     r0 = simulate(mono, mono_lqr, x0, 2.0, rng=3, actuator=ActuatorModel(sigma=0.5, saturate=False))
     assert np.all(r0.saturation_count == 0)
