@@ -16,8 +16,9 @@ Checks, with the tolerance of each and where it comes from:
 (d) ``log_quadform_tail_2d`` vs closed forms and Monte Carlo; swashplateless limits vs Monte
     Carlo of the linearised maps (implementation, 4 SE) and of the non-linear maps
     ``alpha = atan2(|F_xy|, F_z)``, ``|F|`` (approximation error, stated below).
-(e) ``@slow``: the nonlinear closed loop (``simulate`` + ``DiscreteLQRKalman``, sensor and
-    actuator noise) vs the predicted saturation frequency.
+(e) the nonlinear closed loop (``simulate`` + ``DiscreteLQRKalman``, sensor and actuator noise) vs
+    the predicted saturation frequency: 200 vehicles x 3 s in the default selection (exact
+    binomial interval), 200 x 10 s ``@slow``.
 """
 
 from __future__ import annotations
@@ -360,3 +361,51 @@ def test_nonlinear_closed_loop_saturation_frequency(mono, mono_hover):
     print(f"\nnonlinear closed loop: saturation frequency {p_obs:.4e} +- {se:.1e} per step, predicted "
           f"{r.probability:.4e}, ratio {p_obs / r.probability:.3f}, difference {p_obs - r.probability:+.2e}")
     assert 1 / 1.25 <= p_obs / r.probability <= 1.25
+
+
+FAST_N, FAST_T, FAST_BURN = 200, 3.0, 0.5  # vehicles, duration [s], discarded start [s]: 5e5 vehicle-steps
+
+
+def test_nonlinear_closed_loop_saturation_frequency_fast(mono, mono_hover):
+    """Zhang2019 (47)-(54) on the nonlinear closed loop, cheaply (~2 s): 200 monospinners x 3 s, RK4 plant with
+    motor lag, DiscreteLQRKalman at 1 kHz, SPEC §5 sensor noise and actuator noise 0.3 N (NoiseModel
+    .sensor() / .actuator()), seeded; predicted per-step probability 9.47e-3.
+
+    Saturated control periods are read from the applied thrust (clipped exactly to f_max or f_min by
+    ActuatorModel) and must equal ``saturation_count``.  The first 0.5 s are discarded (start at the
+    exact hover with x_hat = 0; the slow modes build up in ~1 s, but the input variance is 99 % the white
+    w_act: in trial runs the discard changed the fraction by 0.1 %).  The saturated fraction of the
+    5e5 vehicle-steps is compared with the prediction by the exact (Clopper-Pearson) 99.99 % binomial
+    interval of the count (+-6 % of p; 1 SE = 1.5 %).  Independence of the steps is checked rather than
+    assumed: the batch-means SE over vehicles is within 0.7-1.3x of the binomial SE (observed 0.90x).
+    Observed 9.508e-3 (ratio 1.004; the slow test's 0.992 +- 0.007 bounds the bias of the linear analysis,
+    which ignores the nonlinear dynamics and the clipping)."""
+    from scipy.stats import binomtest
+
+    noise = NoiseModel(sigma_actuator=MC_SIGMA_ACT)
+    r = saturation_analysis(mono, noise, hover=mono_hover)
+    assert r.probability == pytest.approx(9.47e-3, rel=1e-3)  # 9.4717e-3, as the slow test's print
+    design = lqr_for_vehicle(mono, dt=r.dt, hover=mono_hover)
+    ctrl = DiscreteLQRKalman(design, meas_sigma=noise.meas_sigma(), act_sigma=noise.sigma_actuator)
+    res = simulate(mono, ctrl, np.tile(hover_state(mono_hover, 0.0), (FAST_N, 1)), FAST_T, rng=20190613,
+                   sensor=noise.sensor(), actuator=noise.actuator(),
+                   options=SimOptions(record_every=1, record_measured=False))
+    assert (res.status == 0).all()
+    f_app = res.applied[:, :-1, 0]  # record k at t = k ms: the thrust applied over [t_k, t_k + 1 ms]; the last
+    # record's command (at t = T) is never applied nor counted
+    assert f_app.shape[1] == res.n_control_steps == round(FAST_T / 1e-3)
+    clipped = (f_app == mono.f_max) | (f_app == mono.f_min)
+    assert f_app.max() <= mono.f_max and f_app.min() >= mono.f_min
+    np.testing.assert_array_equal(clipped.sum(axis=1), res.saturation_count)
+    keep = res.t[:-1] >= FAST_BURN
+    k, n = int(clipped[:, keep].sum()), int(clipped[:, keep].size)
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.9999)
+    se_binom = np.sqrt(r.probability * (1 - r.probability) / n)
+    per_vehicle = clipped[:, keep].mean(axis=1)
+    se_batch = per_vehicle.std(ddof=1) / np.sqrt(FAST_N)
+    print(f"\nnonlinear closed loop (fast): {k} of {n} steps saturated = {k / n:.4e} "
+          f"(99.99 % CI {ci.low:.4e} .. {ci.high:.4e}), predicted {r.probability:.4e}, "
+          f"ratio {k / n / r.probability:.3f}; "
+          f"batch-means SE / binomial SE = {se_batch / se_binom:.2f}")
+    assert 0.7 <= se_batch / se_binom <= 1.3
+    assert ci.low <= r.probability <= ci.high
