@@ -196,10 +196,14 @@ def test_mnv_magnitude_840(bern, rng, kappa):
     psi = 2 * np.array([np.arccos(np.clip(mnv_of(qq) @ mb, -1, 1)) for qq in q])
     # beyond psi = 180 deg (m.m_bar < 0) the magnitude is |tan(psi/2)| |sec(psi/2)|^kappa
     np.testing.assert_allclose(mags, np.abs(np.tan(psi / 2)) / np.abs(np.cos(psi / 2)) ** kappa, rtol=1e-9)
-    # the counterexample of the erratum
-    m1 = (np.array([1.0, 0, 0]) + EZ) / np.sqrt(2)
-    m2 = (np.array([0, 1.0, 0]) + EZ) / np.sqrt(2)
-    assert np.degrees(2 * np.arccos(m1 @ m2)) == pytest.approx(120.0)
+    # the counterexample of the erratum, on spinlin's law: body axis n = e_x (90 deg about y), goal
+    # m_bar = m(n_bar = e_y): angle(n, n_bar) = 90 deg, but 2 angle(m, m_bar) = 120 deg sets the magnitude,
+    # tan(60 deg) sec^kappa(60 deg) = sqrt(3) 2^kappa (not tan(45 deg) sec^kappa(45 deg) = sqrt(2)^kappa)
+    q_x = np.array([[np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]])
+    m_y = (np.array([0, 1.0, 0]) + EZ) / np.sqrt(2)
+    got = np.linalg.norm(c.desired_rates(q_x, m_y))
+    assert got == pytest.approx(np.sqrt(3) * 2.0**kappa, rel=1e-12)
+    assert abs(got - np.sqrt(2) ** kappa) > 0.5
 
 
 def _hand_thesis_command(v, y, m_bar, kappa, P, Kp, Omega, Lam=1.2, alpha_max=np.radians(30)):
@@ -343,9 +347,9 @@ def _spin_error_run(bern, psi_deg, reference=True, T=3.0):
     return simulate(bern, c, x0, T, sensor=SensorModel(spin_error=np.radians(psi_deg)))
 
 
-def _median_estimate(r):
+def _median_estimate(r, member=0):
     """Median of (9.36) over the converging part: after 0.2 s, 1e-4 < r = |Delta rho| < 0.3."""
-    m = r.m()[0]
+    m = r.m()[member]
     est = np.degrees(spin_drift_estimate(r.t, m, EZ))
     rr = np.hypot(m[:, 0], m[:, 1])
     sel = (r.t > 0.2) & (rr > 1e-4) & (rr < 0.3)
@@ -353,13 +357,14 @@ def _median_estimate(r):
     return float(np.nanmedian(est[sel]))
 
 
-@pytest.mark.parametrize("psi_deg, observed", [(30.0, 31.6), (60.0, 61.9)])
+@pytest.mark.parametrize("psi_deg, observed", [(0.0, 1.6), (30.0, 31.6), (60.0, 61.9)])
 def test_spin_drift_estimate_on_simulation(bern, psi_deg, observed):
     """BernardesThesis Sim. 3 + (9.36): with a constant spin error psi the closed loop (reference-code
     gains, SPEC §7 item 4, which converge in ~2 s as in Fig. 9.6) spirals into the goal, and the
-    observer's median over the converging part (3 s run) is within 5 deg of psi: observed 31.6 deg
-    (psi = 30) and 61.9 deg (psi = 60); with psi = 0 it is 1.6 deg (the rotor gyro of the complete plant adds a
-    small twist).  The measured m is unaffected by the spin error (m does not depend on the spin)."""
+    observer's median over the converging part (3 s run) is within 5 deg of psi: observed 1.6 deg
+    (psi = 0: the rotor gyro of the complete plant adds a small twist), 31.6 deg (psi = 30) and 61.9 deg
+    (psi = 60), each asserted within 1 deg.  The measured m is unaffected by the spin error (m does not
+    depend on the spin)."""
     r = _spin_error_run(bern, psi_deg)
     assert r.status[0] == ExitStatus.COMPLETED
     est = _median_estimate(r)
@@ -367,17 +372,28 @@ def test_spin_drift_estimate_on_simulation(bern, psi_deg, observed):
     assert abs(est - observed) <= 1.0, est  # regression guard
     m_meas = np.array([mnv_of(q) for q in r.y[0, ::50, QUATERNION]])
     np.testing.assert_allclose(m_meas, r.m()[0, ::50], rtol=0, atol=1e-12)
-    assert np.degrees(r.tilt()[0, -1]) < 15.0  # converging (observed 0.45 / 4.6 deg at 3 s)
+    assert np.degrees(r.tilt()[0, -1]) < 15.0  # converging (observed 0.18 / 0.45 / 4.6 deg at 3 s)
 
 
 def test_spin_drift_estimate_thesis_gains_bias(bern):
-    """Same with the thesis gains (Table 9.2: kappa = 1, P = I, K_p = 0.7), slower by ~4x: the median
+    """Same with the thesis gains (Table 9.2: kappa = 1, P = I, K_p = 0.7), slower by ~4x (tilt decay rates
+    -0.469 vs -2.05 1/s, asserted in test_simulation.py::test_hover_holds_bernardes_mnv): the median
     estimate is biased by the rotor/body gyroscopic precession of the complete plant: observed 12.9 deg
-    for psi = 0 (asserted 5-25 deg) and 43.7 deg for psi = 30.  Reported, not a defect of (9.36): the observer assumes the
-    gyro-free spiral geometry of Sec. 9.7.6."""
-    r = _spin_error_run(bern, 0.0, reference=False, T=5.0)
-    est = _median_estimate(r)
-    assert 5.0 < est < 25.0, est
+    for psi = 0 (asserted 5-25 deg) and 43.7 deg for psi = 30 (the same bias, 13.7 deg; asserted 5-25
+    deg), each also within 1 deg of the observed value.  Reported, not a defect of (9.36): the observer
+    assumes the gyro-free spiral geometry of Sec. 9.7.6.  Both errors fly in one batch through the
+    per-member spin-error wrapper (equal to SensorModel(spin_error=psi) for one member, tested in
+    test_reports_sim)."""
+    from spinlin.sim.controllers.wrappers import SpinErrorController
+
+    Oh = np.sqrt(bern.mass * G / bern.k_f)
+    x0 = np.r_[np.zeros(6), np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0, 0.0, 0.0, 0.3 * 0.02 * Oh, bern.mass * G]
+    ctrl = SpinErrorController(MNVController(bern, kappa=1), np.radians([0.0, 30.0]))
+    r = simulate(bern, ctrl, np.tile(x0, (2, 1)), 5.0)
+    assert list(r.status) == [ExitStatus.COMPLETED] * 2
+    est = [_median_estimate(r, i) for i in range(2)]
+    assert 5.0 < est[0] < 25.0 and 5.0 < est[1] - 30.0 < 25.0, est
+    assert abs(est[0] - 12.9) <= 1.0 and abs(est[1] - 43.7) <= 1.0, est  # regression guard
 
 
 @pytest.mark.parametrize("psi_deg", [100.0, 120.0])

@@ -2,7 +2,11 @@
 
 ``analyses/bernardes2023_simulations.py`` and ``analyses/reference_code_defects.py`` are loaded from
 their paths and their ``main(argv)`` is run with ``--smoke`` (smallest sizes) into temporary
-directories, twice each.  The paper-size runs (``--quick``, what ``make report`` runs) are marked slow.
+directories, twice each.  Key numbers asserted at smoke size: the defects report's CSV agreement,
+nutation pairs, gravity mirror and Euler growth (test_defects_key_numbers); the simulations report's
+Sim. 3 stability limit |psi| < 90 deg and (9.30) fits, and Sim. 2 impulse rejection
+(test_sims_smoke_key_numbers).  The paper-size runs (``--quick``, what ``make report`` runs) are
+marked slow.
 """
 
 from __future__ import annotations
@@ -129,6 +133,43 @@ def test_sims_structure(sims_runs, mplcleanup):
     psi = d["sim3"]["psi_deg"]
     assert 0.0 in psi and 85.0 in psi and 95.0 in psi
     assert set(d["sim4"]["metrics"]) == {"complete", "ref_gyro"}
+
+
+def test_sims_smoke_key_numbers(sims_runs, mplcleanup):
+    """Smoke sizes (0.6 s per Sim. 3 run, 45 deg psi steps plus 15, 75, 85, 90, 95 deg; one Sim. 2 impulse).
+
+    BernardesThesis Fig. 9.8 / (9.30): with a constant spin error psi the MNV spiral converges for
+    |psi| < 90 deg: every |psi| <= 85 deg converges and the first failure is at 90 deg, on the complete
+    plant and with the reference code's gyro.  The fitted spiral angle atan2(b, a) follows psi to within
+    10 deg for |psi| <= 60 deg in the 0.6 s runs (observed at most 8.0 deg, complete plant, psi = 60;
+    the slow paper-size test holds it to 3 deg) and has the sign of psi.  The fitted decay rate a of the
+    spiral is proportional to cos psi ((9.30): a = lambda cos psi): a(psi)/a(0) - cos psi within 0.015 for
+    every |psi| <= 90 deg with the reference code's gyro (observed at most 0.0092, psi = -45), within 0.05
+    for |psi| <= 60 deg on the complete plant, whose rotor gyro slows the spiral (observed -0.038 at 60).
+    Sim. 2: the 8.7 N m impulse
+    raises the body rate error more than 50x above its baseline (observed 2.55 / 0.023 rad/s) and the
+    loop brings it back within 0.05 s (t_90 observed 9, 12 and 19 ms)."""
+    d = _strict_json(sims_runs[0] / "data.json")
+    for key in ("complete", "ref_gyro"):
+        assert d["sim3"]["bounds"][key]["all_converge_up_to_abs_psi"] == 85.0, key
+        assert d["sim3"]["bounds"][key]["first_failure_abs_psi"] == 90.0, key
+        rows = {r["psi_deg"]: r for r in d["sim3"]["metrics"][key]}
+        for p in (-45.0, 0.0, 15.0, 30.0, 45.0, 60.0):
+            fit = rows[p]["fit"]["atan2_b_a_deg"]
+            assert rows[p]["converges"] and abs(fit - p) <= 10.0, (key, p, fit)
+            assert p == 0.0 or np.sign(fit) == np.sign(p), (key, p, fit)
+        for p in (120.0, 135.0, 150.0, 180.0):
+            assert not rows[p]["converges"], (key, p)
+        a0 = rows[0.0]["fit"]["a"]
+        psis, tol = ((-90.0, -45.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0, 90.0), 0.015) if key == "ref_gyro" else \
+            ((-45.0, 15.0, 30.0, 45.0, 60.0), 0.05)
+        for p in psis:
+            ratio = rows[p]["fit"]["a"] / a0
+            assert abs(ratio - np.cos(np.radians(p))) <= tol, (key, p, ratio)
+    for key, runs in d["sim2"]["rejection"].items():
+        for ev in runs:
+            assert ev["rate"]["peak"] > 50.0 * ev["rate"]["baseline"], (key, ev["rate"])
+            assert ev["rate"]["t_90"] is not None and ev["rate"]["t_90"] < 0.05, (key, ev["rate"])
 
 
 def test_sims_plants_are_the_library_plant():
