@@ -510,8 +510,12 @@ def test_theorem_case1_reduced_always_stabilisable(p):
     B21 = -1j * be * al * w**4 / f * (-(be**2 + D * al**2 - 1))
     det_Ui = np.linalg.det(Ui)
     assert abs(det_Ui - B21) <= 1e-8 * abs(B21) + 1e-12 * hadamard(Ui)
-    # (B.22)-(B.23): det U_i = 0 would need Theta_x - Theta_y = Theta_x + Theta_y: never; both nonzero
-    assert B19 < 0 and abs(B21) > 0
+    # (B.22)-(B.23): det U_i = 0 would need Theta_x - Theta_y = Theta_x + Theta_y: never; both nonzero, so
+    # spinlin's reduced tests and its PBH verdicts at 0 and +-omega_bar i say "controllable" (Appendix A)
+    assert rt.det_U0 < 0 and abs(rt.det_Ui) > 0
+    assert rt.U0_sigma > TOL and rt.Ui_sigma > TOL, (rt.U0_sigma, rt.Ui_sigma)
+    for lam in (0.0, 1j * w, -1j * w):
+        assert all(m.controllable for m in find_mode(rep, lam, red.A, rel=1e-4)), lam
 
 
 @HYP
@@ -520,7 +524,8 @@ def test_case1_closed_forms_B8_to_B31(p):
     """Zhang2019 App. B1 closed forms, all to 1e-9 of the matrix norm:
     (B.8) A_S^B, B_S^B (ERRATA: second entry -l/Theta_y, third kappa/(Theta_x + Theta_y)); (B.10);
     (B.15) R^BC a rotation about C-y; (B.17) A_S^C; (B.18) B_S^C; (B.25) with r_2 := alpha (ERRATA);
-    (B.28) det C; (B.31) characteristic polynomial; (B.30) root with the corrected denominator."""
+    (B.24)-(B.25) and (B.28) det C of spinlin's (A_S^B, B_S^B); (B.31) characteristic polynomial of spinlin's
+    A_S^C.  (B.29)-(B.30): test_case1_B30_root_loses_attitude_controllability."""
     v, h, q = _case1_quantities(p)
     w, al, be, k, D, f = q["w"], q["alpha"], q["beta"], q["k"], q["D"], q["f"]
     pb, rb = h.omega_B[0], h.omega_B[2]
@@ -541,7 +546,7 @@ def test_case1_closed_forms_B8_to_B31(p):
     np.testing.assert_allclose(red.A_S, A17, rtol=0, atol=1e-9 * nA)
     B18 = w**2 / f * np.array([-k * be**2 * al, -be * al, k * be**3])
     np.testing.assert_allclose(red.B_S, B18, rtol=0, atol=1e-9 * np.abs(B18).max())
-    C = np.column_stack([B8, A8 @ B8, A8 @ A8 @ B8])  # (B.24)
+    C = np.column_stack([B_B, A_B @ B_B, A_B @ A_B @ B_B])  # (B.24) of spinlin's A_S^B, B_S^B
     r2 = al  # ERRATA: the undefined "r_2" of (B.25)-(B.27) is alpha
     C25 = be * w**2 / f * np.array([
         [0, be * al * w, -k * be**2 * al * w**2],
@@ -552,11 +557,76 @@ def test_case1_closed_forms_B8_to_B31(p):
     assert np.linalg.det(C) == pytest.approx(B28, rel=1e-8, abs=1e-12 * hadamard(C))
     B31 = [1.0, 2 * k * be * w, be**2 * w**2 - al**2 * w**2 * D, 2 * k * be**3 * w**3]
     np.testing.assert_allclose(np.poly(red.A_S), B31, rtol=1e-9, atol=1e-9 * w**3)
-    # (B.29)-(B.30): the root beta^2 of D + beta^2 (k^2 - D + 1) = 0, corrected denominator
-    Tx, Ty, K = q["Tx"], q["Ty"], q["K"]
-    root_29 = -D / (k**2 - D + 1)
-    root_30 = (Tx**2 - Ty**2) / (-2 * Ty**2 - 2 * Tx * Ty - K**2)
-    assert root_30 == pytest.approx(root_29, rel=1e-10)
+    # (B.29)-(B.30) are checked on spinlin's verdicts in test_case1_B30_root_loses_attitude_controllability
+
+
+def _B30_root(Tx, Ty, K):
+    """beta^2 of Zhang2019 (B.30) with the corrected denominator -2 Theta_y^2 - 2 Theta_x Theta_y - K^2."""
+    return (Tx**2 - Ty**2) / (-2 * Ty**2 - 2 * Tx * Ty - K**2)
+
+
+def _B30_printed_root(Tx, Ty, K):
+    """beta^2 of (B.30) as printed (denominator -2 Theta_y - 2 Theta_x Theta_y - K^2)."""
+    return (Tx**2 - Ty**2) / (-2 * Ty - 2 * Tx * Ty - K**2)
+
+
+def _case1_with_beta2(Tx, Ty, K, kap, f, beta2):
+    """Case 1 parameters whose hover (B.7 corrected) has beta^2 = r^2/omega^2 = ``beta2``: p/r = l K/(Theta_y kappa),
+    so l = (Theta_y kappa / K) sqrt(1/beta^2 - 1)."""
+    return dict(Theta_x=Tx, Theta_y=Ty, l=Ty * kap / K * math.sqrt(1 / beta2 - 1), K=K, kappa=kap, f_bar=f)
+
+
+@pytest.mark.parametrize("Tx, Ty, K, kap, f", [(1e-3, 2e-3, 1e-4, 0.01, 2.0), (6e-4, 4e-3, 5e-5, 0.02, 1.0),
+                                               (2e-3, 2.5e-3, 2e-4, 0.015, 3.0)])
+def test_case1_B30_root_loses_attitude_controllability(Tx, Ty, K, kap, f):
+    """Zhang2019 App. B1 (B.28)-(B.30): det C = 0 (the attitude pair (A_S, B_S) loses controllability) iff
+    D alpha^2 + beta^2 + k^2 beta^2 = 0, i.e. (alpha^2 = 1 - beta^2) beta^2 = -D/(k^2 - D + 1) (B.29) =
+    (B.30) with the corrected denominator; possible for Theta_x < Theta_y (D < 0).  At that root the
+    characteristic polynomial (B.31) has the real root lambda = -k beta omega (substituting gives
+    k beta omega^3 (D alpha^2 + beta^2 + k^2 beta^2) = 0), which is stable: case 1 stays stabilisable
+    (Sec. 3.2.3 (ii)) but is not controllable there.
+
+    Checked on spinlin (hover, linearize, reduced_tests, pbh) for vehicles built to sit on the root:
+    the hover's beta^2 equals the root (1e-6 relative); U_s(lambda) (39) is rank deficient at exactly one
+    eigenvalue of A_S (rel sigma <= 1e-12; observed ~5e-18) while the others stay > 1e-3; PBH on the
+    reduced 11-state pair reports exactly that one mode, at -k beta omega (1e-8 relative to omega),
+    uncontrollable but stable.  Off the root (l 10 % larger) and at the printed (B.30)'s root the pair
+    is controllable (every U_s sigma >= 1e-6; observed >= 1.4e-6)."""
+    root = _B30_root(Tx, Ty, K)
+    assert 0 < root < 1
+    for label, beta2, l_factor in (("root", root, 1.0), ("off", root, 1.1),
+                                   ("printed", _B30_printed_root(Tx, Ty, K), 1.0)):
+        p = _case1_with_beta2(Tx, Ty, K, kap, f, beta2)
+        p["l"] *= l_factor
+        v, h, q = _case1_quantities(p)
+        red = linearize(v, h, reduced=True)
+        rt = reduced_tests(red)
+        rep = pbh(red.A, red.B)
+        sig = np.array([s for _, s in rt.Us])
+        if label != "root":
+            assert sig.min() >= 1e-6 and rep.controllable, (label, sig)
+            continue
+        assert q["beta"] ** 2 == pytest.approx(root, rel=1e-6)
+        assert np.sum(sig <= 1e-12) == 1 and np.sort(sig)[1] > 1e-3, sig
+        lam = -q["k"] * q["beta"] * q["w"]
+        assert not rep.controllable and rep.stabilizable
+        assert len(rep.uncontrollable) == 1 and abs(rep.uncontrollable[0] - lam) <= 1e-8 * q["w"], rep.uncontrollable
+        (bad,) = [l for l, s in rt.Us if s <= 1e-12]
+        assert abs(bad - lam) <= 1e-8 * q["w"]
+
+
+def test_doc_case1_B29_equals_corrected_B30():
+    """Documents the paper; checks no spinlin code.  ERRATUM (B.30): with k = K/(Theta_x + Theta_y) and
+    D = (Theta_x - Theta_y)/(Theta_x + Theta_y) (B.9), the root -D/(k^2 - D + 1) of (B.29) is
+    (Theta_x^2 - Theta_y^2)/(-2 Theta_y^2 - 2 Theta_x Theta_y - K^2) (1e-12 relative on a grid), not the
+    printed denominator -2 Theta_y - 2 Theta_x Theta_y - K^2 (not even dimensionally consistent)."""
+    for Tx in (6e-4, 1e-3, 3e-3):
+        for Ty in (5e-4, 2e-3, 4e-3):
+            for K in (3e-5, 1e-4, 2e-4):
+                k, D = K / (Tx + Ty), (Tx - Ty) / (Tx + Ty)
+                root_29 = -D / (k**2 - D + 1)
+                assert _B30_root(Tx, Ty, K) == pytest.approx(root_29, rel=1e-12)
+                assert abs(_B30_printed_root(Tx, Ty, K) / root_29 - 1) > 0.5 or root_29 == 0
 
 
 @st.composite

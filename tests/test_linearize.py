@@ -162,7 +162,7 @@ def test_block_structure_34(vh):
     # as printed in (56); (34)'s "-[g^E x]" gives these only when read with g = +9.81 e_z.
     assert A[lm.index("v_x"), lm.index("theta")] == pytest.approx(+G, rel=1e-12)
     assert A[lm.index("v_y"), lm.index("phi")] == pytest.approx(-G, rel=1e-12)
-    np.testing.assert_allclose(-skew([0.0, 0.0, +G]), skew(G_E), rtol=0, atol=0)
+    np.testing.assert_allclose(A[V_, ANG], -skew([0.0, 0.0, +G]), rtol=0, atol=1e-12 * scale)  # (34) so read
     # Zhang2019 Sec. 3.2.1: the 3rd (s_z) and 9th (psi) columns of A vanish
     assert np.all(np.abs(A[:, [2, 8]]) <= 1e-14 * scale)
 
@@ -398,13 +398,17 @@ def test_monospinner_Ac_vs_published_56(mono_Ac, capsys):
     mask = np.ones_like(diff, dtype=bool)
     mask[8:11, 8:12] = False
     assert diff[mask].max() <= 0.015  # 25.65 printed vs 25.664
-    # the paper is self-consistent: eig of the printed (56) = the printed list to its precision (0.06;
-    # -0.861 +- 20.02i, -1.579, +-25.65i, -13.33 vs -0.9 +- 20.0i, -1.6, +-25.6i, -13.3)
-    eig56 = np.unique(np.round(np.linalg.eigvals(PUBLISHED_56), 6))
-    assert _match(PUBLISHED_EIGS, eig56).max() <= 0.06
     # published eigenvalue list vs ours: equal to within 0.25 (largest: -0.9 vs -1.114 real part)
     eig = np.unique(np.round(np.linalg.eigvals(A), 6))
     assert _match(PUBLISHED_EIGS, eig).max() <= 0.25
+
+
+def test_doc_zhang2019_56_is_self_consistent():
+    """Documents the paper; checks no spinlin code (only the data typed in spinlin.data.published).
+    The eigenvalues of the printed (56) equal the printed eigenvalue list to its precision (0.06;
+    -0.861 +- 20.02i, -1.579, +-25.65i, -13.33 vs -0.9 +- 20.0i, -1.6, +-25.6i, -13.3)."""
+    eig56 = np.unique(np.round(np.linalg.eigvals(PUBLISHED_56), 6))
+    assert _match(PUBLISHED_EIGS, eig56).max() <= 0.06
 
 
 # --------------------------------------------------------------------------- (e) ZOH discretisation

@@ -197,14 +197,13 @@ def test_three_body_to_com_by_hand():
     # (about the CoM, without the propeller, whose inertia I_P enters separately)
     I_yy = 0.0010026 + 0.0000387 + J_m - m * z_c**2  # = 0.003355426 kg m^2
     I_zz = 0.0001831 + 0.0001928  # no parallel-axis term about the spin axis
-    assert abs(m - 0.417422) <= 1e-15
-    assert abs(delta_m - 0.028541648) <= 1e-15
-    assert abs(tb["mass"] - m) <= 1e-15  # tolerance: rounding
-    assert abs(tb["Delta_m"] - delta_m) <= 1e-15
-    assert abs(tb["z_c"] - z_c) <= 1e-15
-    assert abs(z_c - (-0.068376003)) <= 1e-9
-    assert abs(I_xx - 0.003496126) <= 1e-9 and abs(I_yy - 0.003355426) <= 1e-9
+    # spinlin's conversion against the hand formulas (rounding) and against the decimals worked out in
+    # the comments (their printed precision, 1e-9)
+    assert abs(tb["mass"] - m) <= 1e-15 and abs(tb["mass"] - 0.417422) <= 1e-15  # tolerance: rounding
+    assert abs(tb["Delta_m"] - delta_m) <= 1e-15 and abs(tb["Delta_m"] - 0.028541648) <= 1e-15
+    assert abs(tb["z_c"] - z_c) <= 1e-15 and abs(tb["z_c"] - (-0.068376003)) <= 1e-9
     np.testing.assert_allclose(tb["inertia"], np.diag([I_xx, I_yy, I_zz]), rtol=1e-13, atol=1e-18)
+    assert abs(tb["inertia"][0, 0] - 0.003496126) <= 1e-9 and abs(tb["inertia"][1, 1] - 0.003355426) <= 1e-9
     np.testing.assert_allclose(tb["r_P"], [0.0, 0.0, 0.083 - z_c], rtol=1e-15, atol=1e-15)  # r_P = (h_P - z_c) e_z
     assert tb["I_Pd"] == 0.5 * (0.0 + 1.05e-5) and tb["I_Pz"] == 1.061e-4  # (4): J_pd = (J_px + J_py)/2
     # the catalogue vehicle uses these values (SPEC §2.1)
@@ -212,8 +211,8 @@ def test_three_body_to_com_by_hand():
     assert abs(v.mass - m) <= 1e-15 and abs(v.body_origin_z - (-z_c)) <= 1e-15
     assert abs(v.kappa - 1.08e-8 / 5.24e-6) <= 1e-18  # (25) k = k_tau / k_f
     K_z = 1.08e-8 * (1 / 0.02 + 1) ** 2  # (33): 2.80908e-5
-    assert abs(K_z - 2.80908e-5) <= 1e-12
     np.testing.assert_allclose(v.K_d, [15 * K_z, 15 * K_z, K_z], rtol=1e-15)
+    assert abs(v.K_d[2] - 2.80908e-5) <= 1e-12  # the printed decimals of the comment
 
 
 def test_three_body_inertia_is_parallel_axis_of_point_masses():
