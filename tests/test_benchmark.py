@@ -255,8 +255,9 @@ def test_run_scenarios_is_reproducible_and_validates():
 
 
 def test_mnv_spin_error_threshold_is_90_degrees(bern_hover):
-    """BernardesThesis (9.30): with a constant spin-angle error psi the MNV spiral decays at a rate
-    proportional to cos psi -- it converges for |psi| < 90 deg and diverges beyond (code gains, 45 deg start)."""
+    """BernardesThesis (9.30): with a constant spin-angle error psi the MNV spiral converges for
+    |psi| < 90 deg and diverges beyond (code gains, 45 deg start); this test checks the threshold only (the
+    decay rate proportional to cos psi is asserted in test_reports_sim.py::test_sims_smoke_key_numbers)."""
     plant = B.PLANTS["complete"]
     spec = B.ControllerSpec("mnv_code", "MNV κ=0, code gains", "mnv", kappa=0, P=bernardes2023().weight,
                             K_p=0.5 / 0.083)
