@@ -230,3 +230,19 @@ def test_heavier_weights_move_the_lqr_gain_the_expected_way(mono_design):
     assert np.linalg.norm(K_r) < np.linalg.norm(K0) / 2.0
     assert e_r > e0
     assert e_r < 0  # still stabilising
+
+
+def test_lqr_design_as_dict_round_trips_its_fields(mono):
+    # The CLI's `lqr --json` payload: every field of the design, JSON-serialisable, in the model's order
+    import json
+
+    from spinlin.analysis.lqr import lqr_for_vehicle
+
+    for dt in (None, 1e-3):
+        d = lqr_for_vehicle(mono, dt=dt)
+        out = json.loads(json.dumps(d.as_dict()))
+        np.testing.assert_array_equal(np.array(out["K"]), d.K)
+        ev = np.array([complex(re, im) for re, im in out["closed_loop_eigenvalues"]])
+        np.testing.assert_array_equal(ev, d.closed_loop_eigenvalues.astype(complex))
+        assert out["states"] == list(d.model.states) and out["inputs"] == list(d.model.inputs)
+        assert out.get("dt") == dt and (("dt" in out) == (dt is not None))

@@ -56,6 +56,8 @@ class LQRDesign:
         return np.log(self.closed_loop_eigenvalues.astype(complex)) / self.model.dt
 
     def as_dict(self) -> dict:
+        """JSON-ready summary: ``K`` (list of rows), closed-loop eigenvalues as ``[re, im]`` pairs [1/s, or
+        [-] for a discrete design], the state and input names, and ``dt`` [s] for a discrete design."""
         ev = self.closed_loop_eigenvalues
         d = {"K": self.K.tolist(), "closed_loop_eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
              "states": list(self.model.states), "inputs": list(self.model.inputs)}
