@@ -46,7 +46,7 @@ from .estimation import kalman_gain, measured_states
 from .hover import HoverSolution, solve_hover
 from .linearize import discretize
 from .lqr import design_lqr, design_model
-from ..model.noise import MEASURED_STATES, NoiseModel, _SIGMA_FIELDS  # noqa: F401 (re-exported)
+from ..model.noise import MEASURED_STATES, NoiseModel  # noqa: F401 (re-exported: spinlin.analysis.saturation.NoiseModel)
 from ..model.vehicle import Vehicle
 
 __all__ = ["NoiseModel", "MEASURED_STATES", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",

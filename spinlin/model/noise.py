@@ -4,6 +4,7 @@
 analysis of Zhang2019 (47)-(54) (:mod:`spinlin.analysis.saturation`) reads them, and
 :meth:`NoiseModel.sensor` / :meth:`NoiseModel.actuator` give the simulator's models of the same
 noise.
+
 :class:`SensorModel` turns true states into measurements (white Gaussian noise per
 channel, spin-angle error BernardesThesis (9.21)); :class:`ActuatorModel` turns
 controller commands into the plant input (actuator noise Zhang2019 (50), thrust or
