@@ -307,7 +307,7 @@ def test_plant_validation_names_field_value_rule():
 
 
 def test_run_batch_flies_the_plant_numerics():
-    # a plant's integrator and delay reach the simulation (run_batch used to read only plant.dt)
+    # a plant's integrator, delay and control period reach the simulation (run_batch used to read only plant.dt)
     import dataclasses
 
     base = B.PLANTS["complete"]
@@ -320,5 +320,9 @@ def test_run_batch_flies_the_plant_numerics():
     d_euler = np.abs(euler.res.x - rk4.res.x).max()
     d_delay = np.abs(delayed.res.x - rk4.res.x).max()
     assert d_euler > 1e-9 and d_delay > 1e-9, (d_euler, d_delay)
-    with pytest.raises(B.BenchmarkError, match="1 kHz"):
-        B.run_batch(dataclasses.replace(base, dt=1e-4, ctrl_period=1e-4), spec, x0, 0.05)
+    # and its controller period: 10 kHz control on a 0.1 ms plant differs from 1 kHz control on the same plant
+    fine = dataclasses.replace(base, dt=1e-4)
+    slow_ctrl = B.run_batch(fine, spec, x0, 0.05, record_every=100)
+    fast_ctrl = B.run_batch(dataclasses.replace(fine, ctrl_period=1e-4), spec, x0, 0.05, record_every=100)
+    np.testing.assert_allclose(slow_ctrl.res.t, fast_ctrl.res.t)
+    assert np.abs(fast_ctrl.res.x - slow_ctrl.res.x).max() > 1e-9

@@ -65,9 +65,8 @@ class Plant:
     The defaults are the benchmark's numerics (RK4 at 1 ms, controller at 1 kHz, no gravity mirror,
     no direction delay); the reference code's exact numerics (SPEC §7 items 2-3) are
     ``dt=1e-4, integrator='euler-body', gravity_mirror=True, direction_delay=1, ctrl_period=1e-4``.
-    :func:`run_batch` and the scenarios use ``dt`` and fly controllers at 1 kHz; build a direct
-    :func:`~spinlin.sim.simulation.simulate` call from :meth:`sim_options` and :meth:`actuator`
-    to get the other fields.
+    :func:`run_batch` flies every field (:meth:`sim_options`, :meth:`actuator`, and the grouped
+    controllers at ``ctrl_period``); :func:`build_controller` takes its period as an argument.
 
     Attributes
     ----------
@@ -409,8 +408,6 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
     n = X0.shape[0]
     if vehicles is not None and len(vehicles) != n:
         raise BenchmarkError("vehicles", len(vehicles), f"run_batch needs one vehicle per draw ({n} draws)")
-    if plant.ctrl_period != 1e-3:
-        raise BenchmarkError("plant.ctrl_period", plant.ctrl_period, "run_batch flies 1 kHz controllers (1e-3 s)")
     vnom, h = plant.vehicle(), plant.hover()
     blocks = _controller_blocks(plant, specs, n, goal, controllers, m_bar)  # [(controller, [spec keys])]
     parts, meters, order = [], [], []
@@ -458,13 +455,14 @@ def _controller_blocks(plant: Plant, specs, n: int, goal, overrides, m_bar=None)
             raise BenchmarkError("plant", plant.key, f"flies {v.name!r}; MNV needs a swashplateless vehicle")
         if m_bar is None and goal is not None:
             m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
-        blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar), [s.key for s in mnv]))
+        blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar, period=plant.ctrl_period),
+                       [s.key for s in mnv]))
     if lqr:
         if goal is not None and any(s.family == "lqr_pos" for s in lqr):
             raise BenchmarkError("family", "lqr_pos", "the position-holding LQR regulates the hover; attitude "
                                  "goals are for 'mnv' and 'lqr_att'")
         designs = [_lqr_design(v.name, v.gyro, s.family, s.roll_pitch, s.position, s.input_weight) for s in lqr]
-        c = GroupedLQR(designs, n)
+        c = GroupedLQR(designs, n, period=plant.ctrl_period)
         blocks.append((GoalFrameController(c, goal) if goal is not None else c, [s.key for s in lqr]))
     for s in specs:
         if s.key in overrides:
