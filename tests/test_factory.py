@@ -133,8 +133,21 @@ def test_at_limit_fraction(mono, mono_hover):
     r = simulate(mono, ctrl, x0, 0.2)
     frac = at_limit_fraction(mono, r, ctrl)
     assert 0.0 < frac < 1.0  # a 25 deg roll error drives the thrust to its limits for a while
+    # the LQR does not clamp itself, so the records on a limit are the simulator's own saturation count
+    # (records at every control instant; observed 149 of 200 periods)
+    assert frac == r.saturation_count[0] / r.n_control_steps
     r1 = simulate(mono, ctrl, initial_state(mono_hover), 0.1)
     assert at_limit_fraction(mono, r1, ctrl) == 0.0
+
+
+def test_at_limit_fraction_swashplateless(bern, bern_hover):
+    # MNV clamps alpha and the rotor speed itself and reports those clamps as saturation_flags: the records
+    # on a limit equal the simulator's count of saturated periods (a 120 deg tilt saturates at the start)
+    ctrl = F.make_controller("mnv", bern, bern_hover)
+    r = simulate(bern, ctrl, initial_state(bern_hover, tilt_deg=120.0), 0.5)
+    frac = at_limit_fraction(bern, r, ctrl)
+    assert frac > 0.0
+    assert frac == r.saturation_count[0] / r.n_control_steps
 
 
 # --------------------------------------------------------------------------- errors

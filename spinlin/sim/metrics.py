@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.noise import ActuatorLimits
 from ..model.vehicle import Vehicle
 
 __all__ = ["at_limit_fraction"]
@@ -41,12 +42,11 @@ def at_limit_fraction(vehicle: Vehicle, result, controller, member: int = 0) -> 
     app = app[np.all(np.isfinite(app), axis=-1)]
     if app.size == 0:
         return float("nan")
-    v = vehicle
-    if v.kind == "fixed-axis":
+    lim = ActuatorLimits.of([vehicle], vehicle.k_f)  # the simulator's own limits (thrust or rotor-speed band)
+    lo, hi = float(lim.lower[0]), float(lim.upper[0])
+    if vehicle.kind == "fixed-axis":
         f = app[:, 0]
-        hit = (f <= v.f_min * (1 + 1e-9)) | (f >= v.f_max * (1 - 1e-9))
+        hit = (f <= lo * (1 + 1e-9)) | (f >= hi * (1 - 1e-9))
     else:
-        oh = v.hover_rotor_speed
-        lo, hi = v.rotor_speed_band[0] * oh, v.rotor_speed_band[1] * oh
-        hit = (app[:, 0] >= v.alpha_max - 1e-9) | (app[:, 2] <= lo * (1 + 1e-9)) | (app[:, 2] >= hi * (1 - 1e-9))
+        hit = (app[:, 0] >= vehicle.alpha_max - 1e-9) | (app[:, 2] <= lo * (1 + 1e-9)) | (app[:, 2] >= hi * (1 - 1e-9))
     return float(np.mean(hit))
