@@ -48,8 +48,9 @@ def _deviation_numpy(R_CB, s_C_bar, v_C_bar, omega_bar, f_bar, y, s_ref):
     return np.concatenate([s_C, v_C, phi[..., None], theta[..., None], w_C, df[..., None]], axis=-1)
 
 
-def _deviation_rows(R_CBs, s_C_bars, v_C_bars, omega_bars, f_bars, per, y, s_ref, out):  # pragma: no cover
+def _deviation_rows(R_CBs, s_C_bars, v_C_bars, omega_bars, f_bars, per, y, s_ref, out):  # pragma: no cover  # pragma: no mutate block
     # Same formulas as _deviation_numpy, one member per row (compiled with numba when available).
+    # (Not mutated: mutmut's trampoline cannot be compiled by numba; _deviation_numpy is the tested twin.)
     # Hover arrays have a leading group axis G; member n uses group n // per.
     for n in range(y.shape[0]):
         gi = n // per
