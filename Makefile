@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.spinlin-installed
 
-.PHONY: install report report-full test test-all bench mutation clean
+.PHONY: install report report-full test test-all bench mutation mutation-sample clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -47,6 +47,18 @@ mutation: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[mutation]'
 	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) || true
 	$(PY) tests/mutation_scores.py --mutmut $(VENV)/bin/mutmut --scores mutation-scores.txt --survivors mutation-survivors.txt
+
+# The estimate recorded in the closing notes (about 2 h on 2 cores): a seeded sample of
+# MUTANTS_PER_MODULE mutants of every core module; the table gives each module's 95 % interval.
+# The first mutmut call only generates the mutants and the test statistics (one mutant run).
+MUTANTS_PER_MODULE ?= 40
+MUTATION_SEED ?= 2026
+mutation-sample: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[mutation]'
+	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) 'spinlin.analysis.lqr.x_zhang_costs__mutmut_1' || true
+	$(PY) tests/mutation_scores.py --sample $(MUTANTS_PER_MODULE) --seed $(MUTATION_SEED) > mutants/sample.txt
+	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) $$(cat mutants/sample.txt) || true
+	$(PY) tests/mutation_scores.py --mutmut $(VENV)/bin/mutmut --only mutants/sample.txt --scores mutation-scores.txt --survivors mutation-survivors.txt
 
 bench: $(STAMP)
 	$(PY) analyses/bench_pipeline.py
