@@ -43,6 +43,7 @@ import numpy as np  # noqa: E402
 from spinlin.analysis.batch import pipeline as batch  # noqa: E402
 from spinlin.model.catalogue import monospinner  # noqa: E402
 from spinlin.model.dynamics import ModelParams  # noqa: E402
+from spinlin._io import atomic_write_text  # noqa: E402
 from spinlin.errors import SpinlinError  # noqa: E402
 from spinlin.analysis.lqr import lqr_for_vehicle  # noqa: E402
 from spinlin.studies.perturb import perturb_vehicles  # noqa: E402
@@ -179,7 +180,7 @@ def main(argv=None) -> dict:
            "single_target_met": single_ms <= TARGET_SINGLE_MS,
            "openblas_num_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "load_average": _loadavg()}
     if args.json is not None:
-        args.json.write_text(json.dumps(out, indent=2))
+        atomic_write_text(args.json, json.dumps(out, indent=2))
     return out
 
 

@@ -42,6 +42,7 @@ import numpy as np  # noqa: E402
 
 from spinlin.analysis.batch.saturation import saturation_batch  # noqa: E402
 from spinlin.model.catalogue import bernardes2023, monospinner  # noqa: E402
+from spinlin._io import atomic_write_text  # noqa: E402
 from spinlin.errors import SpinlinError  # noqa: E402
 from spinlin.studies.perturb import perturb_vehicles  # noqa: E402
 from spinlin.analysis.saturation import NoiseModel, saturation_analysis  # noqa: E402
@@ -160,7 +161,7 @@ def main(argv=None) -> dict:
            "n_ok": int(res.ok.sum()), "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"), "load": load_before,
            "pass_rate": bool(rate["batch_wall"] >= TARGET_RATE), "pass_ratio": bool(ratio_wall >= TARGET_SPEEDUP)}
     if args.json is not None:
-        args.json.write_text(json.dumps(out, indent=2))
+        atomic_write_text(args.json, json.dumps(out, indent=2))
     return out
 
 

@@ -155,6 +155,8 @@ def _map(path, xs, ys, Z, none_mask, *, cmap, vmin, vmax, label, title, geo, cho
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch, Rectangle
 
+    from spinlin.report.plotting import save_figure
+
     fig = Figure(figsize=(6.4, 6.4))
     ax = fig.add_subplot()
     xe, ye = _edges(xs), _edges(ys)
@@ -196,9 +198,7 @@ def _map(path, xs, ys, Z, none_mask, *, cmap, vmin, vmax, label, title, geo, cho
     ax.set_xlabel("electronics position x [m]")
     ax.set_ylabel("electronics position y [m]")
     ax.set_title(title, fontsize=10)
-    p = Path(path)
-    fig.savefig(p, dpi=130, bbox_inches="tight", metadata={"Software": None})
-    return p
+    return save_figure(fig, Path(path), dpi=130)  # atomic: temporary file, then os.replace
 
 
 # --------------------------------------------------------------------------- render

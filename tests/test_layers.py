@@ -1,7 +1,7 @@
 """The package's layers import one way: model <- analysis <- sim <- studies <- report <- cli.
 
 A module may import its own layer and the layers below it, never a layer above (imports inside
-functions count too).  ``spinlin.errors``, ``spinlin._version`` and ``spinlin.data`` form the base
+functions count too).  ``spinlin.errors``, ``spinlin._version``, ``spinlin._io`` and ``spinlin.data`` form the base
 that every layer may use; the package ``__init__`` (the public API) and ``__main__`` may import
 anything.  STYLE.md: "a layer rule that a test enforces keeps the architecture true".
 """
@@ -15,7 +15,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "spinlin"
 
 #: Rank of each top-level part of the package; an import must not go to a higher rank.
-LAYERS = {"errors": 0, "_version": 0, "data": 0, "model": 1, "analysis": 2, "sim": 3, "studies": 4,
+LAYERS = {"errors": 0, "_version": 0, "_io": 0, "data": 0, "model": 1, "analysis": 2, "sim": 3, "studies": 4,
           "report": 5, "cli": 6}
 
 

@@ -2,7 +2,10 @@
 
 All functions build a :class:`matplotlib.figure.Figure` directly (no ``pyplot``, no global
 figure registry, no interactive backend), save it as PNG to ``path`` and return the path,
-so they work head-less whatever ``MPLBACKEND`` is.  Inputs are plain arrays or the
+so they work head-less whatever ``MPLBACKEND`` is.  Saving is atomic (:func:`save_figure`): the
+PNG is rendered into a temporary file beside ``path`` and renamed over it, so a failed render or
+write leaves a previous figure intact; ``path`` may also be an open binary file (written as PNG,
+e.g. a handle of :class:`spinlin._io.AtomicFiles` that publishes several outputs together).  Inputs are plain arrays or the
 ``as_dict()``/dataclass objects of :mod:`spinlin.analysis.controllability`.
 """
 
@@ -16,9 +19,11 @@ import numpy as np
 from matplotlib.colors import SymLogNorm, TwoSlopeNorm
 from matplotlib.figure import Figure
 
+from .._io import atomic_open
 from ..model.state import MOTOR, RATES
 
 __all__ = [
+    "save_figure",
     "plot_sigma_min",
     "plot_sigma_min_panels",
     "plot_matrix_comparison",
@@ -37,11 +42,37 @@ _MARKERS = ("o", "s", "^", "D", "v", "p")
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
 
 
-def _save(fig: Figure, path) -> Path:
+def save_figure(fig: Figure, path, *, dpi: int = _DPI):
+    """Save ``fig`` (tight bounding box, no ``Software`` metadata) atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : path-like or binary file object
+        A path: the format is its suffix (``.png`` when none), the figure is rendered into a
+        temporary file in the same directory (parents created) that then replaces ``path``; a
+        render or write error leaves ``path`` as it was.  A file object: written as PNG.
+    dpi : int
+        Resolution [dots per inch] (default 130).
+
+    Returns
+    -------
+    Path or file object
+        ``Path(path)``, or the file object that was given.
+    """
+    kw = {"dpi": dpi, "bbox_inches": "tight", "metadata": {"Software": None}}
+    if hasattr(path, "write"):
+        fig.savefig(path, format="png", **kw)
+        return path
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=_DPI, bbox_inches="tight", metadata={"Software": None})
+    fmt = p.suffix[1:].lower() or "png"
+    with atomic_open(p, "wb") as fh:
+        fig.savefig(fh, format=fmt, **kw)
     return p
+
+
+def _save(fig: Figure, path) -> Path:
+    return save_figure(fig, path)
 
 
 def _complex(ev: Any) -> complex:

@@ -13,6 +13,9 @@ Conventions
   (nested) lists, complex numbers ``[re, im]``, tuples lists, objects with an ``as_dict()``
   method their dict, non-finite floats (``nan``, ``inf``) ``null`` (strict JSON has no
   infinities), ``-0.0`` becomes ``0.0``.
+- Files are written atomically (:mod:`spinlin._io`: temporary file in the same directory, then
+  ``os.replace``): a failed write (disk full, file-size limit) leaves the previous file intact, and
+  :meth:`ReportWriter.write` replaces ``report.md`` and ``data.json`` together or not at all.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+
+from .._io import AtomicFiles, atomic_write_text
 
 __all__ = [
     "fmt_num",
@@ -244,10 +249,13 @@ def dumps_json(data: Any, width: int = 120) -> str:
 
 
 def write_json(path: str | os.PathLike, data: Any) -> Path:
-    """Write :func:`dumps_json` of ``data`` to ``path`` (parent directories created)."""
+    """Write :func:`dumps_json` of ``data`` to ``path`` atomically (parent directories created).
+
+    The text is built first (a :func:`to_jsonable` error writes nothing), then written to a
+    temporary file beside ``path`` and renamed over it (:func:`spinlin._io.atomic_write_text`).
+    """
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(dumps_json(data), encoding="utf-8")
+    atomic_write_text(p, dumps_json(data))
     return p
 
 
@@ -352,10 +360,16 @@ class ReportWriter:
         return "\n".join(self._parts)
 
     def write(self, report_name: str = "report.md", data_name: str = "data.json") -> tuple[Path, Path]:
-        """Write ``report.md`` and ``data.json`` into ``out_dir``; returns both paths."""
-        md = self.out_dir / report_name
-        md.write_text(self.markdown(), encoding="utf-8")
-        js = write_json(self.out_dir / data_name, self.data)
+        """Write ``report.md`` and ``data.json`` into ``out_dir``; returns both paths.
+
+        Both texts are built first, then staged in temporary files and renamed together
+        (:class:`spinlin._io.AtomicFiles`): if either fails neither file changes.
+        """
+        md, js = self.out_dir / report_name, self.out_dir / data_name
+        texts = {md: self.markdown(), js: dumps_json(self.data)}
+        with AtomicFiles() as out:
+            for path, text in texts.items():
+                out.open(path, "w").write(text)
         return md, js
 
 
