@@ -195,3 +195,50 @@ def test_unwritable_output_is_one_line(capsys, tmp_path):
     code, out, err = run(capsys, "simulate", "bernardes2023", "--controller", "mnv", "--duration", "0.01",
                          "--out", str(blocker / "sub" / "r.npz"))
     assert code == 2 and err.startswith("spinlin: error: ") and err.count("\n") == 1
+
+
+# ---------------------------------------------------------------------------- inputs refused (issue #10)
+@pytest.mark.parametrize("argv,needles", [
+    (["bernardes2023", "--controller", "mnv", "--duration", "0.0004"],
+     ["--duration = 0.0004", "at least one plant step dt = 0.001 s"]),  # was: "completed" with 0 steps
+    (["bernardes2023", "--controller", "mnv", "--duration", "0.0015"],
+     ["--duration = 0.0015", "whole number of plant steps", "1.5 steps"]),  # was: ran 2 ms
+    (["bernardes2023", "--controller", "mnv", "--reference-code", "--duration", "0.00015"],
+     ["--duration", "dt = 0.0001 s"]),
+    (["bernardes2023", "--controller", "mnv", "--duration", "1e6"],
+     ["--duration = 1000000.0", "GiB", "1000000001 records", "max_record_bytes = 8 GiB"]),  # was: 104 GiB, killed
+    (["bernardes2023", "--controller", "mnv", "--seed", "-1"], ["--seed = -1", ">= 0"]),
+    (["bernardes2023", "--controller", "mnv", "--initial", "f_P=0.1"],
+     ["--initial f_P=0.1", "'bernardes2023' (swashplateless) has no motor lag (tau_mot = 0)"]),  # was ignored
+    (["monospinner", "--controller", "lqr", "--initial", "rate_scale=0.5", "omega_x=0", "omega_y=0", "omega_z=20"],
+     ["--initial rate_scale=0.5", "would be ignored"]),
+])
+def test_refused_inputs_leave_outputs_alone(capsys, tmp_path, argv, needles):
+    """Exactly one ``spinlin: error:`` line naming the option, exit 2, and the files an earlier run wrote at the
+    --out / --figure paths stay byte-identical (nothing new in the folder)."""
+    npz, png = tmp_path / "r.npz", tmp_path / "r.png"
+    npz.write_bytes(b"good npz")
+    png.write_bytes(b"good png")
+    code, out, err = run(capsys, "simulate", *argv, "--out", str(npz), "--figure", str(png))
+    assert code == 2 and out == ""
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("spinlin: error: ") and "Traceback" not in err, err
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz", "r.png"]
+    assert npz.read_bytes() == b"good npz" and png.read_bytes() == b"good png"
+
+
+def test_initial_keys_that_do_not_apply(mono, mono_hover, bern, bern_hover):
+    """``f_P`` needs motor lag (tau_mot > 0): refused for bernardes2023 (swashplateless, no lag), applied for the
+    Monospinner (tau_mot = 75 ms); rate keys that all three omega_* would overwrite are refused."""
+    from spinlin.errors import InputError
+
+    with pytest.raises(InputError, match="'f_P' = 0.1: vehicle 'bernardes2023'.*no motor lag"):
+        initial_state(bern_hover, vehicle=bern, f_P=0.1)
+    x = initial_state(mono_hover, vehicle=mono, f_P=0.1)
+    assert x[13] == pytest.approx(mono_hover.thrust + 0.1, abs=1e-12)
+    with pytest.raises(InputError, match="'q' = 0.2: omega_x, omega_y and omega_z set every body rate"):
+        initial_state(mono_hover, q=0.2, omega_x=0.0, omega_y=0.0, omega_z=1.0)
+    x = initial_state(mono_hover, q=0.2, omega_z=1.0)  # one component overridden: documented, kept
+    assert x[12] == 1.0

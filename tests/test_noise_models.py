@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from spinlin.model.noise import ActuatorLimits, ActuatorModel, NoiseModel, SensorModel
+from spinlin.model.noise import ActuatorLimits, ActuatorModel, Disturbances, NoiseModel, SensorModel
 from spinlin.model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
 
 N_SAMPLES = 200_000
@@ -162,3 +162,59 @@ def test_actuator_model_noise_swashplateless(bern):
     _assert_std(u - F_com, sigma, "thrust vector")
     assert not sat.any()
     np.testing.assert_array_equal(direction, applied[:, :2])
+
+
+# ---------------------------------------------------------------------------- field checks (issue #10)
+_BAD_FIELDS = [
+    (SensorModel, {"spin_error": np.nan}, "SensorModel field 'spin_error' = nan: must be finite"),
+    (SensorModel, {"spin_drift": np.inf}, "SensorModel field 'spin_drift' = inf: must be finite"),
+    (SensorModel, {"spin_error": "0.1"}, "SensorModel field 'spin_error' = '0.1': must be a real number"),
+    (SensorModel, {"sigma_rates": -0.1}, "SensorModel field 'sigma_rates' = -0.1: must be >= 0"),
+    (SensorModel, {"sigma_position": np.nan}, "SensorModel field 'sigma_position' = nan: must be finite"),
+    (SensorModel, {"sigma_attitude": None}, "SensorModel field 'sigma_attitude' = None: must be a real number"),
+    (ActuatorModel, {"sigma": -1.0}, "ActuatorModel field 'sigma' = -1.0: must be >= 0 N"),
+    (ActuatorModel, {"sigma": np.nan}, "ActuatorModel field 'sigma' = nan: must be finite"),
+    (ActuatorModel, {"saturate": "yes"}, "ActuatorModel field 'saturate' = 'yes': must be True or False"),
+    (ActuatorModel, {"direction_delay": 2}, "ActuatorModel field 'direction_delay' = 2: must be the integer 0 or 1"),
+    (ActuatorModel, {"direction_delay": np.array([0, 1])}, "ActuatorModel field 'direction_delay'"),
+    (NoiseModel, {"sigma_actuator": 0.0}, "NoiseModel field 'sigma_actuator' = 0.0: must be > 0"),
+    (NoiseModel, {"sigma_rates": "x"}, "NoiseModel field 'sigma_rates' = 'x': must be a real number"),
+    (Disturbances, {"torque_max": -0.1}, "Disturbances field 'torque_max' = -0.1: must be >= 0 N m"),
+    (Disturbances, {"torque_sigma": np.nan}, "Disturbances field 'torque_sigma' = nan: must be finite"),
+    (Disturbances, {"force_sigma": np.inf}, "Disturbances field 'force_sigma' = inf: must be finite"),
+    (Disturbances, {"impulses": 5}, "Disturbances field 'impulses' = 5: must be a tuple"),
+    (Disturbances, {"impulses": ((1.0, [0, 0, 1]),)}, "Disturbances field 'impulses[0]'"),
+    (Disturbances, {"impulses": ((np.nan, [0, 0, 1], 0.1),)}, "'impulses[0] t' = nan: must be finite"),
+    (Disturbances, {"impulses": ((1.0, [0, 0, 1], 0.0),)}, "'impulses[0] duration' = 0.0: must be > 0 s"),
+    (Disturbances, {"impulses": ((1.0, [0, 1], 0.1),)}, "'impulses[0] torque' = 'array of shape (2,)'"),
+    (Disturbances, {"impulses": ((1.0, np.zeros((2, 2, 3)), 0.1),)}, "'impulses[0] torque'"),
+    (Disturbances, {"impulses": ((1.0, [0, np.inf, 1], 0.1),)}, "must be finite N m"),
+    (Disturbances, {"impulses": ((1.0, ["a", 0, 1], 0.1),)}, "must be an array of numbers"),
+]
+
+
+@pytest.mark.parametrize("cls,kw,needle", _BAD_FIELDS, ids=[f"{c.__name__}-{next(iter(k))}-{i}"
+                                                            for i, (c, k, _) in enumerate(_BAD_FIELDS)])
+def test_model_fields_are_checked(cls, kw, needle):
+    """Every field of the noise, sensor, actuator and disturbance models: a wrong type, a non-finite value, a
+    negative sigma or size, an impulse of the wrong shape -> InputError (a ValueError) naming class and field."""
+    from spinlin.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        cls(**kw)
+    assert needle in str(info.value) and "\n" not in str(info.value), str(info.value)
+    assert info.value.field.startswith(next(iter(kw)))
+
+
+def test_good_models_still_build():
+    """Valid values (ints, numpy scalars, negative spin errors, a list of impulses) are accepted unchanged."""
+    s = SensorModel(sigma_position=np.float64(1e-3), spin_error=-0.2, spin_drift=np.radians(25))
+    assert s.spin_error == -0.2 and s.noisy
+    assert ActuatorModel(sigma=0, direction_delay=np.int64(1)).direction_delay == 1
+    d = Disturbances(torque_max=1, impulses=[(-0.1, np.zeros((4, 3)), 0.2)])
+    assert isinstance(d.impulses, tuple) and d.active
+    assert d.pulses(4)[0][1].shape == (4, 3)
+    from spinlin.errors import InputError
+
+    with pytest.raises(InputError, match=r"'impulses\[0\]'.*\(3,\) or \(5, 3\) N m for 5 members"):
+        d.pulses(5)

@@ -671,3 +671,134 @@ def test_models_reexported_and_backend_checked(mono, mono_hover, mono_lqr):
         assert getattr(simulation, name) is getattr(models, name)
     with pytest.raises(ValueError, match="backend"):
         simulate(mono, mono_lqr, hover_state(mono_hover, 0.0), 0.01, backend="cuda")
+
+
+# ----------------------------------------------------------------------------------------------
+# Argument checks of simulate() and SimOptions (issue #10): InputError (a ValueError) naming the
+# field, raised before the first step; never IndexError / ZeroDivisionError / AttributeError / TypeError.
+# ----------------------------------------------------------------------------------------------
+
+def _input_error(fn, *needles):
+    from spinlin.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        fn()
+    msg = str(info.value)
+    assert "\n" not in msg and len(msg) < 400, msg
+    for n in needles:
+        assert n in msg, (n, msg)
+    return info.value
+
+
+def test_zero_or_non_unit_quaternion_is_refused(mono, mono_hover, mono_lqr):
+    """A zero quaternion made the compiled kernel raise ZeroDivisionError (and the numpy backend run NaN);
+    a non-unit one is recorded and measured as given.  Both are refused naming x0 and the member."""
+    for backend in ("auto", "numpy"):
+        x0 = np.tile(hover_state(mono_hover, 0.0), (3, 1))
+        x0[2, QUATERNION] = 0.0
+        e = _input_error(lambda x0=x0, backend=backend: simulate(mono, mono_lqr, x0, 0.01, backend=backend),
+                         "initial_state[2] quaternion", "x0[6:10]", "norm 0")
+        assert e.field == "initial_state[2] quaternion"
+    x0 = hover_state(mono_hover, 0.0)
+    x0[QUATERNION] *= 1.01
+    _input_error(lambda: simulate(mono, mono_lqr, x0, 0.01), "unit quaternion", "norm 1.01")
+    x0 = hover_state(mono_hover, 0.0)
+    x0[RATES.start] = np.nan
+    _input_error(lambda: simulate(mono, mono_lqr, x0, 0.01), "initial_state[0]", "finite")
+    _input_error(lambda: simulate(mono, mono_lqr, np.zeros((0, 14)), 0.01), "initial_state", "N >= 1")
+    _input_error(lambda: simulate(mono, mono_lqr, np.zeros(13), 0.01), "initial_state", "(14,)")
+    _input_error(lambda: simulate(mono, mono_lqr, "hover", 0.01), "initial_state", "numbers")
+
+
+@pytest.mark.parametrize("duration,needle", [
+    (0.0004, "at least one plant step dt = 0.001 s"),  # was: "completed" with 0 steps
+    (0.0015, "whole number of plant steps dt = 0.001 s (it is 1.5 steps"),  # was: ran 2 ms
+    (0.0, "must be > 0 s"), (-1.0, "must be > 0 s"), (np.inf, "finite"), (np.nan, "finite"), ("1", "real number"),
+])
+def test_duration_is_a_whole_number_of_steps(mono, mono_hover, mono_lqr, duration, needle):
+    e = _input_error(lambda: simulate(mono, mono_lqr, hover_state(mono_hover, 0.0), duration), "'duration'", needle)
+    assert e.field == "duration"
+
+
+def test_duration_stops_exactly(mono, mono_hover, mono_lqr):
+    """A duration that is a whole number of steps but not of control periods stops exactly at it."""
+    r = simulate(mono, mono_lqr, hover_state(mono_hover, 0.0), 0.0125, options=SimOptions(dt=5e-4))
+    assert r.t_end[0] == pytest.approx(0.0125, abs=1e-15) and r.completed[0]
+    assert r.t[-1] <= 0.0125 + 1e-15
+
+
+def test_records_that_cannot_fit_are_refused(mono, mono_hover, mono_lqr):
+    """--duration 1e6 allocated 104 GiB for x alone and died: the records are estimated first
+    (record_bytes: 8 T (1 + N (14 (1 + y) + 2 nc)) with T = n_steps // record_every + 1) and refused over
+    SimOptions.max_record_bytes (8 GiB) with the estimate in the message."""
+    from spinlin.sim.simulation import MAX_RECORD_BYTES, record_bytes
+
+    assert MAX_RECORD_BYTES == 8 * 2**30
+    assert record_bytes(1, 10, 1, "fixed-axis", True) == 8 * 11 * (1 + 30)
+    assert record_bytes(4, 100, 10, "swashplateless", False) == 8 * 11 * (1 + 4 * 20)
+    x0 = hover_state(mono_hover, 0.0)
+    need = record_bytes(1, 10**9, 1, "fixed-axis", True) / 2**30
+    e = _input_error(lambda: simulate(mono, mono_lqr, x0, 1e6), "'duration'", f"{need:.3g} GiB",
+                     "1000000001 records x 1 member(s) x 30 floats", "max_record_bytes = 8 GiB", "record_every")
+    assert e.field == "duration"
+    # the limit is the stated one: just over it refuses, just under it runs
+    n = record_bytes(2, 100, 1, "fixed-axis", True)
+    x2 = np.tile(x0, (2, 1))
+    _input_error(lambda: simulate(mono, mono_lqr, x2, 0.1, options=SimOptions(record_every=1, max_record_bytes=n - 1)),
+                 "max_record_bytes")
+    r = simulate(mono, mono_lqr, x2, 0.1, options=SimOptions(record_every=1, max_record_bytes=n))
+    assert sum(a.nbytes for a in (r.t, r.x, r.y, r.cmd, r.applied)) == n
+
+
+@pytest.mark.parametrize("kw,needle", [
+    ({"exit_radius": 0.0}, "'exit_radius' = 0.0: must be > 0 m (None: no limit)"),
+    ({"exit_radius": np.inf}, "'exit_radius' = inf: must be finite (None: no limit)"),
+    ({"exit_radius": np.nan}, "'exit_radius' = nan: must be finite"),
+    ({"max_rate": -1.0}, "'max_rate' = -1.0: must be > 0 rad/s"),
+    ({"max_rate": "fast"}, "'max_rate' = 'fast': must be a real number"),
+    ({"dt": "1e-3"}, "'dt' = '1e-3': must be a real number"),
+    ({"dt": 0.0}, "'dt' = 0.0: must be > 0 s"),
+    ({"integrator": ["rk4"]}, "'integrator'"),
+    ({"record_every": 0}, "'record_every' = 0"), ({"record_every": 1.5}, "'record_every' = 1.5"),
+    ({"gravity_mirror": "no"}, "'gravity_mirror'"), ({"record_measured": None}, "'record_measured'"),
+    ({"max_record_bytes": 0}, "'max_record_bytes'"), ({"max_record_bytes": np.nan}, "'max_record_bytes'"),
+])
+def test_sim_options_checked(kw, needle):
+    e = _input_error(lambda: SimOptions(**kw), "SimOptions field", needle)
+    assert e.field == next(iter(kw))
+
+
+def test_sim_options_limits_off_by_none(mono, mono_hover, mono_lqr):
+    """None (the default) is the documented "no limit"; a finite limit still stops the member."""
+    assert SimOptions().exit_radius is None and SimOptions().max_rate is None
+    x0 = hover_state(mono_hover, 0.0)
+    x0[VELOCITY] = [5.0, 0.0, 0.0]
+    for backend in ("auto", "numpy"):
+        r = simulate(mono, mono_lqr, x0, 0.2, backend=backend)
+        assert r.completed[0]
+        r = simulate(mono, mono_lqr, x0, 0.2, options=SimOptions(exit_radius=0.1), backend=backend)
+        assert r.status[0] == ExitStatus.LEFT_RADIUS
+
+
+def test_simulate_argument_types(mono, mono_hover, mono_lqr, bern):
+    x0 = hover_state(mono_hover, 0.0)
+
+    def run(v=mono, c=mono_lqr, **kw):
+        return lambda: simulate(v, c, x0, 0.01, **kw)
+
+    _input_error(run(rng=-1), "'rng' = -1", ">= 0")
+    _input_error(run(rng=1.5), "'rng'", "Generator")
+    _input_error(run(rng=True), "'rng'")
+    _input_error(run(sensor=None), "'sensor'", "SensorModel")
+    _input_error(run(actuator="ideal"), "'actuator'", "ActuatorModel")
+    _input_error(run(disturbances={}), "'disturbances'")
+    _input_error(run(options={"dt": 1e-3}), "'options'", "SimOptions")
+    _input_error(run(c=object()), "'controller'")
+    _input_error(run(v=[]), "'vehicles'")
+    _input_error(run(v=[mono, "x"]), "'vehicles[1]'")
+    _input_error(run(v=[mono, mono]), "'vehicles'", "one per initial state (1)")
+    _input_error(run(v=bern), "'controller.kind'", "'swashplateless'")
+    _input_error(run(backend="cuda"), "'backend'")
+    x2 = np.tile(x0, (2, 1))
+    _input_error(lambda: simulate(mono, mono_lqr, x2, 0.01, rng=[np.random.default_rng(0), 3]), "BlockRNG",
+                 "'generators[1]' = 'int'", "Generator")

@@ -162,12 +162,27 @@ INITIAL_KEYS = {
     "q": ("rad/s", ""), "r": ("rad/s", ""),
     "omega_x": ("rad/s", "absolute body rate in B (also omega_y, omega_z); overrides the rates above"),
     "omega_y": ("rad/s", ""), "omega_z": ("rad/s", ""),
-    "f_P": ("N", "motor-force deviation (fixed-axis vehicles with motor lag)"),
+    "f_P": ("N", "motor-force deviation (vehicles with motor lag, tau_mot > 0, only)"),
 }
+_RATE_KEYS = ("p", "q", "r", "rate_scale")
+_OMEGA_KEYS = ("omega_x", "omega_y", "omega_z")
 _E_AXES = {"x": [1.0, 0.0, 0.0], "y": [0.0, 1.0, 0.0]}
 
 
-def initial_state(hover: HoverSolution, **changes: Any) -> np.ndarray:
+def _check_applicable(changes: dict, vehicle) -> None:
+    """Refuse keys that would be silently ignored (InputError naming the key and why)."""
+    if all(k in changes for k in _OMEGA_KEYS):
+        for k in _RATE_KEYS:
+            if k in changes:
+                raise InputError(k, changes[k], "omega_x, omega_y and omega_z set every body rate, so this key "
+                                 "would be ignored; give one or the other", what="initial state")
+    if vehicle is not None and "f_P" in changes and not vehicle.tau_mot > 0:
+        raise InputError("f_P", changes["f_P"], f"vehicle {vehicle.name!r} ({vehicle.kind}) has no motor lag "
+                         "(tau_mot = 0): its thrust is the command and the motor-force state f_P is ignored",
+                         what="initial state")
+
+
+def initial_state(hover: HoverSolution, *, vehicle=None, **changes: Any) -> np.ndarray:
     """E-frame 14-state at ``t = 0`` from the relaxed hover and changes named by :data:`INITIAL_KEYS`.
 
     Order: the C/L deviation (positions [m], velocities [m/s], roll/pitch/yaw [deg], rate scale [-]
@@ -179,6 +194,9 @@ def initial_state(hover: HoverSolution, **changes: Any) -> np.ndarray:
     Parameters
     ----------
     hover : HoverSolution
+    vehicle : Vehicle, optional
+        The vehicle of ``hover``; when given, keys that do not apply to it are refused
+        (``f_P`` without motor lag, ``tau_mot = 0``, e.g. every swashplateless catalogue vehicle).
     **changes : float (``tilt_axis``: ``"x"`` or ``"y"``)
         See :data:`INITIAL_KEYS`.
 
@@ -189,11 +207,14 @@ def initial_state(hover: HoverSolution, **changes: Any) -> np.ndarray:
     Raises
     ------
     InputError
-        Unknown key, ``tilt_axis`` other than x/y, or ``tilt_axis`` without ``tilt_deg``.
+        Unknown key, ``tilt_axis`` other than x/y, ``tilt_axis`` without ``tilt_deg``, a key
+        that would be ignored (``p``, ``q``, ``r`` or ``rate_scale`` together with all three
+        ``omega_x/y/z``; ``f_P`` for a ``vehicle`` without motor lag).
     """
     for k, val in changes.items():
         if k not in INITIAL_KEYS:
             raise InputError(k, val, f"unknown key (keys: {', '.join(INITIAL_KEYS)})", what="initial state")
+    _check_applicable(changes, vehicle)
     if changes.get("tilt_axis", "y") not in _E_AXES:
         raise InputError("tilt_axis", changes["tilt_axis"], "must be x or y", what="initial state")
     dev = np.zeros(13)

@@ -3,20 +3,28 @@
 The controllers come from :mod:`spinlin.sim.controllers.factory`, the initial state from
 :func:`spinlin.analysis.frames.initial_state`, the noise from :class:`spinlin.model.noise.NoiseModel`, the
 figure from :func:`spinlin.report.plotting.plot_simulation`; this module parses, checks and prints.
+
+Outputs are all-or-nothing: ``--out`` and ``--figure`` are staged in temporary files beside their
+destinations before the run starts (an unwritable folder fails at once) and renamed over them only
+when both were written (:class:`spinlin._io.AtomicFiles`).  A command that exits 2 leaves no new or
+changed file; ``--out`` writes exactly the path given (``R.NPZ`` stays ``R.NPZ``) and reports it.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 from typing import Any, Sequence
 
 import numpy as np
 
+from .._io import AtomicFiles
 from ..analysis.frames import INITIAL_KEYS, initial_state
 from ..analysis.hover import HoverSolution, solve_hover
 from ..analysis.saturation import NoiseModel
+from ..errors import InputError
 from ..model.attitude import spin_axis_tilt
 from ..model.state import CL, QUATERNION
 from ..model.vehicle import Vehicle
@@ -65,6 +73,8 @@ def _check_options(args: argparse.Namespace) -> None:
         raise ValueError(f"--kappa = {args.kappa}: the controller order must be an integer >= 0")
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ValueError(f"--duration = {args.duration!r}: must be a finite number > 0 s")
+    if args.seed < 0:
+        raise ValueError(f"--seed = {args.seed}: the seed must be an integer >= 0")
 
 
 def build_simulation(args: argparse.Namespace, v: Vehicle, hover: HoverSolution):
@@ -106,46 +116,114 @@ def _summary_rows(out: dict) -> list[list[str]]:
     ]
 
 
-def _write_outputs(args: argparse.Namespace, v: Vehicle, hover: HoverSolution, res, out: dict) -> None:
-    if args.out is not None:
-        path = os.path.abspath(args.out)
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        np.savez(path, **res.as_arrays())
-        out["out"] = path
-    if args.figure is not None:
-        from ..report.plotting import plot_simulation  # lazy: matplotlib only when a figure is asked for
-
-        path = os.path.abspath(args.figure)
-        what = f"{args.controller}{' (reference code)' if args.reference_code else ''}"
-        plot_simulation(path, v, hover, res, title=f"{v.name}, {what}: status {out['status']}")
-        out["figure"] = path
-
-
-def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
-    """Simulate, then summarise status, tilt, position error and saturation (and write ``--out`` / ``--figure``)."""
-    from ..sim.metrics import at_limit_fraction
-    from ..sim.simulation import ExitStatus, simulate
-
+def _stage_outputs(args: argparse.Namespace, files: AtomicFiles) -> dict:
+    """Temporary files for ``--out`` / ``--figure`` (an unwritable destination fails before the run)."""
     for opt, suffix in (("out", ".npz"), ("figure", ".png")):
         val = getattr(args, opt)
         if val is not None and not str(val).lower().endswith(suffix):
             raise ValueError(f"--{opt} {val!r}: the file name must end with {suffix}")
+    handles = {}
+    for opt in ("out", "figure"):
+        val = getattr(args, opt)
+        if val is not None:
+            try:
+                handles[opt] = files.open(val, "wb")
+            except OSError as exc:
+                raise OSError(f"--{opt} {val!r}: cannot write there ({_reason(exc)})") from None
+    return handles
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+@contextlib.contextmanager
+def _writing(what: str):
+    """Turn an ``OSError`` while writing ``what`` into one naming it (the staged files are then discarded)."""
+    try:
+        yield
+    except OSError as exc:
+        raise OSError(f"{what}: writing failed ({_reason(exc)}); no file was changed") from None
+
+
+def _write_outputs(args: argparse.Namespace, v: Vehicle, hover: HoverSolution, res, out: dict,
+                   files: AtomicFiles, handles: dict) -> None:
+    """Write the staged ``--out`` / ``--figure`` and publish both (or, on any error, neither)."""
+    if "out" in handles:
+        with _writing(f"--out {args.out!r}"):
+            np.savez(handles["out"], **res.as_arrays())  # a file handle: exactly the given name, no suffix added
+    if "figure" in handles:
+        from ..report.plotting import plot_simulation  # lazy: matplotlib only when a figure is asked for
+
+        what = f"{args.controller}{' (reference code)' if args.reference_code else ''}"
+        with _writing(f"--figure {args.figure!r}"):
+            plot_simulation(handles["figure"], v, hover, res, title=f"{v.name}, {what}: status {out['status']}")
+    with _writing(" and ".join(f"--{k} {getattr(args, k)!r}" for k in handles) or "outputs"):
+        files.commit()
+    for opt in handles:
+        out[opt] = os.path.abspath(getattr(args, opt))
+
+
+def _initial(hover: HoverSolution, v: Vehicle, initial: dict) -> np.ndarray:
+    """:func:`~spinlin.analysis.frames.initial_state` for ``v``; a key that does not apply names ``--initial``."""
+    try:
+        return initial_state(hover, vehicle=v, **initial)
+    except InputError as exc:
+        raise ValueError(f"--initial {exc.field}={exc.value!r}: {exc.rule}") from None
+
+
+def _run(args: argparse.Namespace, v: Vehicle, ctrl, x0, sensor, actuator, options):
+    """The library :func:`~spinlin.sim.simulation.simulate`; its duration errors name ``--duration``."""
+    from ..sim.simulation import simulate
+
+    try:
+        return simulate(v, ctrl, x0, args.duration, rng=np.random.default_rng(args.seed), sensor=sensor,
+                        actuator=actuator, options=options)
+    except InputError as exc:
+        if exc.field == "duration":
+            raise ValueError(f"--duration = {args.duration!r}: {exc.rule}") from None
+        raise
+
+
+def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
+    """Simulate, then summarise status, tilt, position error and saturation (and write ``--out`` / ``--figure``).
+
+    Bad input raises ``ValueError`` / ``OSError`` before anything is written; ``--out`` and
+    ``--figure`` are written together or not at all (module docstring).
+    """
     initial = parse_initial(args.initial)
-    v = load_vehicle(args)
-    if args.reference_code and args.gyro is None:
-        v = v.replace(gyro="reference-code")
-    hover = solve_hover(v)
-    ctrl, sensor, actuator, options = build_simulation(args, v, hover)
-    x0 = initial_state(hover, **initial)
-    res = simulate(v, ctrl, x0, args.duration, rng=np.random.default_rng(args.seed), sensor=sensor,
-                   actuator=actuator, options=options)
+    with AtomicFiles() as files:
+        handles = _stage_outputs(args, files)
+        v = load_vehicle(args)
+        if args.reference_code and args.gyro is None:
+            v = v.replace(gyro="reference-code")
+        hover = solve_hover(v)
+        ctrl, sensor, actuator, options = build_simulation(args, v, hover)
+        x0 = _initial(hover, v, initial)
+        res = _run(args, v, ctrl, x0, sensor, actuator, options)
+        out = _summary(args, v, hover, ctrl, options, initial, res)
+        _write_outputs(args, v, hover, res, out, files, handles)
+    head = (f"simulation of {v.name} ({v.kind}, gyro {v.gyro}) with {args.controller}"
+            f"{' (reference code)' if args.reference_code else ''}: {args.duration:g} s, plant {options.integrator} "
+            f"at dt = {num(options.dt)} s, controller every {num(ctrl.period)} s"
+            f"{', noise on (seed %d)' % args.seed if args.noise else ''}")
+    lines = [head, text_table(["quantity", "value", "unit", "meaning"], _summary_rows(out))]
+    lines += [f"wrote {out[k]}" for k in ("out", "figure") if out[k]]
+    return out, "\n".join(lines)
+
+
+def _summary(args: argparse.Namespace, v: Vehicle, hover: HoverSolution, ctrl, options, initial: dict, res) -> dict:
+    """The JSON object of ``spinlin simulate`` (``out`` / ``figure`` filled in once written)."""
+    from ..sim.metrics import at_limit_fraction
+    from ..sim.simulation import ExitStatus
+
     x = res.x[0]
     ok = np.all(np.isfinite(x), axis=-1)
     pos_err = np.linalg.norm(res.to_cl(hover)[0][ok, CL.POSITION], axis=-1)  # |delta s^C| (C/L deviation, Zhang2019 (32))
     tilt = spin_axis_tilt(hover.n_a_B, x[ok, QUATERNION])
     status = ExitStatus(int(res.status[0]))
     mnv = args.controller == "mnv"
-    out: dict[str, Any] = {
+    return {
         "vehicle": v.name, "kind": v.kind, "controller": args.controller, "gyro": v.gyro,
         "kappa": (0 if args.reference_code else (1 if args.kappa is None else args.kappa)) if mnv else None,
         "reference_code": bool(args.reference_code), "noise": bool(args.noise), "seed": args.seed,
@@ -160,11 +238,3 @@ def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
         "n_control_steps": int(res.n_control_steps), "n_records": int(len(res.t)),
         "out": None, "figure": None,
     }
-    _write_outputs(args, v, hover, res, out)
-    head = (f"simulation of {v.name} ({v.kind}, gyro {v.gyro}) with {args.controller}"
-            f"{' (reference code)' if args.reference_code else ''}: {args.duration:g} s, plant {options.integrator} "
-            f"at dt = {num(options.dt)} s, controller every {num(ctrl.period)} s"
-            f"{', noise on (seed %d)' % args.seed if args.noise else ''}")
-    lines = [head, text_table(["quantity", "value", "unit", "meaning"], _summary_rows(out))]
-    lines += [f"wrote {out[k]}" for k in ("out", "figure") if out[k]]
-    return out, "\n".join(lines)

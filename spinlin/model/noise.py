@@ -13,15 +13,22 @@ swashplate limits, the reference code's one-command direction delay) using the b
 :class:`BlockRNG` gives blocks of batch members independent random streams.  All are used
 by :func:`spinlin.sim.simulation.simulate` (and importable from :mod:`spinlin.sim.simulation`).
 They are pure data plus the per-step maps, so they sit in the model layer beside the vehicle.
+
+Every field is checked when a model is built (construction is O(1), the per-step maps do not
+check again): a value of the wrong type, a non-finite number, a negative sigma or size, or an
+impulse of the wrong shape raises :class:`spinlin.errors.InputError` (a ``ValueError``) naming
+the class and the field, e.g. ``SensorModel field 'spin_error' = nan: must be finite``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from .actuation import thrust_vector_to_actuator
 from .attitude import apply_spin_error
 from .rotations import quat_mul
@@ -38,6 +45,18 @@ _SIGMAS = ("sigma_position", "sigma_velocity", "sigma_attitude", "sigma_rates", 
 #: velocities); :meth:`NoiseModel.meas_sigma` keys its dictionary by them.
 MEASURED_STATES = ("s_x", "s_y", "s_z", "phi", "theta", "p", "q", "r", "f_P")
 _SIGMA_FIELDS = ("sigma_position", "sigma_attitude", "sigma_rates", "sigma_motor", "sigma_actuator")
+
+
+def _check_real(what: str, field: str, value, *, low: float | None = None, strict: bool = False,
+                unit: str = "") -> None:
+    """Raise :class:`InputError` unless ``value`` is a finite real number (``>= low``, or ``> low`` if ``strict``)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(field, value, "must be a real number", what=what)
+    if not math.isfinite(value):
+        raise InputError(field, value, "must be finite", what=what)
+    if low is not None and (value <= low if strict else value < low):
+        raise InputError(field, value, f"must be {'>' if strict else '>='} {low:g}{' ' + unit if unit else ''}",
+                         what=what)
 
 
 @dataclass(frozen=True)
@@ -70,9 +89,7 @@ class NoiseModel:
 
     def __post_init__(self):
         for k in _SIGMA_FIELDS:
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise ValueError(f"NoiseModel.{k} = {v!r} must be a finite number > 0")
+            _check_real("NoiseModel", k, getattr(self, k), low=0.0, strict=True)
 
     def sigma_of(self, state: str) -> float:
         """Measurement sigma of a state name (units of the state)."""
@@ -176,9 +193,9 @@ class SensorModel:
 
     def __post_init__(self):
         for k in _SIGMAS:
-            v = getattr(self, k)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"SensorModel.{k} = {v!r} must be finite and >= 0")
+            _check_real("SensorModel", k, getattr(self, k), low=0.0)
+        for k in ("spin_error", "spin_drift"):
+            _check_real("SensorModel", k, getattr(self, k))
 
     @property
     def noisy(self) -> bool:
@@ -275,10 +292,13 @@ class ActuatorModel:
     direction_delay: int = 0
 
     def __post_init__(self):
-        if not (np.isfinite(self.sigma) and self.sigma >= 0):
-            raise ValueError(f"ActuatorModel.sigma = {self.sigma!r} must be finite and >= 0 N")
-        if self.direction_delay not in (0, 1):
-            raise ValueError(f"ActuatorModel.direction_delay = {self.direction_delay!r} must be 0 or 1")
+        _check_real("ActuatorModel", "sigma", self.sigma, low=0.0, unit="N")
+        if not isinstance(self.saturate, (bool, np.bool_)):
+            raise InputError("saturate", self.saturate, "must be True or False", what="ActuatorModel")
+        d = self.direction_delay
+        if isinstance(d, (bool, np.bool_)) or not isinstance(d, (int, np.integer)) or d not in (0, 1):
+            raise InputError("direction_delay", self.direction_delay, "must be the integer 0 or 1",
+                             what="ActuatorModel")
 
     def apply(self, cmd: np.ndarray, limits: ActuatorLimits, prev_dir: np.ndarray, rng):
         """Plant input for the commands ``cmd`` of one control period.
@@ -361,6 +381,13 @@ class Disturbances:
     impulses : tuple of (t [s], torque_B (3,) or (N, 3) [N m], duration [s])
         Torque pulses (Bernardes2023 Sim. 2: magnitudes up to 26 N m); an (N, 3) torque gives
         each member of a batch its own pulse (Monte Carlo over pulse directions and sizes).
+        A list is stored as a tuple.
+
+    Raises
+    ------
+    InputError
+        A size or sigma that is not a finite number >= 0; an impulse that is not a triple, with a
+        non-finite start, a duration <= 0, or a torque that is not finite of shape (3,) or (m, 3).
     """
 
     torque_max: float = 0.0
@@ -368,18 +395,35 @@ class Disturbances:
     force_sigma: float = 0.0
     impulses: tuple = ()
 
+    def __post_init__(self):
+        for k in ("torque_max", "torque_sigma", "force_sigma"):
+            _check_real("Disturbances", k, getattr(self, k), low=0.0, unit="N m" if k != "force_sigma" else "N")
+        imp = self.impulses
+        if isinstance(imp, (str, bytes, np.ndarray)) or not isinstance(imp, (tuple, list)):
+            raise InputError("impulses", imp, "must be a tuple of (t [s], torque [N m], duration [s])",
+                             what="Disturbances")
+        for i, item in enumerate(imp):
+            _check_impulse(i, item)
+        object.__setattr__(self, "impulses", tuple(imp))
+
     @property
     def active(self) -> bool:
         """Whether any disturbance is on (then the simulator needs an ``rng``)."""
         return self.torque_max > 0 or self.torque_sigma > 0 or self.force_sigma > 0 or bool(self.impulses)
 
     def pulses(self, n: int) -> list[tuple[float, np.ndarray, float]]:
-        """The impulses as ``(t0 [s], torque [N m] (3,) or (n, 3), duration [s])``, checked for ``n`` members."""
+        """The impulses as ``(t0 [s], torque [N m] (3,) or (n, 3), duration [s])``, checked for ``n`` members.
+
+        Raises
+        ------
+        InputError
+            An ``(m, 3)`` torque with ``m != n`` (field ``impulses[i]``).
+        """
         out = [(float(t0), np.asarray(tq, dtype=float), float(d)) for t0, tq, d in self.impulses]
-        for t0, tq, _ in out:
+        for i, (t0, tq, _) in enumerate(out):
             if tq.shape not in ((3,), (n, 3)):
-                raise ValueError(f"Disturbances.impulses: torque of shape {tq.shape} at t = {t0} s must be (3,) or "
-                                 f"({n}, 3) N m")
+                raise InputError(f"impulses[{i}]", f"torque of shape {tq.shape} at t = {t0:g} s",
+                                 f"the torque must be (3,) or ({n}, 3) N m for {n} members", what="Disturbances")
         return out
 
     def sample(self, k0: int, n_sub: int, n: int, dt: float, rng, pulses) -> tuple:
@@ -419,6 +463,25 @@ class Disturbances:
         return tau, force
 
 
+def _check_impulse(i: int, item) -> None:
+    """Raise :class:`InputError` unless ``item`` is ``(finite t0 [s], finite torque (3,) or (m, 3), duration > 0 [s])``."""
+    field = f"impulses[{i}]"
+    if isinstance(item, (str, bytes)) or not isinstance(item, (tuple, list)) or len(item) != 3:
+        raise InputError(field, item, "must be (t [s], torque [N m], duration [s])", what="Disturbances")
+    t0, tq, d = item
+    _check_real("Disturbances", f"{field} t", t0)
+    _check_real("Disturbances", f"{field} duration", d, low=0.0, strict=True, unit="s")
+    try:
+        a = np.asarray(tq, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{field} torque", tq, "must be an array of numbers [N m]", what="Disturbances") from None
+    if a.ndim not in (1, 2) or a.shape[-1] != 3 or a.size == 0:
+        raise InputError(f"{field} torque", f"array of shape {a.shape}", "must have shape (3,) or (N, 3) N m",
+                         what="Disturbances")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{field} torque", "non-finite entries", "must be finite N m", what="Disturbances")
+
+
 class BlockRNG:
     """Independent random streams for contiguous blocks of batch members.
 
@@ -432,7 +495,12 @@ class BlockRNG:
     def __init__(self, generators, n: int):
         self.gens = list(generators)
         if not self.gens or n % len(self.gens):
-            raise ValueError(f"BlockRNG: {n} members cannot be split into {len(self.gens)} equal blocks")
+            raise InputError("generators", f"{len(self.gens)} generators",
+                             f"{n} members cannot be split into {len(self.gens)} equal blocks", what="BlockRNG")
+        bad = [i for i, g in enumerate(self.gens) if not isinstance(g, np.random.Generator)]
+        if bad:
+            raise InputError(f"generators[{bad[0]}]", type(self.gens[bad[0]]).__name__,
+                             "must be a numpy.random.Generator", what="BlockRNG")
         self.n = n
         self.per = n // len(self.gens)
 

@@ -9,8 +9,8 @@ swashplate limits, actuator noise Zhang2019 (50)) and disturbances
 advance in one vectorised loop; each member ends with an :class:`ExitStatus`, never
 an exception.
 
-:func:`simulate` runs in four parts: :func:`_prepare` validates the request and derives
-the step counts; each control period measures (:meth:`SensorModel.measure`), commands
+:func:`simulate` runs in four parts: :func:`spinlin.sim.request.prepare` validates the
+request (every argument, once, before the first step) and derives the step counts; each control period measures (:meth:`SensorModel.measure`), commands
 and actuates (:meth:`ActuatorModel.apply`, plus the controller's own clamp flags);
 between commands and records, :meth:`Disturbances.sample` draws the disturbances and a
 backend (:func:`_kernel_backend`, compiled, or :func:`_numpy_backend`, the reference)
@@ -20,23 +20,24 @@ advances the plant; :class:`_Recorder` keeps the records.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.attitude import middle_normal_vector, tilt_angle, zyz_angles
-from ..model.dynamics import ModelParams, state_derivative
+from ..model.dynamics import state_derivative
+from ..model.noise import ActuatorLimits, ActuatorModel, BlockRNG, Disturbances, SensorModel
 from ..model.rotations import quat_to_rotmat
 from ..model.state import MOTOR, N_STATES, POSITION, QUATERNION, RATES, VELOCITY
 from ..model.vehicle import Vehicle
 from .controllers.base import clamp_flags
 from .kernels import HAVE_NUMBA, KernelParams, advance
-from ..model.noise import ActuatorLimits, ActuatorModel, BlockRNG, Disturbances, SensorModel
+from .request import MAX_RECORD_BYTES, Run, SimOptions, prepare, record_bytes
 
 __all__ = ["ExitStatus", "SensorModel", "ActuatorModel", "ActuatorLimits", "Disturbances", "SimOptions", "SimResult",
-           "BlockRNG", "simulate"]
+           "BlockRNG", "MAX_RECORD_BYTES", "record_bytes", "simulate"]
 
 
 class ExitStatus(enum.IntEnum):
@@ -46,47 +47,6 @@ class ExitStatus(enum.IntEnum):
     DIVERGED = 1  #: NaN/Inf in the state
     LEFT_RADIUS = 2  #: farther than ``SimOptions.exit_radius`` from the origin
     OVER_SPIN = 3  #: body rate above ``SimOptions.max_rate``
-
-
-@dataclass(frozen=True)
-class SimOptions:
-    """Integrator and exit options.
-
-    Parameters
-    ----------
-    dt : float
-        Plant step [s] (default 1e-3; the controller period must be a multiple).
-    integrator : {'rk4', 'euler', 'euler-body'}
-        'euler-body' is the reference code's explicit Euler with body-frame velocity
-        (Bernardes2023 (86)-(87), SPEC §7 item 3).
-    gravity_mirror : bool
-        SPEC §7 item 2 (reference code only).
-    exit_radius : float
-        A member farther than this from the origin stops with ``LEFT_RADIUS`` [m].
-    max_rate : float
-        A member with ``|omega| >`` this stops with ``OVER_SPIN`` [rad/s].
-    record_every : int, optional
-        Record every this many plant steps (default: one control period).  Memory is
-        ``N x T x 14`` floats per recorded array: use a coarser record for big batches.
-    record_measured : bool
-        Also record the measured states ``y`` (doubles the memory).
-    """
-
-    dt: float = 1e-3
-    integrator: str = "rk4"
-    gravity_mirror: bool = False
-    exit_radius: float = np.inf
-    max_rate: float = np.inf
-    record_every: int | None = None
-    record_measured: bool = True
-
-    def __post_init__(self):
-        if self.record_every is not None and not (isinstance(self.record_every, (int, np.integer)) and self.record_every >= 1):
-            raise ValueError(f"SimOptions.record_every = {self.record_every!r} must be an integer >= 1")
-        if not (self.dt > 0 and np.isfinite(self.dt)):
-            raise ValueError(f"SimOptions.dt = {self.dt!r} must be > 0 s")
-        if self.integrator not in ("rk4", "euler", "euler-body"):
-            raise ValueError(f"SimOptions.integrator = {self.integrator!r} must be 'rk4', 'euler' or 'euler-body'")
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,7 +179,9 @@ def simulate(
     initial_state : ndarray, shape (14,) or (N, 14)
         ``(s^E [m], v^E [m/s], q_B^E, omega^B [rad/s], f_P [N])`` (:mod:`spinlin.model.state`).
     duration : float
-        [s].
+        Simulated time [s]: a whole number of plant steps ``options.dt`` (within ``1e-9``
+        relative), so the run stops exactly at ``duration``; shorter than one step, or between two
+        steps, is refused rather than rounded (``t_end = duration`` for a member that completes).
     rng : numpy.random.Generator, int, or sequence of Generators
         Source of every random draw (required when any noise or disturbance is on); a
         sequence of ``G`` generators gives each contiguous block of ``N / G`` members its
@@ -238,92 +200,20 @@ def simulate(
 
     Raises
     ------
-    ValueError
-        Inconsistent shapes, vehicle counts or kinds, a controller period that is not a
-        multiple of ``options.dt``, noise without ``rng``, or an unknown backend.
+    InputError
+        (a ``ValueError``; every check is done before the first step, O(1) or O(N)) An initial
+        state of the wrong shape, not finite or with a quaternion that is not of unit norm (a zero
+        quaternion included); vehicle counts or kinds that do not match; a duration that is not
+        a whole number >= 1 of plant steps; a controller period that is not a multiple of
+        ``options.dt``; noise without ``rng`` or a negative int seed; models of the wrong type;
+        recorded arrays larger than ``options.max_record_bytes`` (the message gives the
+        estimate, :func:`record_bytes`); an unknown backend.
     """
-    run = _prepare(vehicles, controller, initial_state, duration, rng, sensor, actuator, disturbances, options)
     if backend not in ("auto", "numpy"):
-        raise ValueError(f"simulate: backend = {backend!r} must be 'auto' or 'numpy'")
+        raise InputError("backend", backend, "must be 'auto' or 'numpy'", what="simulate")
+    run = prepare(vehicles, controller, initial_state, duration, rng, sensor, actuator, disturbances, options)
     step = _kernel_backend(run, options) if HAVE_NUMBA and backend != "numpy" else _numpy_backend(run, options)
     return _closed_loop(run, controller, sensor, actuator, disturbances, step, progress)
-
-
-@dataclass(frozen=True, eq=False)
-class _Run:
-    """A validated simulation request: the batch, its limits, the random source and the step counts."""
-
-    x0: np.ndarray  # (N, 14) initial states
-    params: ModelParams
-    limits: ActuatorLimits
-    rng: object  # numpy Generator or BlockRNG
-    pulses: list  # Disturbances.pulses(N)
-    dt: float  # plant step [s]
-    every: int  # plant steps per control period
-    rec_every: int  # plant steps per record
-    n_steps: int
-    record_measured: bool
-
-    @property
-    def n(self) -> int:
-        return self.x0.shape[0]
-
-    @property
-    def kind(self) -> str:
-        return self.params.kind
-
-    @property
-    def nc(self) -> int:
-        """Command width: ``f_com`` (1) or ``(alpha, beta, Omega)`` (3)."""
-        return 1 if self.kind == "fixed-axis" else 3
-
-    @property
-    def n_rec(self) -> int:
-        return self.n_steps // self.rec_every + 1
-
-    @property
-    def chunk(self) -> int:
-        """Plant steps per backend call: up to the next command or record."""
-        return math.gcd(self.every, self.rec_every)
-
-
-def _prepare(vehicles, controller, initial_state, duration, rng, sensor, actuator, disturbances,
-             options: SimOptions) -> _Run:
-    """Validate the arguments of :func:`simulate` and derive the batch parameters and step counts."""
-    x = np.array(initial_state, dtype=float)
-    if x.ndim == 1:
-        x = x[None, :]
-    if x.ndim != 2 or x.shape[1] != N_STATES:
-        raise ValueError(f"simulate: initial_state must have shape (14,) or (N, 14), got {np.shape(initial_state)}")
-    N = x.shape[0]
-    if isinstance(vehicles, Vehicle):
-        vlist = [vehicles]
-        params = ModelParams.from_vehicle(vehicles)
-    else:
-        vlist = list(vehicles)
-        if len(vlist) != N:
-            raise ValueError(f"simulate: {len(vlist)} vehicles but {N} initial states")
-        params = ModelParams.from_vehicles(vlist)
-    if controller.kind != params.kind:
-        raise ValueError(f"simulate: controller is for {controller.kind!r} vehicles, plant is {params.kind!r}")
-    if not (duration > 0 and np.isfinite(duration)):
-        raise ValueError(f"simulate: duration = {duration!r} must be > 0 s")
-    dt = options.dt
-    ratio = controller.period / dt
-    every = int(round(ratio))
-    if every < 1 or abs(ratio - every) > 1e-9 * max(ratio, 1):
-        raise ValueError(f"simulate: controller period {controller.period} s is not a multiple of dt = {dt} s")
-    if isinstance(rng, (int, np.integer)):
-        rng = np.random.default_rng(int(rng))
-    elif isinstance(rng, (list, tuple)):
-        rng = BlockRNG(rng, N)
-    if rng is None:
-        if sensor.noisy or actuator.sigma > 0 or disturbances.active:
-            raise ValueError("simulate: noise or disturbances are on; pass rng= (a seeded numpy Generator or an int seed)")
-        rng = np.random.default_rng(0)
-    return _Run(x0=x, params=params, limits=ActuatorLimits.of(vlist, params.k_f), rng=rng,
-                pulses=disturbances.pulses(N), dt=dt, every=every, rec_every=options.record_every or every,
-                n_steps=int(round(duration / dt)), record_measured=options.record_measured)
 
 
 #: ``step(x, u, tau, force, active, n_sub) -> (x, code, steps)``: advance the active members by
@@ -332,19 +222,19 @@ def _prepare(vehicles, controller, initial_state, duration, rng, sensor, actuato
 Backend = Callable[..., tuple]
 
 
-def _kernel_backend(run: _Run, options: SimOptions) -> Backend:
+def _kernel_backend(run: Run, options: SimOptions) -> Backend:
     """The compiled plant kernel :func:`spinlin.sim.kernels.advance` (advances ``x`` in place)."""
     kp = KernelParams(run.params, run.n)
 
     def step(x, u, tau, force, active, n_sub):
         code, steps = advance(kp, x, u, tau, force, active, n_sub, run.dt, options.integrator, options.gravity_mirror,
-                              exit_radius=options.exit_radius, max_rate=options.max_rate)
+                              exit_radius=options.exit_radius_or_inf, max_rate=options.max_rate_or_inf)
         return x, code, steps
 
     return step
 
 
-def _numpy_backend(run: _Run, options: SimOptions) -> Backend:
+def _numpy_backend(run: Run, options: SimOptions) -> Backend:
     """The reference integrator on :func:`spinlin.model.dynamics.state_derivative` (one numpy step at a time)."""
 
     def deriv(xx, uu, tau, force):
@@ -374,8 +264,8 @@ def _exit_codes(x: np.ndarray, options: SimOptions) -> np.ndarray:
     """:class:`ExitStatus` code per member of the states ``x`` (N, 14) (0: may continue)."""
     finite = np.all(np.isfinite(x), axis=1)
     xs = np.where(finite[:, None], x, 0.0)
-    left = np.sum(xs[:, POSITION] ** 2, axis=1) > options.exit_radius ** 2
-    over = np.sum(xs[:, RATES] ** 2, axis=1) > options.max_rate ** 2
+    left = np.sum(xs[:, POSITION] ** 2, axis=1) > options.exit_radius_or_inf ** 2
+    over = np.sum(xs[:, RATES] ** 2, axis=1) > options.max_rate_or_inf ** 2
     return np.where(~finite, ExitStatus.DIVERGED, np.where(left, ExitStatus.LEFT_RADIUS,
                     np.where(over, ExitStatus.OVER_SPIN, ExitStatus.COMPLETED)))
 
@@ -383,7 +273,7 @@ def _exit_codes(x: np.ndarray, options: SimOptions) -> np.ndarray:
 class _Recorder:
     """True and measured states, commands and applied inputs every ``rec_every`` plant steps."""
 
-    def __init__(self, run: _Run):
+    def __init__(self, run: Run):
         N, T = run.n, run.n_rec
         self.x = np.full((N, T, N_STATES), np.nan)
         self.y = np.full((N, T, N_STATES), np.nan) if run.record_measured else None
@@ -407,7 +297,7 @@ class _Recorder:
                 arr[after] = np.nan
 
 
-def _chunk_starts(run: _Run, progress: bool):
+def _chunk_starts(run: Run, progress: bool):
     """Plant steps at which a command or a record is due (optionally under a tqdm bar)."""
     ks = range(0, run.n_steps + 1, run.chunk)
     if progress:
@@ -420,7 +310,7 @@ def _chunk_starts(run: _Run, progress: bool):
     return ks
 
 
-def _closed_loop(run: _Run, controller, sensor: SensorModel, actuator: ActuatorModel, disturbances: Disturbances,
+def _closed_loop(run: Run, controller, sensor: SensorModel, actuator: ActuatorModel, disturbances: Disturbances,
                  step: Backend, progress: bool) -> SimResult:
     """The sampled-data loop: measure, command and actuate each control period, record, advance the plant."""
     N, dt, n_steps = run.n, run.dt, run.n_steps
