@@ -203,12 +203,18 @@ def _assert_one_error(code, out, err, needle):
     assert "Traceback" not in err
 
 
-def test_bad_figure_path_leaves_out_untouched(capsys, tmp_path):
-    """``--out ok.npz --figure bad/x.png`` with ``bad`` a file: exit 2, ok.npz byte-identical, nothing new."""
+def test_bad_figure_path_leaves_out_untouched(capsys, tmp_path, monkeypatch):
+    """``--out ok.npz --figure bad/x.png`` with ``bad`` a file: exit 2 before the run, ok.npz byte-identical,
+    nothing new."""
     ok = tmp_path / "ok.npz"
     assert run(capsys, *SIM, "--out", str(ok))[0] == 0
     (tmp_path / "bad").write_text("a file, not a folder")
     before = _listing(tmp_path)
+
+    def no_run(*a, **k):
+        raise AssertionError("simulated although an output cannot be written")
+
+    monkeypatch.setattr("spinlin.sim.simulation.simulate", no_run)
     code, out, err = run(capsys, *SIM, "--initial", "tilt_deg=30", "--out", str(ok),
                          "--figure", str(tmp_path / "bad" / "x.png"))
     _assert_one_error(code, out, err, "--figure")
@@ -244,7 +250,7 @@ def test_failing_write_changes_nothing(capsys, tmp_path, monkeypatch, mplcleanup
     assert _listing(tmp_path) == before
 
 
-def test_file_size_limit_keeps_the_old_npz(tmp_path):
+def test_file_size_limit_keeps_the_old_npz(capsys, tmp_path):
     """A real failing write: ``RLIMIT_FSIZE`` of 200 kB in a subprocess, a 0.7 MB ``--out`` (2 s of records).
     Exit 2 with one line naming --out, the earlier small file byte-identical, no temporary file."""
     resource = pytest.importorskip("resource")
@@ -252,7 +258,7 @@ def test_file_size_limit_keeps_the_old_npz(tmp_path):
     ok = tmp_path / "ok.npz"
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
     cmd = [sys.executable, "-m", "spinlin", "simulate", "bernardes2023", "--controller", "mnv", "--out", str(ok)]
-    subprocess.run(cmd + ["--duration", "0.05"], env=env, check=True, capture_output=True)
+    assert run(capsys, *cmd[3:], "--duration", "0.05")[0] == 0  # the earlier good file (in-process)
     before = _listing(tmp_path)
     assert len(before["ok.npz"]) < 200_000
 

@@ -4,10 +4,11 @@ The controllers come from :mod:`spinlin.sim.controllers.factory`, the initial st
 :func:`spinlin.analysis.frames.initial_state`, the noise from :class:`spinlin.model.noise.NoiseModel`, the
 figure from :func:`spinlin.report.plotting.plot_simulation`; this module parses, checks and prints.
 
-Outputs are all-or-nothing: ``--out`` and ``--figure`` are staged in temporary files beside their
-destinations before the run starts (an unwritable folder fails at once) and renamed over them only
-when both were written (:class:`spinlin._io.AtomicFiles`).  A command that exits 2 leaves no new or
-changed file; ``--out`` writes exactly the path given (``R.NPZ`` stays ``R.NPZ``) and reports it.
+Outputs are all-or-nothing: ``--out`` and ``--figure`` are probed before the run starts (an
+unwritable destination fails at once, leaving nothing), then written into temporary files beside
+their destinations and renamed over them only when both were written
+(:class:`spinlin._io.AtomicFiles`).  A command that exits 2 leaves no new or changed file;
+``--out`` writes exactly the path given (``R.NPZ`` stays ``R.NPZ``) and reports it.
 """
 
 from __future__ import annotations
@@ -117,7 +118,7 @@ def _summary_rows(out: dict) -> list[list[str]]:
 
 
 def _stage_outputs(args: argparse.Namespace, files: AtomicFiles) -> dict:
-    """Temporary files for ``--out`` / ``--figure`` (an unwritable destination fails before the run)."""
+    """Temporary files for ``--out`` / ``--figure`` in ``files`` (``OSError`` naming the option if impossible)."""
     for opt, suffix in (("out", ".npz"), ("figure", ".png")):
         val = getattr(args, opt)
         if val is not None and not str(val).lower().endswith(suffix):
@@ -192,17 +193,21 @@ def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
     ``--figure`` are written together or not at all (module docstring).
     """
     initial = parse_initial(args.initial)
+    probe = AtomicFiles()  # an unwritable destination fails now, not after the run; nothing is left behind
+    try:
+        _stage_outputs(args, probe)
+    finally:
+        probe.discard()
+    v = load_vehicle(args)
+    if args.reference_code and args.gyro is None:
+        v = v.replace(gyro="reference-code")
+    hover = solve_hover(v)
+    ctrl, sensor, actuator, options = build_simulation(args, v, hover)
+    x0 = _initial(hover, v, initial)
+    res = _run(args, v, ctrl, x0, sensor, actuator, options)
+    out = _summary(args, v, hover, ctrl, options, initial, res)
     with AtomicFiles() as files:
-        handles = _stage_outputs(args, files)
-        v = load_vehicle(args)
-        if args.reference_code and args.gyro is None:
-            v = v.replace(gyro="reference-code")
-        hover = solve_hover(v)
-        ctrl, sensor, actuator, options = build_simulation(args, v, hover)
-        x0 = _initial(hover, v, initial)
-        res = _run(args, v, ctrl, x0, sensor, actuator, options)
-        out = _summary(args, v, hover, ctrl, options, initial, res)
-        _write_outputs(args, v, hover, res, out, files, handles)
+        _write_outputs(args, v, hover, res, out, files, _stage_outputs(args, files))
     head = (f"simulation of {v.name} ({v.kind}, gyro {v.gyro}) with {args.controller}"
             f"{' (reference code)' if args.reference_code else ''}: {args.duration:g} s, plant {options.integrator} "
             f"at dt = {num(options.dt)} s, controller every {num(ctrl.period)} s"

@@ -47,12 +47,26 @@ MEASURED_STATES = ("s_x", "s_y", "s_z", "phi", "theta", "p", "q", "r", "f_P")
 _SIGMA_FIELDS = ("sigma_position", "sigma_attitude", "sigma_rates", "sigma_motor", "sigma_actuator")
 
 
-def _check_real(what: str, field: str, value, *, low: float | None = None, strict: bool = False,
-                unit: str = "") -> None:
-    """Raise :class:`InputError` unless ``value`` is a finite real number (``>= low``, or ``> low`` if ``strict``)."""
+def check_real(what: str, field: str, value, *, low: float | None = None, strict: bool = False,
+               allow_inf: bool = False, unit: str = "") -> None:
+    """Raise :class:`~spinlin.errors.InputError` unless ``value`` is a real number within its rule.
+
+    Parameters
+    ----------
+    what, field : str
+        Owner and field named in the message (``"SensorModel field 'spin_error' = nan: must be finite"``).
+    value : object
+        A Python or numpy real number (bools and other types are refused).
+    low : float, optional
+        Lower bound, ``value >= low`` (``> low`` if ``strict``).
+    allow_inf : bool
+        Accept ``+-inf`` (NaN never).
+    unit : str
+        Unit of ``low`` in the message.
+    """
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise InputError(field, value, "must be a real number", what=what)
-    if not math.isfinite(value):
+    if math.isnan(value) or (math.isinf(value) and not allow_inf):
         raise InputError(field, value, "must be finite", what=what)
     if low is not None and (value <= low if strict else value < low):
         raise InputError(field, value, f"must be {'>' if strict else '>='} {low:g}{' ' + unit if unit else ''}",
@@ -89,7 +103,7 @@ class NoiseModel:
 
     def __post_init__(self):
         for k in _SIGMA_FIELDS:
-            _check_real("NoiseModel", k, getattr(self, k), low=0.0, strict=True)
+            check_real("NoiseModel", k, getattr(self, k), low=0.0, strict=True)
 
     def sigma_of(self, state: str) -> float:
         """Measurement sigma of a state name (units of the state)."""
@@ -193,9 +207,9 @@ class SensorModel:
 
     def __post_init__(self):
         for k in _SIGMAS:
-            _check_real("SensorModel", k, getattr(self, k), low=0.0)
+            check_real("SensorModel", k, getattr(self, k), low=0.0)
         for k in ("spin_error", "spin_drift"):
-            _check_real("SensorModel", k, getattr(self, k))
+            check_real("SensorModel", k, getattr(self, k))
 
     @property
     def noisy(self) -> bool:
@@ -292,7 +306,7 @@ class ActuatorModel:
     direction_delay: int = 0
 
     def __post_init__(self):
-        _check_real("ActuatorModel", "sigma", self.sigma, low=0.0, unit="N")
+        check_real("ActuatorModel", "sigma", self.sigma, low=0.0, unit="N")
         if not isinstance(self.saturate, (bool, np.bool_)):
             raise InputError("saturate", self.saturate, "must be True or False", what="ActuatorModel")
         d = self.direction_delay
@@ -397,7 +411,7 @@ class Disturbances:
 
     def __post_init__(self):
         for k in ("torque_max", "torque_sigma", "force_sigma"):
-            _check_real("Disturbances", k, getattr(self, k), low=0.0, unit="N m" if k != "force_sigma" else "N")
+            check_real("Disturbances", k, getattr(self, k), low=0.0, unit="N m" if k != "force_sigma" else "N")
         imp = self.impulses
         if isinstance(imp, (str, bytes, np.ndarray)) or not isinstance(imp, (tuple, list)):
             raise InputError("impulses", imp, "must be a tuple of (t [s], torque [N m], duration [s])",
@@ -464,13 +478,13 @@ class Disturbances:
 
 
 def _check_impulse(i: int, item) -> None:
-    """Raise :class:`InputError` unless ``item`` is ``(finite t0 [s], finite torque (3,) or (m, 3), duration > 0 [s])``."""
+    """Raise :class:`InputError` unless ``item`` is finite ``(t0 [s], torque (3,)/(m, 3) [N m], duration [s] > 0)``."""
     field = f"impulses[{i}]"
     if isinstance(item, (str, bytes)) or not isinstance(item, (tuple, list)) or len(item) != 3:
         raise InputError(field, item, "must be (t [s], torque [N m], duration [s])", what="Disturbances")
     t0, tq, d = item
-    _check_real("Disturbances", f"{field} t", t0)
-    _check_real("Disturbances", f"{field} duration", d, low=0.0, strict=True, unit="s")
+    check_real("Disturbances", f"{field} t", t0)
+    check_real("Disturbances", f"{field} duration", d, low=0.0, strict=True, unit="s")
     try:
         a = np.asarray(tq, dtype=float)
     except (TypeError, ValueError):

@@ -5,8 +5,8 @@ figure registry, no interactive backend), save it as PNG to ``path`` and return 
 so they work head-less whatever ``MPLBACKEND`` is.  Saving is atomic (:func:`save_figure`): the
 PNG is rendered into a temporary file beside ``path`` and renamed over it, so a failed render or
 write leaves a previous figure intact; ``path`` may also be an open binary file (written as PNG,
-e.g. a handle of :class:`spinlin._io.AtomicFiles` that publishes several outputs together).  Inputs are plain arrays or the
-``as_dict()``/dataclass objects of :mod:`spinlin.analysis.controllability`.
+e.g. a handle of :class:`spinlin._io.AtomicFiles` that publishes several outputs together).
+Inputs are plain arrays or the ``as_dict()``/dataclass objects of :mod:`spinlin.analysis.controllability`.
 """
 
 from __future__ import annotations

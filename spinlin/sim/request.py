@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.dynamics import ModelParams
-from ..model.noise import ActuatorLimits, ActuatorModel, BlockRNG, Disturbances, SensorModel
+from ..model.noise import ActuatorLimits, ActuatorModel, BlockRNG, Disturbances, SensorModel, check_real
 from ..model.state import N_STATES, QUATERNION
 from ..model.vehicle import Vehicle
 
@@ -25,19 +25,6 @@ __all__ = ["MAX_RECORD_BYTES", "Run", "SimOptions", "prepare", "record_bytes"]
 
 #: Default of :attr:`SimOptions.max_record_bytes`: 8 GiB of recorded arrays.
 MAX_RECORD_BYTES = 8 * 2**30
-
-
-def _check_real(what: str, field: str, value, *, low: float | None = None, strict: bool = False,
-                allow_inf: bool = False, unit: str = "") -> None:
-    """Raise :class:`InputError` unless ``value`` is a real number, finite unless ``allow_inf``, and
-    ``>= low`` (``> low`` if ``strict``)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(field, value, "must be a real number", what=what)
-    if math.isnan(value) or (math.isinf(value) and not allow_inf):
-        raise InputError(field, value, "must be finite", what=what)
-    if low is not None and (value <= low if strict else value < low):
-        raise InputError(field, value, f"must be {'>' if strict else '>='} {low:g}{' ' + unit if unit else ''}",
-                         what=what)
 
 
 @dataclass(frozen=True)
@@ -89,7 +76,7 @@ class SimOptions:
         r = self.record_every
         if r is not None and (isinstance(r, (bool, np.bool_)) or not isinstance(r, (int, np.integer)) or r < 1):
             raise InputError("record_every", r, "must be an integer >= 1 (plant steps) or None", what=what)
-        _check_real(what, "dt", self.dt, low=0.0, strict=True, unit="s")
+        check_real(what, "dt", self.dt, low=0.0, strict=True, unit="s")
         if not isinstance(self.integrator, str) or self.integrator not in ("rk4", "euler", "euler-body"):
             raise InputError("integrator", self.integrator, "must be 'rk4', 'euler' or 'euler-body'", what=what)
         for k in ("gravity_mirror", "record_measured"):
@@ -98,10 +85,10 @@ class SimOptions:
         for k, unit in (("exit_radius", "m"), ("max_rate", "rad/s")):
             if getattr(self, k) is not None:
                 try:
-                    _check_real(what, k, getattr(self, k), low=0.0, strict=True, unit=unit)
+                    check_real(what, k, getattr(self, k), low=0.0, strict=True, unit=unit)
                 except InputError as exc:
                     raise InputError(k, getattr(self, k), exc.rule + " (None: no limit)", what=what) from None
-        _check_real(what, "max_record_bytes", self.max_record_bytes, low=0.0, strict=True, allow_inf=True,
+        check_real(what, "max_record_bytes", self.max_record_bytes, low=0.0, strict=True, allow_inf=True,
                     unit="bytes")
 
     @property
@@ -193,12 +180,12 @@ def _check_models(controller, sensor, actuator, disturbances, options) -> None:
         raise InputError("controller", type(controller).__name__,
                          "must be a controller (kind, period, command, initial_state; spinlin.sim.controllers)",
                          what="simulate")
-    _check_real("simulate", "controller.period", controller.period, low=0.0, strict=True, unit="s")
+    check_real("simulate", "controller.period", controller.period, low=0.0, strict=True, unit="s")
 
 
 def _plant_steps(duration, dt: float) -> int:
     """Plant steps of a run of ``duration`` [s]: a whole number >= 1 of steps ``dt`` (else InputError)."""
-    _check_real("simulate", "duration", duration, low=0.0, strict=True, unit="s")
+    check_real("simulate", "duration", duration, low=0.0, strict=True, unit="s")
     ratio = duration / dt
     n = round(ratio)
     if n < 1:

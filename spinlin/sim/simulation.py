@@ -10,11 +10,12 @@ advance in one vectorised loop; each member ends with an :class:`ExitStatus`, ne
 an exception.
 
 :func:`simulate` runs in four parts: :func:`spinlin.sim.request.prepare` validates the
-request (every argument, once, before the first step) and derives the step counts; each control period measures (:meth:`SensorModel.measure`), commands
-and actuates (:meth:`ActuatorModel.apply`, plus the controller's own clamp flags);
-between commands and records, :meth:`Disturbances.sample` draws the disturbances and a
-backend (:func:`_kernel_backend`, compiled, or :func:`_numpy_backend`, the reference)
-advances the plant; :class:`_Recorder` keeps the records.
+request (every argument, once, before the first step) and derives the step counts; each
+control period measures (:meth:`SensorModel.measure`), commands and actuates
+(:meth:`ActuatorModel.apply`, plus the controller's own clamp flags); between commands and
+records, :meth:`Disturbances.sample` draws the disturbances and a backend
+(:func:`_kernel_backend`, compiled, or :func:`_numpy_backend`, the reference) advances the
+plant; :class:`_Recorder` keeps the records.
 """
 
 from __future__ import annotations
