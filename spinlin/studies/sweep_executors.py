@@ -3,7 +3,8 @@
 One interface, ``map_unordered(fn, items) -> iterator of fn(item)``: :class:`SerialExecutor` (in the
 calling process), :class:`ProcessExecutor` (local worker processes, ``concurrent.futures`` with the
 ``spawn`` start method by default; workers exit when the driver dies) and :class:`DaskExecutor`
-(a ``dask.distributed`` scheduler address or client; dask is imported only there).  Small items
+(a ``dask.distributed`` scheduler address or client; dask is imported only there; the connection,
+handshake included, is bounded by one timeout).  Small items
 are sent in chunks, with a bounded number of chunks in flight.  :func:`make_executor` builds one
 from the command-line options.
 
@@ -19,7 +20,8 @@ from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor", "default_workers"]
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor", "default_workers",
+           "DASK_CONNECT_TIMEOUT"]
 
 
 def _apply_chunk(fn: Callable, chunk: list) -> list:
@@ -204,6 +206,78 @@ class ProcessExecutor(_WindowedMixin, Executor):
         return f"{self.workers} local worker process(es)"
 
 
+#: Seconds [s] a :class:`DaskExecutor` waits for the scheduler, handshake and identity included.
+DASK_CONNECT_TIMEOUT = 8.0
+
+
+async def _scheduler_identity(address: str, timeout: float) -> Any:
+    """Connect to ``address``, complete the dask handshake and ask for its identity."""
+    from distributed.comm import connect
+    from distributed.core import send_recv
+
+    comm = await connect(address, timeout=timeout)
+    try:
+        return await send_recv(comm, op="identity")
+    finally:
+        await comm.close()
+
+
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """Check within ``timeout`` seconds in total that a dask scheduler answers at ``address``.
+
+    ``distributed.Client`` bounds the TCP connection by its timeout but not the handshake
+    that follows (dask/distributed#7698), so a port where something else listens (a plain
+    TCP server, an HTTP server) hangs it forever, and a malformed address leaves a client
+    whose ``__del__`` stalls 20 s.  This probe runs the connection, the handshake and an
+    ``identity`` request under one deadline, on its own event loop in a daemon thread (so
+    it works inside a running loop and can never keep the process alive).
+
+    Raises
+    ------
+    ValueError
+        The address is malformed (unknown scheme, no port).
+    OSError
+        Nothing answers, something that is not a dask scheduler answers, or no answer in time.
+    """
+    import asyncio
+    import threading
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, loc = parse_address(address)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(loc)
+    except ValueError as exc:
+        raise ValueError(f"dask scheduler address {address!r} is malformed ({exc}); expected e.g. "
+                         "tcp://127.0.0.1:8786") from None
+    box: dict[str, Any] = {}
+
+    def probe() -> None:
+        try:
+            box["identity"] = asyncio.run(asyncio.wait_for(_scheduler_identity(address, timeout), timeout))
+        except BaseException as exc:  # noqa: BLE001 - reported by the caller
+            box["error"] = exc
+
+    thread = threading.Thread(target=probe, daemon=True, name="spinlin-dask-probe")
+    thread.start()
+    thread.join(timeout + 2.0)
+    exc = box.get("error")
+    if thread.is_alive() or isinstance(exc, asyncio.TimeoutError):
+        raise OSError(f"no dask scheduler answered at {address!r} within {timeout:g} s (something accepts "
+                      "connections there but does not complete the dask handshake)")
+    if exc is not None:
+        detail = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise OSError(f"cannot connect to the dask scheduler at {address!r}: {detail}")
+    identity = box.get("identity")
+    kind = identity.get("type") if isinstance(identity, dict) else None
+    if kind != "Scheduler":
+        raise OSError(f"{address!r} answers as a dask {kind or 'peer'}, not a scheduler: give the scheduler's "
+                      "address")
+
+
 class DaskExecutor(_WindowedMixin, Executor):
     """A ``dask.distributed`` cluster.
 
@@ -215,12 +289,17 @@ class DaskExecutor(_WindowedMixin, Executor):
     chunksize : int, optional
         Points per task (default as :class:`ProcessExecutor`, from the cluster's thread count).
     timeout : float
-        Seconds to wait for the scheduler [s].
+        Seconds to wait for the scheduler [s]: the connection, the dask handshake and an
+        identity request are bounded together (:data:`DASK_CONNECT_TIMEOUT` by default).
 
     Raises
     ------
+    ValueError
+        If the address is malformed, ``timeout`` is not a finite number > 0, or dask.distributed
+        is not installed.
     OSError
-        If the scheduler cannot be reached within ``timeout``.
+        If no dask scheduler answers at the address within ``timeout`` (also when something
+        else listens there).
 
     Notes
     -----
@@ -228,20 +307,28 @@ class DaskExecutor(_WindowedMixin, Executor):
     workers (true for spinlin's built-in point functions).
     """
 
-    def __init__(self, address, chunksize: int | None = None, timeout: float = 10.0):
-        from distributed import Client
+    def __init__(self, address, chunksize: int | None = None, timeout: float | None = None):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ValueError("the dask executor needs dask.distributed: pip install distributed") from None
 
         self.chunksize = _check_chunksize(chunksize)
+        timeout = DASK_CONNECT_TIMEOUT if timeout is None else timeout
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout < float("inf"):
+            raise ValueError(f"dask connect timeout = {timeout!r} must be a finite number > 0 s")
+        self._client, self._own = None, False
         if isinstance(address, Client):
             self._client, self._own = address, False
         else:
-            if not isinstance(address, str) or not address:
+            if not isinstance(address, str) or not address.strip():
                 raise ValueError(f"dask scheduler address = {address!r} must be a non-empty string")
+            _probe_scheduler(address, float(timeout))
             try:
                 self._client = Client(address, timeout=timeout, set_as_default=False)
-            except OSError:
+            except (OSError, ValueError):
                 raise
-            except Exception as exc:  # e.g. ValueError of a malformed address: keep the type family
+            except Exception as exc:  # e.g. a version mismatch (ImportError): keep the type family
                 raise OSError(f"cannot connect to the dask scheduler at {address!r}: {exc}") from exc
             self._own = True
         self.address = self._client.scheduler.address
@@ -296,11 +383,21 @@ def make_executor(workers: int | None = None, dask_scheduler: str | None = None)
 
     ``dask_scheduler`` -> :class:`DaskExecutor`; ``workers == 1`` -> :class:`SerialExecutor`;
     otherwise :class:`ProcessExecutor` ``(workers)``.
+
+    Raises
+    ------
+    ValueError
+        Both options, a bad worker count, or a malformed scheduler address (message names the option).
+    OSError
+        No dask scheduler answers at the address within :data:`DASK_CONNECT_TIMEOUT`.
     """
     if dask_scheduler is not None:
         if workers is not None:
             raise ValueError("--workers and --dask-scheduler are exclusive (the cluster has its own workers)")
-        return DaskExecutor(dask_scheduler)
+        try:
+            return DaskExecutor(dask_scheduler)
+        except (ValueError, OSError) as exc:
+            raise type(exc)(f"--dask-scheduler: {exc}") from None
     if workers is not None and _check_workers(workers, "--workers") == 1:
         return SerialExecutor()
     return ProcessExecutor(workers)
