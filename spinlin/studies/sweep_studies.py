@@ -4,10 +4,16 @@
 with parameter overrides; :func:`montecarlo_point` the same (or a hover solve) for a vehicle whose
 mass and inertia are perturbed with the point's generator.  :data:`STUDIES` maps the CLI's study
 names to them and :data:`STUDY_PARAMS` lists the parameters each accepts.
+
+A point may carry ``vehicle_sha256``, the :func:`vehicle_fingerprint` of the vehicle when the sweep
+was built (``spinlin sweep`` adds it for a TOML file): the point function then refuses (fails the
+point) a vehicle whose parameters differ, so a file edited while the sweep runs can never give
+results for another vehicle.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 from typing import Any, Mapping, Sequence
 
@@ -15,7 +21,8 @@ import numpy as np
 
 from .sweep import PointFunction
 
-__all__ = ["saturation_point", "montecarlo_point", "SATURATION_PARAMS", "STUDIES", "STUDY_PARAMS"]
+__all__ = ["saturation_point", "montecarlo_point", "vehicle_fingerprint", "SATURATION_PARAMS", "STUDIES",
+           "STUDY_PARAMS"]
 
 
 # ---------------------------------------------------------------------------- point functions
@@ -35,18 +42,36 @@ _COMPONENTS = {
 SATURATION_PARAMS = ("dt",) + _NOISE_FIELDS + _VEHICLE_SCALARS + _VEHICLE_CHOICES + tuple(_COMPONENTS)
 
 
+def vehicle_fingerprint(vehicle) -> str:
+    """SHA-256 of a vehicle's parameters: of its canonical TOML (:func:`spinlin.model.vehicle.dump_toml`).
+
+    Equal for equal parameters whatever the file's layout or comments; any parameter change
+    (also of the name or the sources) changes it.  For catalogue vehicles it changes when the
+    catalogue does (e.g. between spinlin versions).
+    """
+    from ..model.vehicle import dump_toml
+
+    return hashlib.sha256(dump_toml(vehicle).encode("utf-8")).hexdigest()
+
+
 def _point_setup(point: Mapping[str, Any], extra: Sequence[str] = ()):
     """Vehicle, NoiseModel and dt of a point dict (unknown keys -> ValueError)."""
-    from ..model.catalogue import get_vehicle
     from ..analysis.saturation import NoiseModel
+    from ..errors import InputError
+    from ..model.catalogue import get_vehicle
 
     if "vehicle" not in point:
         raise ValueError("point has no 'vehicle' (catalogue name or TOML path)")
-    unknown = sorted(set(point) - {"vehicle"} - set(SATURATION_PARAMS) - set(extra))
+    unknown = sorted(set(point) - {"vehicle", "vehicle_sha256"} - set(SATURATION_PARAMS) - set(extra))
     if unknown:
         raise ValueError(f"unknown point parameter(s) {', '.join(unknown)}; "
                          f"allowed: {', '.join(SATURATION_PARAMS + tuple(extra))}")
     vehicle = get_vehicle(point["vehicle"])
+    if "vehicle_sha256" in point and vehicle_fingerprint(vehicle) != point["vehicle_sha256"]:
+        raise InputError("vehicle_sha256", point["vehicle_sha256"],
+                         f"the vehicle {point['vehicle']!r} changed since the sweep started (its parameters now hash "
+                         f"to {vehicle_fingerprint(vehicle)[:12]}...); restore it and resume with --retry-failed, "
+                         "or start a new sweep", what="point")
     changes: dict[str, Any] = {k: point[k] for k in _VEHICLE_SCALARS + _VEHICLE_CHOICES if k in point}
     arrays: dict[str, np.ndarray] = {}
     for key, (fname, idx) in _COMPONENTS.items():
@@ -77,7 +102,8 @@ def saturation_point(point: dict, rng: np.random.Generator) -> dict:
     Parameters
     ----------
     point : dict
-        ``vehicle`` (catalogue name or TOML path) and optional overrides named in
+        ``vehicle`` (catalogue name or TOML path), optionally ``vehicle_sha256`` (its
+        :func:`vehicle_fingerprint`, checked), and optional overrides named in
         :data:`SATURATION_PARAMS`, e.g. ``{"vehicle": "monospinner", "sigma_actuator": 0.2,
         "mass": 0.21}`` (SI units; ``dt`` defaults to 1e-3 s, the noise to SPEC §5).
     rng : numpy.random.Generator
@@ -93,8 +119,9 @@ def saturation_point(point: dict, rng: np.random.Generator) -> dict:
     Raises
     ------
     ValueError
-        Unknown parameter, invalid vehicle, no hover, not stabilisable (recorded as a
-        failed point by the sweep runner).
+        Unknown parameter, invalid vehicle, a vehicle whose fingerprint is not
+        ``vehicle_sha256`` (:class:`~spinlin.errors.InputError`), no hover, not stabilisable
+        (recorded as a failed point by the sweep runner).
     """
     from ..analysis.saturation import saturation_analysis
 
