@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -187,11 +188,30 @@ def test_sweep_vehicle_toml(tmp_path, capsys):
       "--repeat", "0"], "--repeat"),
     (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a",
       "--retry-failed"], "--resume"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", ""], "--out = ''"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", " "], "--out = ' '"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a", "--name", ""],
+     "--name = ''"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a",
+      "--param", "sigma_actuator=0:1:10000", "--param", "mass=0.1:0.3:10000"],
+     "--param) x --repeat has 100,000,000 points: about 800 GB in memory (8 kB per point), more than the limit"),
+    (["sweep", "--study", "montecarlo", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a",
+      "--repeat", "100000000"], "100,000,000 points: about 1 TB"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a",
+      "--param", "mass=0.1:0.3:100000000000000000"], "100,000,000,000,000,000 points"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a",
+      "--dask-scheduler", "foo"], "--dask-scheduler: dask scheduler address 'foo' is malformed"),
+    (["sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "1", "--out", "{tmp}/a",
+      "--param", "vehicle_sha256=1"], "unknown parameter"),
 ])
-def test_bad_input_one_line(tmp_path, capsys, argv, needle):
+def test_bad_input_one_line(tmp_path, capsys, monkeypatch, argv, needle):
+    monkeypatch.chdir(tmp_path)  # --out "" must not write into the current directory
+    t0 = time.monotonic()
     line = assert_bad(capsys, *[a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert needle in line
-    assert not (tmp_path / "a" / "points").exists()
+    assert not (tmp_path / "a").exists() and not (tmp_path / "manifest.json").exists()
+    assert not (tmp_path / "points").exists()
+    assert time.monotonic() - t0 < 10  # refused up front, nothing materialised
 
 
 def test_sweep_existing_dir_and_mismatch(tmp_path, capsys):
@@ -208,3 +228,49 @@ def test_sweep_existing_dir_and_mismatch(tmp_path, capsys):
     assert "points_sha256" in line
     with pytest.raises(ValueError, match="does not match"):
         cli.main([*base, "--resume", "--param", "mass=0.2", "--debug"])
+
+
+def test_sweep_resume_after_vehicle_edit_refused(tmp_path, capsys):
+    """The manifest fingerprints the vehicle's parameters: an edited TOML cannot be resumed into the table."""
+    from spinlin.model.vehicle import dump_toml
+    from spinlin.studies.sweep_studies import vehicle_fingerprint
+
+    path = tmp_path / "v.toml"
+    dump_toml(monospinner(), path)
+    argv = ["sweep", "--study", "montecarlo", "--vehicle", str(path), "--param", "analysis=hover", "--repeat", "3",
+            "--seed", "2", "--out", str(tmp_path / "s"), "--workers", "1", "--quiet"]
+    obj, _ = run_json(capsys, *argv)
+    assert obj["manifest"]["inputs"] == {"study": "montecarlo", "vehicle": str(path.resolve()),
+                                         "vehicle_sha256": vehicle_fingerprint(monospinner()),
+                                         "grid": ["analysis=hover"], "repeat": 3}
+    rec = load_results(tmp_path / "s").records[0]
+    assert rec["point"]["vehicle_sha256"] == vehicle_fingerprint(monospinner())
+    table = (tmp_path / "s" / "results.json").read_bytes()
+    dump_toml(monospinner().replace(mass=0.4), path)
+    line = assert_bad(capsys, *argv, "--resume")
+    assert "inputs.vehicle_sha256" in line and "[the vehicle file was edited]" in line
+    assert (tmp_path / "s" / "results.json").read_bytes() == table
+    # a catalogue vehicle is fingerprinted too (a catalogue change between versions is caught)
+    obj, _ = run_json(capsys, "sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "0",
+                      "--out", str(tmp_path / "c"), "--workers", "1", "--quiet")
+    assert obj["manifest"]["inputs"]["vehicle_sha256"] == vehicle_fingerprint(monospinner())
+    assert "vehicle_sha256" not in load_results(tmp_path / "c").records[0]["point"]
+
+
+def test_sweep_catalogue_name_wins_over_a_file(tmp_path, capsys, monkeypatch):
+    """A file named like a catalogue vehicle in the working directory does not change the sweep."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "monospinner").write_text("not a vehicle")
+    obj, _ = run_json(capsys, "sweep", "--study", "saturation", "--vehicle", "monospinner", "--seed", "0",
+                      "--out", "s", "--workers", "1", "--quiet")
+    assert obj["n_failed"] == 0 and obj["manifest"]["inputs"]["vehicle"] == "monospinner"
+
+
+def test_sweep_non_utf8_record_names_the_file(tmp_path, capsys):
+    argv = ["sweep", "--study", "montecarlo", "--vehicle", "monospinner", "--param", "analysis=hover", "--repeat", "2",
+            "--seed", "2", "--out", str(tmp_path / "s"), "--workers", "1", "--quiet"]
+    assert run(capsys, *argv)[0] == 0
+    rec = tmp_path / "s" / "points" / "000001.json"
+    rec.write_bytes(b"\xff" + rec.read_bytes())
+    line = assert_bad(capsys, *argv, "--resume")
+    assert f"record '{rec}' is not UTF-8 text" in line and "delete it to recompute" in line

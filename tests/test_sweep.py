@@ -311,7 +311,10 @@ def test_corrupt_or_foreign_record_rejected(tmp_path):
     with pytest.raises(ValueError, match="000001.json"):
         run_sweep(spec, out, executor=SerialExecutor(), resume=True, quiet=True)
     p.write_text(good.replace('"i":1', '"i":7'))
-    with pytest.raises(ValueError, match="does not match point 1"):
+    with pytest.raises(ValueError, match="000001.json' fails its checksum"):
+        run_sweep(spec, out, executor=SerialExecutor(), resume=True, quiet=True)
+    p.write_text((out / "points" / "000002.json").read_text())  # a valid record, of another point
+    with pytest.raises(ValueError, match="000001.json' does not match point 1"):
         run_sweep(spec, out, executor=SerialExecutor(), resume=True, quiet=True)
     p.write_text(good)
     (out / "points" / ".tmp-000002.json.abc").write_text('{"trunc')  # left by a crash
@@ -376,6 +379,48 @@ def test_grid_points():
     pts = grid_points({"vehicle": "monospinner"}, mass=np.linspace(0.2, 0.3, 3), sigma_actuator=[0.1, 0.2])
     assert len(pts) == 6 and pts[1] == {"vehicle": "monospinner", "mass": 0.2, "sigma_actuator": 0.2}
     assert type(pts[2]["mass"]) is float and pts[-1]["mass"] == 0.3
+
+
+def test_grid_points_and_check_memory_refuse_huge_grids():
+    axis = range(10_000)
+    t0 = time.monotonic()
+    with pytest.raises(ValueError, match=r"the grid has 100,000,000 points: about .* GB in memory .* more than the "
+                                         r"limit of .* \(0.5 x the physical memory\)"):
+        grid_points({"vehicle": "monospinner"}, a=axis, b=axis)
+    assert time.monotonic() - t0 < 2.0  # refused before anything is built
+    with pytest.raises(ValueError, match="1,000,000,000 points: about 5 TB"):
+        sw.check_memory(10**9, 5000)
+    assert sw.check_memory(10, 5000) == 50000
+
+
+def test_empty_out_dir_refused(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    spec = Sweep("draws", draw_point, draw_points(1), seed=1)
+    for out in ("", " "):  # (Path("") is Path("."), an explicit choice)
+        with pytest.raises(ValueError, match="out_dir = .* must name a directory"):
+            run_sweep(spec, out, executor=SerialExecutor(), quiet=True)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_inputs_and_strict_decoding(tmp_path):
+    with pytest.raises(ValueError, match="sweep inputs"):
+        Sweep("s", draw_point, [], inputs=[1, 2])
+    with pytest.raises(ValueError, match="sweep inputs"):
+        Sweep("s", draw_point, [], inputs={"x": object()})
+    a = Sweep("s", draw_point, draw_points(2), seed=1, inputs={"vehicle_sha256": "a"})
+    assert a.fingerprint == Sweep("renamed", draw_point, draw_points(2), seed=1,
+                                  inputs={"vehicle_sha256": "a"}).fingerprint  # the name is a label
+    for other in (Sweep("s", draw_point, draw_points(2), seed=1, inputs={"vehicle_sha256": "b"}),
+                  Sweep("s", draw_point, draw_points(2), seed=2, inputs={"vehicle_sha256": "a"}),
+                  Sweep("s", draw_point, draw_points(3), seed=1, inputs={"vehicle_sha256": "a"})):
+        assert other.fingerprint != a.fingerprint
+    for bad in ({"__float__": "abc"}, {"__complex__": [1.0]}, {"__complex__": [True, 1]}, {"__float__": "nan", "x": 1}):
+        with pytest.raises(ValueError, match="malformed encoded value"):
+            decode({"v": [bad]})
+    res = run_sweep(Sweep("s", draw_point, draw_points(2), seed=1), tmp_path / "c", executor=SerialExecutor(),
+                    quiet=True)
+    with pytest.raises(ValueError, match="column 'z': result of record 0 is"):
+        res.column("z")  # a list, not a real number
 
 
 # ---------------------------------------------------------------------------- point functions
