@@ -314,7 +314,7 @@ def not_a_scheduler():
             pass
 
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
-    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    threading.Thread(target=httpd.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True).start()
     try:
         yield {"acceptor": f"tcp://127.0.0.1:{acceptor.getsockname()[1]}",
                "http": f"tcp://127.0.0.1:{httpd.server_address[1]}"}
