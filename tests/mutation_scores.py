@@ -83,8 +83,7 @@ def sample_names(mutants_dir: Path, files: list[Path], n: int, seed: int) -> lis
         if not path.exists():
             continue
         module = ".".join(f.with_suffix("").parts)
-        if module.endswith(".__init__"):
-            module = module[: -len(".__init__")]
+        module = module.removesuffix(".__init__")
         names = sorted(set(re.findall(r"def (x[_ǁ][\wǁ]*__mutmut_\d+)\(", path.read_text(encoding="utf-8"))))
         rng = random.Random(f"{seed}:{module}")  # per module: the sample does not depend on the file order
         pick = names if len(names) <= n else rng.sample(names, n)
@@ -107,7 +106,8 @@ def main(argv=None) -> int:
         files = mutated_files(Path("pyproject.toml"))
         print("\n".join(sample_names(Path("mutants"), files, args.sample, args.seed)))
         return 0
-    text = subprocess.run([args.mutmut, "results", "--all", "true"], capture_output=True, text=True).stdout
+    text = subprocess.run([args.mutmut, "results", "--all", "true"], check=False, capture_output=True,
+                          text=True).stdout
     rows = parse(text)
     if args.only is not None:
         wanted = set(args.only.read_text(encoding="utf-8").split())
