@@ -8,7 +8,7 @@ counted in the statuses column.
 
 A full run takes many hours on two cores, so ``make mutation-sample`` runs a seeded stratified
 sample instead: ``--sample N`` prints ``N`` mutant names per mutated module (all of a module with
-fewer), drawn with ``random.Random(f"{seed}:{module}")`` from the mutants mutmut generated under ``mutants/``;
+fewer), the first ``N`` of a permutation drawn with ``random.Random(f"{seed}:{module}")`` from the mutants mutmut generated under ``mutants/``;
 ``--only FILE`` restricts the table to the names in ``FILE``.  The table then gives, per module, the
 score of the sample with its 95 % Wilson interval (the uncertainty of the sampled estimate of the
 module's score).
@@ -85,8 +85,10 @@ def sample_names(mutants_dir: Path, files: list[Path], n: int, seed: int) -> lis
         module = ".".join(f.with_suffix("").parts)
         module = module.removesuffix(".__init__")
         names = sorted(set(re.findall(r"def (x[_ǁ][\wǁ]*__mutmut_\d+)\(", path.read_text(encoding="utf-8"))))
-        rng = random.Random(f"{seed}:{module}")  # per module: the sample does not depend on the file order
-        pick = names if len(names) <= n else rng.sample(names, n)
+        # A seeded permutation per module, cut after n: the sample does not depend on the file order,
+        # and the samples of one seed are nested (the 20-sample is the start of the 40-sample).
+        order = random.Random(f"{seed}:{module}").sample(names, len(names))
+        pick = order[:n]
         out += [f"{module}.{name}" for name in sorted(pick)]
     return out
 

@@ -69,3 +69,5 @@ def test_sample_is_seeded_per_module_and_takes_all_of_a_small_module(tmp_path):
     assert ms.sample_names(tmp_path / "mutants", files[::-1], 10, seed=1) == [n for n in a if "small" in n] + [
         n for n in a if "big" in n]  # per-module streams: the file order does not change a module's draw
     assert ms.sample_names(tmp_path / "mutants", files, 10, seed=2) != a
+    b = ms.sample_names(tmp_path / "mutants", files, 20, seed=1)
+    assert set(a) < set(b) and sum("big" in n for n in b) == 20  # nested: the 10-sample is part of the 20-sample
