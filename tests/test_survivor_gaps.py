@@ -147,3 +147,43 @@ def test_saturation_result_as_dict_fields(mono):
                                 "log10_p_parts", "limits", "closed_loop_spectral_radius"])
     np.testing.assert_array_equal(d["P_u"], r.P_u)
     assert d["limits"] == r.limits and d["log10_p"] == r.log10_p
+
+
+def test_make_controller_solves_the_hover_only_when_not_given(mono):
+    """``make_controller(name, v)`` designs about ``solve_hover(v)``; a given hover is used as given
+    (here the hover of a 5 % heavier copy: another equilibrium, another gain)."""
+    from spinlin.analysis.hover import solve_hover
+    from spinlin.sim.controllers.factory import make_controller
+
+    own = make_controller("lqr", mono)
+    np.testing.assert_array_equal(own.design.K, make_controller("lqr", mono, solve_hover(mono)).design.K)
+    other = solve_hover(mono.replace(mass=1.05 * mono.mass))
+    given = make_controller("lqr", mono, other)
+    assert given.hover is other
+    assert np.abs(given.design.K - own.design.K).max() > 1e-6 * np.abs(own.design.K).max()
+
+
+def test_stacked_controller_blocks_of_several_members(bern, bern_hover):
+    """StackedController with blocks of 2 and 3 members: each block's rows are its controller's commands."""
+    from spinlin.sim.controllers.wrappers import StackedController
+
+    a, b = MNVController(bern, P=5.0), MNVController(bern, P=9.0)
+    y = np.tile(hover_state(bern_hover, 0.0), (5, 1))
+    y[:, QUATERNION] = [quat_from_axis_angle([1.0, 0.2 * i, 0.0], np.radians(10.0)) for i in range(5)]
+    st = StackedController([(a, 2), (b, 3)])
+    cmd, _ = st.command(0.0, y, st.initial_state(5))
+    np.testing.assert_array_equal(cmd[:2], a.command(0.0, y[:2], a.initial_state(2))[0])
+    np.testing.assert_array_equal(cmd[2:], b.command(0.0, y[2:], b.initial_state(3))[0])
+
+
+def test_equator_ring_for_an_axis_along_x():
+    """Hover start directions about n_P = e_x (the fallback basis): unit vectors at heights 0.03, 0.01,
+    0.003 above the plane normal to the axis, 8 azimuths each."""
+    from spinlin.analysis.hover import _equator_ring
+
+    for axis in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])):
+        d = _equator_ring(axis)
+        assert d.shape == (24, 3)
+        np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+        np.testing.assert_allclose(d @ axis, np.repeat([0.03, 0.01, 0.003], 8), atol=1e-12)
+        assert np.linalg.matrix_rank(d - np.outer(d @ axis, axis), tol=1e-9) == 2  # spread around the ring
