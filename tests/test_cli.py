@@ -23,7 +23,8 @@ from spinlin import cli
 from cli_helpers import run  # noqa: E402 (tests/ is on sys.path under pytest)
 from spinlin.model.catalogue import CATALOGUE, bernardes2023, monospinner
 from spinlin.analysis.controllability import pbh, reduced_tests
-from spinlin.errors import (NoHoverSolution, NotStabilizableError, UnknownVehicleError,
+from spinlin.cli.common import OptionError
+from spinlin.errors import (InfeasibleHover, NoHoverSolution, NotStabilizableError, UnknownVehicleError,
                             VehicleValidationError)
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.linearize import FULL_STATES, discretize, linearize
@@ -420,6 +421,12 @@ def bad_files(tmp_path):
         "missing": str(tmp_path / "does_not_exist.toml"),
         # no drag: nothing balances the propeller torque -> NoHoverSolution (SPEC §3)
         "no_hover": _write(tmp_path, "nohover.toml", good.replace("K_d = [8.3e-05, 9.4e-05, 6.7e-05]", "K_d = [0.0, 0.0, 0.0]")),
+        # infeasible hovers (issue #10): the hover needs 2.12 N, or 163 N at 16 kg
+        "weak_motor": _write(tmp_path, "weak.toml", good.replace("f_max = 2.8266666666666667\n", "f_max = 1.0\n", 1)),
+        "heavy": _write(tmp_path, "heavy.toml", good.replace("mass = 0.208\n", "mass = 16.0\n", 1)),
+        "deep": _write(tmp_path, "deep.toml", "K_d = " + "[" * 2000 + "]" * 2000 + "\n"),  # 8 KB, 2000 levels
+        "huge": _write(tmp_path, "huge.toml", good.replace("K_d = [8.3e-05, 9.4e-05, 6.7e-05]",
+                                                           "K_d = [" + "1.0, " * 100_000 + "1.0]")),
     }
 
 
@@ -446,6 +453,18 @@ def check_one_line_error(code, out, err, *needles):
     (["lqr", "monospinner", "--dt", "0"], ["--dt"]),
     (["linearize", "monospinner", "--dt", "nan"], ["--dt"]),
     (["lqr", "monospinner", "--dt", "inf"], ["--dt"]),
+    # issue #10: the sample time must resolve the fastest mode (library parameter dt, named as the option)
+    (["linearize", "monospinner", "--dt", "1e300"], ["--dt = 1e+300", "<= pi / max|lambda(A)| = 0.1224 s"]),
+    (["lqr", "monospinner", "--dt", "1e300"], ["--dt = 1e+300", "Nyquist"]),
+    (["saturation", "monospinner", "--dt", "1e300"], ["--dt = 1e+300", "Nyquist"]),
+    (["lqr", "bernardes2023", "--dt", "0.1"], ["--dt = 0.1", "0.07428 s"]),
+    # noise sigmas: physical ranges of spinlin.analysis.saturation.noise_bounds
+    (["saturation", "monospinner", "--sigma-actuator", "1000"], ["--sigma-actuator = 1000.0", "hover thrust f_bar"]),
+    (["saturation", "monospinner", "--sigma-actuator", "1e-300"], ["--sigma-actuator = 1e-300", "numerically singular"]),
+    (["saturation", "monospinner", "--sigma-position", "1e8"], ["--sigma-position = 100000000.0", "1 km"]),
+    (["saturation", "monospinner", "--sigma-attitude", "100"], ["--sigma-attitude = 100.0 deg", "57.3 deg"]),
+    (["saturation", "monospinner", "--sigma-rates", "1e5"], ["--sigma-rates", "spin rate omega_bar"]),
+    (["saturation", "monospinner", "--sigma-motor", "0"], ["--sigma-motor = 0.0", "finite number > 0"]),
 ])
 def test_bad_input_catalogue(capsys, argv, needles, json_flag):
     check_one_line_error(*run(capsys, *argv, *json_flag), *needles)
@@ -460,9 +479,32 @@ def test_bad_input_catalogue(capsys, argv, needles, json_flag):
     ("missing", "lqr", ["does not exist"]),
     ("no_hover", "hover", ["no relaxed hover solution"]),
     ("no_hover", "controllability", ["no relaxed hover solution"]),
+    *[("weak_motor", cmd, ["no feasible relaxed hover", "f_bar = 2.11897 N > f_max = 1 N"])
+      for cmd in ("hover", "linearize", "controllability", "lqr", "saturation")],
+    ("heavy", "lqr", ["no feasible relaxed hover", "f_bar = 162.998 N > f_max = 2.82667 N"]),
+    ("heavy", "saturation", ["no feasible relaxed hover", "f_bar = 162.998 N"]),
+    ("deep", "hover", ["deep.toml", "nested too deeply"]),
+    ("huge", "hover", ["'K_d'", "must have shape (3,), got (100001,)"]),
 ])
 def test_bad_input_files(capsys, bad_files, key, cmd, needles):
-    check_one_line_error(*run(capsys, cmd, bad_files[key]), *needles)
+    code, out, err = run(capsys, cmd, bad_files[key])
+    check_one_line_error(code, out, err, *needles)
+    assert len(err) < 500  # bounded (a huge array gave a 10 MB line)
+
+
+def test_simulate_refuses_infeasible_hover(capsys, bad_files):
+    # issue #10: simulate said "completed" at 100 % saturation
+    check_one_line_error(*run(capsys, "simulate", bad_files["weak_motor"], "--controller", "lqr"),
+                         "no feasible relaxed hover", "f_max = 1 N")
+
+
+def test_symlink_loop_is_named(capsys, tmp_path):
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    code, out, err = run(capsys, "hover", str(a))
+    check_one_line_error(code, out, err, "a.toml", "symbolic link loop")
+    assert "does not exist" not in err
 
 
 def test_os_error_is_one_line(capsys, monkeypatch):
@@ -493,6 +535,10 @@ def test_debug_reraises_file_errors(bad_files):
         cli.main(["--debug", "hover", bad_files["negative_mass"]])
     with pytest.raises(NoHoverSolution):
         cli.main(["--debug", "hover", bad_files["no_hover"]])
+    with pytest.raises(InfeasibleHover):
+        cli.main(["--debug", "lqr", bad_files["weak_motor"]])
+    with pytest.raises(OptionError, match="--dt"):
+        cli.main(["--debug", "lqr", "monospinner", "--dt", "1e300"])
 
 
 # ---------------------------------------------------------------------------- end to end

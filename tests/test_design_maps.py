@@ -169,7 +169,7 @@ def test_fig6_value_at_chosen_design_equals_saturation_analysis():
 def test_fig6_missing_points_are_nan_and_batch_failures_recomputed():
     """A point without hover is NaN (not 0); a batch failure at an extreme hover (f_bar ~ 136 N, the
     batch dual DARE does not converge) is recomputed per point: log10 P = 0 (certain saturation)."""
-    om = solve_hover(design_vehicle(0.02, -0.30)).omega_B.tolist()
+    om = solve_hover(design_vehicle(0.02, -0.30), check_limits=False).omega_B.tolist()  # f_bar >> f_max
     r = dm.saturation_chunk_point({"x": [0.02], "y": [-0.30], "omega": [om]})
     assert r["ok"] == [True] and r["method"] == ["direct"] and r["log10_p"][0] == pytest.approx(0.0, abs=1e-12)
     xs, ys = dm.grid_axes(0.01, (-0.30, -0.28), (0.19, 0.21))

@@ -162,9 +162,11 @@ def test_input_error_hierarchy(cls, what):
     assert type(e2) is cls and str(e2) == str(e)
 
 
-def test_long_values_are_shortened_where_asked():
+def test_long_values_are_shortened():
     assert len(str(ROAInputError("K", "k" * 500, "r"))) < 240
-    assert "k" * 500 in str(VehicleValidationError("name", "k" * 500, "r"))  # vehicle messages keep the value
+    # every InputError is bounded (issue #10: a 2-million-element TOML array gave a 10 MB message)
+    msg = str(VehicleValidationError("name", "k" * 500, "r"))
+    assert len(msg) < 240 and msg.startswith("vehicle field 'name' = 'kkk") and msg.endswith(": r")
 
 
 def test_benchmark_errors_name_field():

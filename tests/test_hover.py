@@ -210,8 +210,8 @@ def test_continuation_guess_returns_same_solution(mono, mono_hover):
     # also for a non-default branch of a vehicle with several hovers
     v = monospinner().replace(**MULTI)
     sols = solve_hover(v, all_solutions=True)
-    for s in sols:
-        hs = solve_hover(v, guess=s.omega_B * (1 + 0.01 * rng.normal(size=3)))
+    for s in sols:  # the higher-thrust branches exceed f_max: continuation is tested without the limit check
+        hs = solve_hover(v, guess=s.omega_B * (1 + 0.01 * rng.normal(size=3)), check_limits=False)
         np.testing.assert_allclose(hs.omega_B, s.omega_B, rtol=1e-9)
     # continuation along a small design change stays on the branch
     v2 = mono.replace(kappa=mono.kappa * 1.01)

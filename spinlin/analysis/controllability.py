@@ -16,12 +16,15 @@ controllability matrix comes from ``control.ctrb``.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from ..errors import InputError
 from .linearize import LinearModel
 
 __all__ = ["Mode", "ControllabilityReport", "pbh", "reduced_tests", "distance_to_uncontrollability", "analyze"]
@@ -142,6 +145,39 @@ def _sigma_min(lam: complex, A: np.ndarray, B: np.ndarray) -> float:
     return float(np.linalg.svd(M, compute_uv=False)[-1])
 
 
+def _pair(A, B, what: str = "pbh") -> tuple[np.ndarray, np.ndarray]:
+    """``A`` (n, n) and ``B`` (n, m) as finite float arrays, ``n, m >= 1`` (a 1-D ``B`` is one column)."""
+    arrs = []
+    for name, M in (("A", A), ("B", B)):
+        try:
+            arrs.append(np.array(M, dtype=float))
+        except (TypeError, ValueError):
+            raise InputError(name, M, f"{what}: must be a real matrix") from None
+    A_, B_ = arrs
+    if A_.ndim != 2 or A_.shape[0] != A_.shape[1] or A_.shape[0] == 0:
+        raise InputError("A", f"array of shape {A_.shape}", f"{what}: must be a non-empty square (n, n) matrix")
+    if B_.ndim == 1:
+        B_ = B_[:, None]
+    n = A_.shape[0]
+    if B_.ndim != 2 or B_.shape[0] != n or B_.shape[1] == 0:
+        raise InputError("B", f"array of shape {B_.shape}", f"{what}: must have shape (n, m) = ({n}, m) with m >= 1 "
+                         f"(A has {n} rows)")
+    for name, M in (("A", A_), ("B", B_)):
+        if not np.all(np.isfinite(M)):
+            raise InputError(name, f"array of shape {M.shape} with non-finite entries", f"{what}: must be finite")
+    return A_, B_
+
+
+def _tolerance(name: str, value, *, positive: bool, below_one: bool = False) -> float:
+    """A relative tolerance: real, finite, ``> 0`` (``positive``) or ``>= 0``, and ``< 1`` when asked."""
+    ok = (not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Real) and math.isfinite(value)
+          and (value > 0 if positive else value >= 0) and (not below_one or value < 1))
+    if not ok:
+        rule = "a finite number " + ("> 0" if positive else ">= 0") + (" and < 1" if below_one else "") + " [-]"
+        raise InputError(name, value, f"relative tolerance must be {rule}")
+    return float(value)
+
+
 def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e-9,
         cluster_tol: float = 1e-4, discrete: bool = False) -> ControllabilityReport:
     """PBH test of every eigenvalue of ``A`` (Zhang2019 Sec. 3.2.1, Corollary 12.6.19 of its [33]).
@@ -165,16 +201,20 @@ def pbh(A: np.ndarray, B: np.ndarray, *, tol: float = 1e-9, stab_tol: float = 1e
     Returns
     -------
     ControllabilityReport
+
+    Raises
+    ------
+    InputError
+        Naming ``A`` / ``B`` (not real, empty, not square, shapes that do not match, non-finite) or
+        a tolerance (``tol`` not in (0, 1), ``stab_tol``, ``cluster_tol`` not finite and >= 0).
     """
     import control  # deferred: python-control imports matplotlib at import time
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"pbh: A must be square, got shape {A.shape}")
-    if B.ndim == 1:
-        B = B[:, None]
-    if B.shape[0] != A.shape[0]:
-        raise ValueError(f"pbh: B has {B.shape[0]} rows, A has {A.shape[0]}")
+    A, B = _pair(A, B)
+    tol = _tolerance("tol", tol, positive=True, below_one=True)
+    stab_tol = _tolerance("stab_tol", stab_tol, positive=False, below_one=discrete)
+    cluster_tol = _tolerance("cluster_tol", cluster_tol, positive=False)
+    if not isinstance(discrete, (bool, np.bool_)):
+        raise InputError("discrete", discrete, "must be True or False")
     Ab, Bb = _balance(A, B)
     nA = np.linalg.norm(Ab, 2)
     nAB = np.linalg.norm(np.hstack([Ab, Bb]), 2)
@@ -217,7 +257,7 @@ def distance_to_uncontrollability(A: np.ndarray, B: np.ndarray) -> tuple[float, 
     lam : complex
         Minimiser [1/s].
     """
-    Ab, Bb = _balance(np.asarray(A, float), np.atleast_2d(np.asarray(B, float).T).T)
+    Ab, Bb = _balance(*_pair(A, B, "distance_to_uncontrollability"))
     nAB = np.linalg.norm(np.hstack([Ab, Bb]), 2)
     best = (np.inf, 0j)
     for lam0 in np.linalg.eigvals(Ab):
@@ -257,8 +297,12 @@ def reduced_tests(model: LinearModel) -> ReducedTests:
     model : LinearModel
         Fixed-axis model without motor state (12- or 11-state).
     """
-    if model.motor or model.B.shape[1] != 1:
-        raise ValueError("reduced_tests: needs a single-input model without motor state")
+    if not isinstance(model, LinearModel):
+        raise InputError("model", model, "must be a LinearModel (from linearize)")
+    if model.motor or model.B.shape[1] != 1 or model.dt is not None:
+        raise InputError("model", f"LinearModel of {model.vehicle.name!r} ({model.n_states} states, "
+                         f"{model.B.shape[1]} input(s), motor={model.motor}, dt={model.dt})",
+                         "reduced_tests: needs a continuous single-input model without motor state")
     A_S, B_S = model.A_S, model.B_S
     h = model.hover
     m = model.vehicle.mass
@@ -301,5 +345,7 @@ def analyze(model: LinearModel, **kw) -> ControllabilityReport:
     ControllabilityReport
         The same report as ``pbh(model.A, model.B, discrete=model.dt is not None, **kw)``.
     """
+    if not isinstance(model, LinearModel):
+        raise InputError("model", model, "must be a LinearModel (from linearize or discretize)")
     kw.setdefault("discrete", model.dt is not None)
     return pbh(model.A, model.B, **kw)

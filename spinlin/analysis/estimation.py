@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .linearize import LinearModel
 
 __all__ = ["kalman_gain", "measured_states"]
@@ -38,18 +39,36 @@ def kalman_gain(model_d: LinearModel, meas_sigma, act_sigma, meas_states: tuple[
     C : ndarray, shape (p, n)
     P : ndarray, shape (n, n)
         A-priori error covariance.
+
+    Raises
+    ------
+    InputError
+        Naming ``model_d`` (not a discrete LinearModel), ``meas_states`` (unknown names),
+        ``meas_sigma`` or ``act_sigma`` (wrong shape, not finite and > 0).
     """
     import control  # deferred: python-control imports matplotlib at import time
 
-    if model_d.dt is None:
-        raise ValueError("kalman_gain: needs a discrete model (model.dt set)")
+    if not isinstance(model_d, LinearModel) or model_d.dt is None:
+        raise InputError("model_d", model_d if not isinstance(model_d, LinearModel) else "continuous LinearModel",
+                         "kalman_gain: needs a discrete LinearModel (model.dt set)")
+    unknown = [s for s in meas_states if s not in model_d.states]
+    if unknown:
+        raise InputError("meas_states", unknown, f"kalman_gain: not states of the model {model_d.states}")
     idx = [model_d.index(s) for s in meas_states]
     C = np.eye(model_d.n_states)[idx]
-    sig = np.asarray(meas_sigma, dtype=float)
+    m = model_d.B.shape[1]
+    try:
+        sig = np.asarray(meas_sigma, dtype=float)
+        act = np.broadcast_to(np.asarray(act_sigma, dtype=float), (m,))
+    except (TypeError, ValueError):
+        raise InputError("meas_sigma, act_sigma", (meas_sigma, act_sigma),
+                         f"kalman_gain: must be {len(idx)} and 1 or {m} real numbers") from None
     if sig.shape != (len(idx),) or np.any(~np.isfinite(sig)) or np.any(sig <= 0):
-        raise ValueError(f"kalman_gain: meas_sigma must be {len(idx)} finite values > 0, got {meas_sigma!r}")
+        raise InputError("meas_sigma", meas_sigma, f"kalman_gain: must be {len(idx)} finite values > 0")
+    if np.any(~np.isfinite(act)) or np.any(act <= 0):
+        raise InputError("act_sigma", act_sigma, "kalman_gain: must be finite and > 0 N")
     RN = np.diag(sig**2)
-    QN = np.atleast_2d(np.diag(np.broadcast_to(np.asarray(act_sigma, dtype=float) ** 2, (model_d.B.shape[1],))))
+    QN = np.atleast_2d(np.diag(act ** 2))
     _, P, _ = control.dlqe(model_d.A, model_d.B, C, QN, RN)
     P = np.asarray(P)
     K_f = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)

@@ -8,15 +8,17 @@ from many starting points at once (Jacobian by complex step), then polished.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..model.dynamics import ModelParams, body_angular_acceleration
-from ..errors import NoHoverSolution
+from ..errors import InfeasibleHover, InputError, NoHoverSolution
 from ..model.vehicle import GRAVITY, Vehicle
 
-__all__ = ["HoverSolution", "solve_hover", "c_frame"]
+__all__ = ["HoverSolution", "solve_hover", "c_frame", "check_thrust_limits"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -263,6 +265,55 @@ def _build(vehicle: Vehicle, params: ModelParams, w: np.ndarray, res: float) -> 
     )
 
 
+def check_thrust_limits(vehicle: Vehicle, hover: HoverSolution) -> HoverSolution:
+    """Refuse a hover the propeller cannot produce: ``f_min <= f_bar <= f_max`` must hold.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Supplies the thrust limits ``f_min``, ``f_max`` [N].
+    hover : HoverSolution
+        Its ``thrust`` is the hover thrust ``f_bar`` [N], Zhang2019 (11).
+
+    Returns
+    -------
+    HoverSolution
+        ``hover`` itself when it is feasible.
+
+    Raises
+    ------
+    InfeasibleHover
+        (a :class:`~spinlin.errors.NoHoverSolution`) naming ``f_bar`` and the violated limit.
+    """
+    if not (vehicle.f_min <= hover.thrust <= vehicle.f_max):
+        raise InfeasibleHover(vehicle.name, float(hover.thrust), vehicle.f_min, vehicle.f_max, hover)
+    return hover
+
+
+def _check_solve_args(vehicle, guess, all_solutions, n_starts, tol, check_limits):
+    """Argument checks of :func:`solve_hover` (InputError naming the argument); returns the guess array."""
+    if not isinstance(vehicle, Vehicle):
+        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
+    for name, flag in (("all_solutions", all_solutions), ("check_limits", check_limits)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise InputError(name, flag, "must be True or False")
+    if isinstance(n_starts, (bool, np.bool_)) or not isinstance(n_starts, numbers.Integral) or n_starts < 1:
+        raise InputError("n_starts", n_starts, "must be an integer >= 1 (number of start directions)")
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, numbers.Real) or not (math.isfinite(tol) and tol > 0):
+        raise InputError("tol", tol, "must be a finite number > 0 rad/s^2")
+    if guess is None:
+        return None
+    try:
+        g = np.array(guess, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("guess", guess, "must be 3 body rates [rad/s]") from None
+    if g.shape != (3,):
+        raise InputError("guess", guess, f"must have shape (3,) (body rates [rad/s]), got shape {g.shape}")
+    if not np.all(np.isfinite(g)) or not np.any(g != 0):
+        raise InputError("guess", guess, "must be finite and non-zero (body rates [rad/s])")
+    return g
+
+
 def solve_hover(
     vehicle: Vehicle,
     guess: np.ndarray | None = None,
@@ -270,6 +321,7 @@ def solve_hover(
     all_solutions: bool = False,
     n_starts: int = 24,
     tol: float = 1e-10,
+    check_limits: bool = True,
 ) -> HoverSolution | list[HoverSolution]:
     """Find the relaxed hover of ``vehicle`` (Zhang2019 (11)-(12)).
 
@@ -286,9 +338,14 @@ def solve_hover(
         ``guess`` or, failing that, from a spin about ``n_P`` is returned (the
         lowest-thrust solution of the full search if neither converges).
     n_starts : int
-        Number of starting directions on the hemisphere ``n_P . omega > 0``.
+        Number of starting directions on the hemisphere ``n_P . omega > 0`` (>= 1).
     tol : float
-        Acceptance threshold on ``|d omega/dt|`` [rad/s^2].
+        Acceptance threshold on ``|d omega/dt|`` [rad/s^2] (finite, > 0).
+    check_limits : bool
+        Refuse a hover whose thrust lies outside ``[f_min, f_max]`` (:func:`check_thrust_limits`).
+        With ``all_solutions`` every physical solution is still listed (SPEC §3; ``thrust_fraction``
+        tells which exceed ``f_max``) unless none is feasible.  ``False`` returns infeasible hovers
+        too, for callers that mark them themselves (the design maps of Zhang2019 Figs. 6-7).
 
     Returns
     -------
@@ -298,7 +355,26 @@ def solve_hover(
     ------
     NoHoverSolution
         When no start converges to a physical solution; the reason says what was tried.
+    InfeasibleHover
+        (a ``NoHoverSolution``) with ``check_limits`` when the hover found (with ``all_solutions``:
+        every hover found) needs a thrust outside ``[f_min, f_max]``; the message names ``f_bar`` and the limit.
+    InputError
+        For a ``vehicle`` that is not a :class:`~spinlin.model.vehicle.Vehicle`, a ``guess`` that is not
+        3 finite non-zero rates, ``n_starts`` not an integer >= 1 or ``tol`` not finite and > 0.
     """
+    g = _check_solve_args(vehicle, guess, all_solutions, n_starts, tol, check_limits)
+    sols = _solve(vehicle, g, all_solutions, int(n_starts), float(tol))
+    if not check_limits:
+        return sols
+    if not all_solutions:
+        return check_thrust_limits(vehicle, sols)
+    if not any(vehicle.f_min <= s.thrust <= vehicle.f_max for s in sols):
+        check_thrust_limits(vehicle, sols[0])  # raises: not even the lowest-thrust solution is feasible
+    return sols
+
+
+def _solve(vehicle: Vehicle, guess, all_solutions: bool, n_starts: int, tol: float):
+    """:func:`solve_hover` without the argument and thrust-limit checks."""
     params = ModelParams.from_vehicle(vehicle)
     n_P = vehicle.n_P
     mass = np.asarray(vehicle.mass)

@@ -10,17 +10,26 @@ the thrust vector in C (swashplateless, SPEC §4).
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.dynamics import G_E, ModelParams, body_angular_acceleration
 from .hover import HoverSolution, solve_hover
 from ..model.rotations import rotmat_from_euler_xyz_passive
 from ..model.state import CL
-from ..model.vehicle import Vehicle
+from ..model.vehicle import GRAVITY, Vehicle
 
-__all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "FULL_STATES"]
+__all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "max_sample_time", "hover_residual",
+           "FULL_STATES", "HOVER_RESIDUAL_TOL"]
+
+#: Largest relative equilibrium residual :func:`linearize` accepts (see :func:`hover_residual`) [-].
+#: A hover of :func:`~spinlin.analysis.hover.solve_hover` has ``|d omega/dt| <= 1e-10 omega_bar^2``;
+#: a hover of another vehicle or a perturbed hover is off by far more.
+HOVER_RESIDUAL_TOL = 1e-6
 
 #: State names of the full 12-state system, Zhang2019 (32) (the :class:`~spinlin.model.state.CL` layout without ``f_P``).
 FULL_STATES = CL.NAMES[:CL.MOTOR]
@@ -165,6 +174,66 @@ def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, mo
     return np.concatenate(parts, axis=-1)
 
 
+def hover_residual(vehicle: Vehicle, hover: HoverSolution) -> tuple[float, str]:
+    """Relative equilibrium residual of ``hover`` as a hover of ``vehicle`` (0 for an exact equilibrium).
+
+    The C/L vector field (:func:`cl_vector_field`) at zero deviation and zero input must vanish.
+    Each block of ``dx/dt`` is made dimensionless by the vehicle's own scales at that hover
+    (``omega_bar`` [rad/s], ``g`` [m/s^2]):
+
+    ========================  ==========================
+    ``|d s^C/dt|`` [m/s]      ``/ (g / omega_bar)``
+    ``|d v^C/dt|`` [m/s^2]    ``/ g``
+    Euler rates [rad/s]       ``/ omega_bar``
+    ``|d omega/dt|`` [rad/s^2] ``/ omega_bar^2``
+    ========================  ==========================
+
+    and the stored rates must agree with the frame: ``|omega_B - omega_bar z_C^B| / omega_bar``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    hover : HoverSolution
+
+    Returns
+    -------
+    residual : float
+        Largest of the dimensionless residuals [-] (``inf`` for non-finite ones).
+    worst : str
+        Which one (e.g. ``'d omega/dt / omega_bar^2'``).
+    """
+    wbar = float(hover.omega_bar)
+    R_CB = np.asarray(hover.R_CB, dtype=float)
+    with np.errstate(all="ignore"):
+        d = cl_vector_field(ModelParams.from_vehicle(vehicle), hover, np.zeros(12), np.zeros(vehicle.n_inputs))
+        parts = {
+            "d s/dt / (g / omega_bar)": np.linalg.norm(d[CL.POSITION]) * wbar / GRAVITY,
+            "d v/dt / g": np.linalg.norm(d[CL.VELOCITY]) / GRAVITY,
+            "Euler rates / omega_bar": np.linalg.norm(d[CL.PHI:CL.PSI + 1]) / wbar,
+            "d omega/dt / omega_bar^2": np.linalg.norm(d[CL.RATES]) / wbar**2,
+            "|omega_B - omega_bar z_C| / omega_bar": np.linalg.norm(np.asarray(hover.omega_B) - wbar * R_CB[2]) / wbar,
+        }
+    parts = {k: (float(v) if np.isfinite(v) else math.inf) for k, v in parts.items()}
+    worst = max(parts, key=parts.get)
+    return parts[worst], worst
+
+
+def _check_hover(vehicle: Vehicle, hover: HoverSolution) -> None:
+    """InputError unless ``hover`` is a well-formed equilibrium of ``vehicle`` (:func:`hover_residual`)."""
+    label = f"HoverSolution of {hover.vehicle_name!r}" if hover.vehicle_name else "HoverSolution"
+    wbar, f = hover.omega_bar, hover.thrust
+    if not (np.isfinite(wbar) and wbar > 0 and np.isfinite(f) and f > 0):
+        raise InputError("hover", label, f"needs a finite spin rate omega_bar > 0 and thrust > 0 (got {wbar!r} rad/s, {f!r} N)")
+    R = np.asarray(hover.R_CB, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)) or np.linalg.norm(R @ R.T - np.eye(3)) > 1e-9:
+        raise InputError("hover", label, "R_CB must be a 3x3 rotation matrix (|R R^T - I| <= 1e-9)")
+    res, worst = hover_residual(vehicle, hover)
+    if not res <= HOVER_RESIDUAL_TOL:
+        raise InputError("hover", label, f"is not an equilibrium of vehicle {vehicle.name!r}: relative residual "
+                         f"{worst} = {res:.3g} > tolerance {HOVER_RESIDUAL_TOL:g} (solve the hover of this vehicle "
+                         "with solve_hover)")
+
+
 def linearize(
     vehicle: Vehicle,
     hover: HoverSolution | None = None,
@@ -196,13 +265,28 @@ def linearize(
     ------
     ValueError
         For ``motor=True`` on a vehicle without motor lag or with a thrust vector input.
+    InputError
+        For a ``vehicle`` or ``hover`` of the wrong type, ``h`` not in ``(0, 1e-6]``, or a ``hover``
+        that is not an equilibrium of ``vehicle`` (a hover of another vehicle, or perturbed): the
+        relative residual of :func:`hover_residual` must be at most :data:`HOVER_RESIDUAL_TOL`.
     """
+    if not isinstance(vehicle, Vehicle):
+        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
+    if hover is not None and not isinstance(hover, HoverSolution):
+        raise InputError("hover", hover, "must be a HoverSolution (from solve_hover) or None")
+    for name, flag in (("reduced", reduced), ("motor", motor)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise InputError(name, flag, "must be True or False")
+    if isinstance(h, (bool, np.bool_)) or not isinstance(h, numbers.Real) or not 0 < h <= 1e-6:
+        raise InputError("h", h, "complex-step size must be a real number in (0, 1e-6]")
     if motor and vehicle.kind != "fixed-axis":
         raise ValueError(f"vehicle {vehicle.name!r}: motor-augmented model needs a fixed-axis vehicle (kind={vehicle.kind!r})")
     if motor and vehicle.tau_mot <= 0:
         raise ValueError(f"vehicle {vehicle.name!r}: motor-augmented model needs tau_mot > 0 (tau_mot={vehicle.tau_mot})")
     if hover is None:
         hover = solve_hover(vehicle)
+    else:
+        _check_hover(vehicle, hover)
     params = ModelParams.from_vehicle(vehicle)
     n = 13 if motor else 12
     m = vehicle.n_inputs
@@ -228,6 +312,27 @@ def linearize(
     )
 
 
+def max_sample_time(A: np.ndarray) -> float:
+    """Longest sample time that resolves every mode of ``x' = A x``: ``pi / max|lambda(A)|`` [s].
+
+    At ``dt = pi / |lambda|`` the mode ``lambda`` is sampled twice per period (Nyquist); the fastest
+    mode is the spin ``omega_bar`` (the ``+-omega_bar i`` modes), the nutation, or ``1/tau_mot`` for
+    the motor-augmented model.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Continuous state matrix [1/s].
+
+    Returns
+    -------
+    float
+        ``pi / max|lambda(A)|`` [s]; ``inf`` when ``A`` has only zero eigenvalues.
+    """
+    rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.size(A) else 0.0
+    return math.pi / rho if rho > 0 else math.inf
+
+
 def discretize(model: LinearModel, dt: float) -> LinearModel:
     """Zero-order-hold discretisation (Zhang2019 (46)) with ``control.sample_system``.
 
@@ -236,13 +341,31 @@ def discretize(model: LinearModel, dt: float) -> LinearModel:
     model : LinearModel
         Continuous model.
     dt : float
-        Sample time [s] (> 0).
+        Sample time [s]: finite, > 0 and at most :func:`max_sample_time` ``= pi / max|lambda(A)|``
+        (at least two samples per period of the fastest mode; Zhang2019 uses 1 ms against a
+        fastest mode of ~26 rad/s, i.e. ``dt max|lambda| = 0.026``).
+
+    Raises
+    ------
+    InputError
+        Naming ``dt`` when it breaks that rule (or the discrete matrices are not finite), naming
+        ``model`` when it is not a continuous :class:`LinearModel`.
     """
     import control  # deferred: python-control imports matplotlib at import time
-    if not (dt > 0):
-        raise ValueError(f"discretize: dt = {dt!r} must be > 0 s")
+    if not isinstance(model, LinearModel):
+        raise InputError("model", model, "must be a LinearModel (from linearize)")
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real) or not (math.isfinite(dt) and dt > 0):
+        raise InputError("dt", dt, "sample time must be a finite number > 0 s")
     if model.dt is not None:
-        raise ValueError("discretize: model is already discrete")
+        raise InputError("model", f"discrete LinearModel (dt = {model.dt} s)", "is already discrete")
+    dt_max = max_sample_time(model.A)
+    if dt > dt_max:
+        rho = math.pi / dt_max
+        raise InputError("dt", dt, f"sample time must be <= pi / max|lambda(A)| = {dt_max:.4g} s (two samples per "
+                         f"period of the fastest mode, |lambda| = {rho:.4g} 1/s, of {model.vehicle.name}: Nyquist)")
     sysc = control.ss(model.A, model.B, np.eye(model.n_states), 0)
-    sysd = control.sample_system(sysc, dt, method="zoh")
-    return replace(model, A=np.asarray(sysd.A), B=np.asarray(sysd.B), dt=float(dt))
+    sysd = control.sample_system(sysc, float(dt), method="zoh")
+    Ad, Bd = np.asarray(sysd.A), np.asarray(sysd.B)
+    if not (np.all(np.isfinite(Ad)) and np.all(np.isfinite(Bd))):
+        raise InputError("dt", dt, "the ZOH discretisation gives non-finite A_d, B_d")
+    return replace(model, A=Ad, B=Bd, dt=float(dt))

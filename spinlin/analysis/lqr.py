@@ -11,12 +11,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controllability import pbh
-from ..errors import NotStabilizableError
+from ..errors import InputError, NotStabilizableError
 from .hover import HoverSolution, solve_hover
 from .linearize import LinearModel, discretize, linearize
 from ..model.vehicle import Vehicle
 
-__all__ = ["LQRDesign", "zhang_costs", "design_lqr", "lqr_for_vehicle", "design_model"]
+__all__ = ["LQRDesign", "zhang_costs", "design_lqr", "lqr_for_vehicle", "design_model", "check_weights",
+           "WEIGHT_TOL"]
+
+#: Relative tolerance of the weight checks of :func:`check_weights` [-]: asymmetry
+#: ``|W - W^T|_2 <= WEIGHT_TOL |W|_2``; ``Q >= 0`` means ``lambda_min(Q) >= -WEIGHT_TOL |Q|_2``,
+#: ``R > 0`` means ``lambda_min(R) > WEIGHT_TOL |R|_2`` (the eigenvalues of a symmetric matrix are
+#: computed to ``~n eps |W|_2``, far inside this margin).
+WEIGHT_TOL = 1e-10
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +90,57 @@ def zhang_costs(model: LinearModel, position: float = 1.0, roll_pitch: float = 1
     return np.diag(q), input_weight * np.eye(model.B.shape[1])
 
 
+def _weight(name: str, W, n: int, definite: bool) -> np.ndarray:
+    """One LQR weight as a float (n, n) array, checked (see :func:`check_weights`)."""
+    try:
+        arr = np.array(W, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, W, f"must be a real ({n}, {n}) matrix") from None
+    if arr.shape != (n, n):
+        raise InputError(name, W, f"must have shape ({n}, {n}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(name, W, "must be finite")
+    norm = float(np.linalg.norm(arr, 2))
+    asym = float(np.linalg.norm(arr - arr.T, 2))
+    if asym > WEIGHT_TOL * norm:
+        raise InputError(name, W, f"must be symmetric: |{name} - {name}^T|_2 = {asym:.3g} > tolerance "
+                         f"{WEIGHT_TOL:g} |{name}|_2 = {WEIGHT_TOL * norm:.3g}")
+    lam = float(np.linalg.eigvalsh(0.5 * (arr + arr.T))[0]) if n else 0.0
+    if definite and not lam > WEIGHT_TOL * norm:
+        raise InputError(name, W, f"must be positive definite: min eigenvalue {lam:.6g} <= tolerance "
+                         f"{WEIGHT_TOL:g} |{name}|_2 = {WEIGHT_TOL * norm:.3g}")
+    if not definite and lam < -WEIGHT_TOL * norm:
+        raise InputError(name, W, f"must be positive semidefinite: min eigenvalue {lam:.6g} < -tolerance "
+                         f"{WEIGHT_TOL:g} |{name}|_2 = {-WEIGHT_TOL * norm:.3g}")
+    return 0.5 * (arr + arr.T)  # exactly arr when arr is symmetric; python-control checks symmetry itself
+
+
+def check_weights(model: LinearModel, Q, R) -> tuple[np.ndarray, np.ndarray]:
+    """Check the LQR weights of ``model``: ``Q`` (n, n) symmetric ``>= 0``, ``R`` (m, m) symmetric ``> 0``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Gives ``n`` (states) and ``m`` (inputs).
+    Q, R : array_like
+        State and input weights [1/state unit^2], [1/input unit^2].
+
+    Returns
+    -------
+    Q, R : ndarray
+        As float arrays, symmetrised (``(W + W^T) / 2``: unchanged for a symmetric weight).
+
+    Raises
+    ------
+    InputError
+        Naming ``Q`` or ``R``: not real, wrong shape, not finite, not symmetric, ``Q`` with a
+        negative eigenvalue or ``R`` not positive definite; tolerances relative to the matrix's
+        2-norm (:data:`WEIGHT_TOL`), the message gives the eigenvalue against the tolerance.
+    """
+    return (_weight("Q", Q, model.n_states, definite=False),
+            _weight("R", R, model.B.shape[1], definite=True))
+
+
 def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | None = None) -> LQRDesign:
     """LQR for a continuous or discrete :class:`LinearModel` via python-control.
 
@@ -97,12 +155,19 @@ def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | 
     ------
     NotStabilizableError
         If the pair has uncontrollable modes with Re >= 0 (|z| >= 1 when discrete).
+    InputError
+        For a ``model`` that is not a :class:`LinearModel` or weights that fail :func:`check_weights`
+        (``Q`` symmetric positive semidefinite, ``R`` symmetric positive definite, finite, shapes
+        (n, n) and (m, m)).
     """
     import control  # deferred: python-control imports matplotlib at import time
+    if not isinstance(model, LinearModel):
+        raise InputError("model", model, "must be a LinearModel (from linearize or discretize)")
     if Q is None or R is None:
         Q0, R0 = zhang_costs(model)
         Q = Q0 if Q is None else Q
         R = R0 if R is None else R
+    Q, R = check_weights(model, Q, R)
     if model.dt is None:
         rep = pbh(model.A, model.B)
         if not rep.stabilizable:

@@ -36,12 +36,15 @@ The 2-D tail of ``u_perp`` (a generalised chi-square) is integrated exactly in o
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.integrate
 import scipy.special
 
+from ..errors import InputError
 from .estimation import kalman_gain, measured_states
 from .hover import HoverSolution, solve_hover
 from .linearize import discretize
@@ -50,9 +53,90 @@ from ..model.noise import MEASURED_STATES, NoiseModel  # noqa: F401 (re-exported
 from ..model.vehicle import Vehicle
 
 __all__ = ["NoiseModel", "MEASURED_STATES", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",
-           "log_quadform_tail_2d", "swashplate_corrections"]
+           "log_quadform_tail_2d", "swashplate_corrections", "noise_bounds", "check_noise", "NOISE_RANGE"]
 
 LOG10E = np.log10(np.e)
+
+#: Dynamic range of every noise sigma below its physical bound (:func:`noise_bounds`) [-].
+NOISE_RANGE = 1e-6
+
+
+def noise_bounds(vehicle: Vehicle, hover: HoverSolution) -> dict[str, tuple[float, float, str]]:
+    """Admissible range ``(lo, hi, rule)`` of each :class:`NoiseModel` sigma at ``hover`` (SI units).
+
+    The covariance analysis (47)-(54) is linear about the hover, so each noise must be small against
+    the physical scale of the quantity it perturbs (upper bound ``hi``).  It must also be positive:
+    with zero measurement noise ``R_N`` of the filter (49) is singular, with zero actuator noise the
+    marginal modes (positions) get no process noise and no stabilising steady-state filter exists.
+    The lower bound (``NOISE_RANGE = 1e-6`` of the scale, 1 um for the position: far below any real
+    sensor or motor) keeps the filter's Riccati equation solvable in double precision against the
+    other sigmas (``control.dlqe`` was observed to fail from ~1e-9 of the scale down).
+
+    ===================  ==================  ================  =========================================
+    sigma                lower bound         upper bound       scale
+    ===================  ==================  ================  =========================================
+    ``sigma_position``   1e-6 m              1e3 m             noisier is no position measurement
+    ``sigma_attitude``   1e-6 rad            1 rad (57.3 deg)  roll/pitch deviations are linearised
+    ``sigma_rates``      1e-6 ``omega_bar``  ``omega_bar``     the spin rate [rad/s]
+    ``sigma_motor``      1e-6 ``f_bar``      ``f_bar``         the hover thrust [N]
+    ``sigma_actuator``   1e-6 ``f_bar``      ``f_bar``         the hover thrust [N] (50)
+    ===================  ==================  ================  =========================================
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    hover : HoverSolution
+        Gives ``omega_bar`` [rad/s] and ``f_bar`` [N].
+
+    Returns
+    -------
+    dict
+        ``{field: (lo, hi, rule)}``; ``rule`` is the sentence of the error message.
+    """
+    del vehicle  # the scales are the hover's; kept in the signature for vehicle-specific bounds
+    wbar, f = float(hover.omega_bar), float(hover.thrust)
+    table = {  # field: (lo, hi, unit, what hi is)
+        "sigma_position": (1e-6, 1e3, "m", "1 km (noisier is no position measurement)"),
+        "sigma_attitude": (NOISE_RANGE, 1.0, "rad", "1 rad = 57.3 deg (the roll/pitch deviations are linearised)"),
+        "sigma_rates": (NOISE_RANGE * wbar, wbar, "rad/s", f"the spin rate omega_bar = {wbar:.4g} rad/s"),
+        "sigma_motor": (NOISE_RANGE * f, f, "N", f"the hover thrust f_bar = {f:.4g} N"),
+        "sigma_actuator": (NOISE_RANGE * f, f, "N", f"the hover thrust f_bar = {f:.4g} N"),
+    }
+    return {k: (lo, hi, (f"must lie in [{lo:.4g}, {hi:.4g}] {unit}: at most {what}, as the covariance analysis "
+                         f"(47)-(54) is linear; at least {lo:.4g} {unit}, or the Kalman filter (49) is numerically "
+                         "singular"))
+            for k, (lo, hi, unit, what) in table.items()}
+
+
+def check_noise(noise: NoiseModel, vehicle: Vehicle, hover: HoverSolution) -> NoiseModel:
+    """Refuse noise sigmas outside :func:`noise_bounds` (InputError naming the sigma).
+
+    Parameters
+    ----------
+    noise : NoiseModel
+    vehicle : Vehicle
+    hover : HoverSolution
+
+    Returns
+    -------
+    NoiseModel
+        ``noise`` itself.
+    """
+    if not isinstance(noise, NoiseModel):
+        raise InputError("noise", noise, "must be a NoiseModel")
+    for k, (lo, hi, rule) in noise_bounds(vehicle, hover).items():
+        if k == "sigma_motor" and not (vehicle.kind == "fixed-axis" and vehicle.tau_mot > 0):
+            continue  # no motor-force state is measured
+        value = getattr(noise, k)
+        if not (isinstance(value, numbers.Real) and math.isfinite(value) and lo <= value <= hi):
+            raise InputError(k, value, rule)
+    return noise
+
+
+def _numerics(step: str, noise: NoiseModel, dt: float):
+    """InputError for a failed or non-finite numerical step (the sigmas and dt are the inputs it depends on)."""
+    return InputError("noise", noise.as_dict(), f"with dt = {dt:g} s the {step} has no finite numerical solution "
+                      "(the noise sigmas are too far apart for double precision)")
 
 
 def extended_system(A: np.ndarray, B: np.ndarray, K: np.ndarray, K_f: np.ndarray, C: np.ndarray):
@@ -229,9 +313,10 @@ def saturation_analysis(
     ----------
     vehicle : Vehicle
     noise : NoiseModel
-        Measurement and actuator noise (SPEC §5 defaults).
+        Measurement and actuator noise (SPEC §5 defaults); each sigma within :func:`noise_bounds`.
     dt : float
-        Sample time [s] (1 kHz in Zhang2019).
+        Sample time [s] (1 kHz in Zhang2019); at most ``pi / max|lambda(A)|`` of the design model
+        (:func:`~spinlin.analysis.linearize.discretize`).
     hover : HoverSolution, optional
     Q, R : ndarray, optional
         LQR weights (default Zhang2019 Sec. 4).
@@ -243,23 +328,46 @@ def saturation_analysis(
     Raises
     ------
     NoHoverSolution, NotStabilizableError
-        From the pipeline.
+        From the pipeline (an infeasible hover, ``f_bar`` outside ``[f_min, f_max]``, is refused when
+        the hover is solved here; a given ``hover`` is used as it is).
+    InputError
+        Naming ``vehicle`` / ``noise`` / ``hover`` of the wrong type, ``dt`` (see
+        :func:`~spinlin.analysis.linearize.discretize`), a sigma outside :func:`noise_bounds`, ``Q`` / ``R``
+        (see :func:`~spinlin.analysis.lqr.check_weights`), or ``noise`` when the Kalman filter or the
+        Lyapunov equation has no finite numerical solution.
     """
     import control  # deferred: python-control imports matplotlib at import time
 
+    if not isinstance(vehicle, Vehicle):
+        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
+    if not isinstance(noise, NoiseModel):
+        raise InputError("noise", noise, "must be a NoiseModel")
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
+        raise InputError("dt", dt, "sample time must be a finite number > 0 s")
     hover = solve_hover(vehicle) if hover is None else hover
     model_d = discretize(design_model(vehicle, hover), dt)
+    check_noise(noise, vehicle, hover)
     design = design_lqr(model_d, Q, R)
     meas = measured_states(model_d)
     sig = np.array([noise.sigma_of(s) for s in meas])
-    K_f, C, _ = kalman_gain(model_d, sig, noise.sigma_actuator, meas)
+    try:
+        K_f, C, _ = kalman_gain(model_d, sig, noise.sigma_actuator, meas)
+    except (ValueError, ArithmeticError, control.ControlArgument) as exc:
+        raise _numerics("steady-state Kalman filter (49)", noise, dt) from exc
+    if not np.all(np.isfinite(K_f)):
+        raise _numerics("steady-state Kalman filter (49)", noise, dt)
     A_e, B_e, C_e, D_e = extended_system(model_d.A, model_d.B, design.K, K_f, C)
     m = model_d.B.shape[1]
     W = np.diag(np.concatenate([sig**2, np.full(m, noise.sigma_actuator**2)]))
     rho = float(np.max(np.abs(np.linalg.eigvals(A_e))))
-    P_ext = np.asarray(control.dlyap(A_e, B_e @ W @ B_e.T))  # (54a): A P A^T - P + B W B^T = 0
+    try:
+        P_ext = np.asarray(control.dlyap(A_e, B_e @ W @ B_e.T))  # (54a): A P A^T - P + B W B^T = 0
+    except (ValueError, ArithmeticError, control.ControlArgument) as exc:
+        raise _numerics("Lyapunov equation (54a)", noise, dt) from exc
     P_ext = 0.5 * (P_ext + P_ext.T)
     P_u = C_e @ P_ext @ C_e.T + D_e @ W @ D_e.T  # (54b)
+    if not (np.all(np.isfinite(P_ext)) and np.all(np.isfinite(P_u)) and np.all(np.diag(P_u) > 0)):
+        raise _numerics("Lyapunov equation (54a)", noise, dt)
     sigma_u = np.sqrt(np.diag(P_u))
     f_bar = hover.thrust
     if vehicle.kind == "fixed-axis":
@@ -283,6 +391,8 @@ def saturation_analysis(
         parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
         l_tot = float(np.logaddexp.reduce([l_lo, l_hi, l_alpha]))
         limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": vehicle.alpha_max}
+    if np.isnan(l_tot) or any(np.isnan(v) for v in parts.values()):
+        raise _numerics("saturation probability (Gaussian tails)", noise, dt)
     return SaturationResult(
         vehicle_name=vehicle.name, dt=dt, noise=noise, K=design.K, K_f=K_f, P_ext=P_ext, P_u=P_u,
         sigma_u=sigma_u, thrust=f_bar, log_p=l_tot, log_p_parts=parts, limits=limits,

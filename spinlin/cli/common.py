@@ -3,15 +3,67 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+from collections.abc import Iterator, Mapping
 
+from ..errors import InputError, short_repr
 from ..model.catalogue import get_vehicle
 from ..model.vehicle import Vehicle
 from ..report import fmt_complex, fmt_num
 
-__all__ = ["PROG", "load_vehicle", "check_dt", "num", "cplx", "labels"]
+__all__ = ["PROG", "OptionError", "as_options", "load_vehicle", "check_dt", "num", "cplx", "labels"]
 
 PROG = "spinlin"
+
+
+class OptionError(InputError):
+    """A command-line option violates its rule; the message is ``"--dt = 1e+300: rule"``.
+
+    Parameters
+    ----------
+    field : str
+        The option as typed (``"--dt"``).
+    value : object
+        Its value in the option's unit.
+    rule : str
+        The rule, in words.
+    unit : str, optional
+        Unit written after the value (``"deg"``).
+    """
+
+    what = "option"
+
+    def __init__(self, field: str, value: object, rule: str, *, what: str | None = None, unit: str = ""):
+        super().__init__(field, value, rule, what=what)
+        self.unit = unit
+        self.args = (f"{field} = {short_repr(value)}{' ' + unit if unit else ''}: {rule}",)
+
+
+@contextlib.contextmanager
+def as_options(options: Mapping[str, str | tuple[str, float, str]]) -> Iterator[None]:
+    """Re-raise the library's :class:`~spinlin.errors.InputError` of a parameter as an :class:`OptionError`
+    naming the command-line option it came from.
+
+    Parameters
+    ----------
+    options : mapping
+        Library parameter name -> option (``{"dt": "--dt"}``), or -> ``(option, scale, unit)`` when the
+        option's unit differs (the value is shown as ``value / scale`` followed by ``unit``, e.g. an
+        attitude sigma in deg).  Errors of other parameters (and of vehicle fields) pass unchanged.
+    """
+    try:
+        yield
+    except OptionError:
+        raise
+    except InputError as exc:
+        spec = options.get(exc.field) if type(exc) is InputError else None
+        if spec is None:
+            raise
+        option, scale, unit = (spec, 1.0, "") if isinstance(spec, str) else spec
+        if scale != 1.0 and isinstance(exc.value, (int, float)) and not isinstance(exc.value, bool):
+            raise OptionError(option, exc.value / scale, exc.rule, unit=unit) from exc
+        raise OptionError(option, exc.value, exc.rule) from exc
 
 
 def num(x, sig: int = 5) -> str:
@@ -36,9 +88,13 @@ def load_vehicle(args: argparse.Namespace) -> Vehicle:
 
 
 def check_dt(dt: float | None) -> float | None:
-    """Validate a sample time [s]: ``None`` or finite and > 0 (raises ``ValueError``)."""
+    """Validate a sample time [s]: ``None`` or finite and > 0 (raises :class:`OptionError` naming ``--dt``).
+
+    The upper bound (``pi / max|lambda(A)|``, :func:`spinlin.analysis.linearize.discretize`) needs the
+    model; run the discretisation under ``as_options({"dt": "--dt"})``.
+    """
     if dt is not None and not (math.isfinite(dt) and dt > 0):
-        raise ValueError(f"--dt = {dt!r}: the sample time must be a finite number > 0 s")
+        raise OptionError("--dt", dt, "the sample time must be a finite number > 0 s")
     return dt
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..analysis.hover import solve_hover
 from ..report.text import text_table
-from .common import check_dt, load_vehicle, num
+from .common import OptionError, as_options, check_dt, load_vehicle, num
 
 __all__ = ["NOISE_OPTIONS", "noise_from_args", "run_saturation"]
 
@@ -26,6 +26,15 @@ _LIMIT_BOUNDS = {  # log_p_parts key -> (limits key, unit)
 }
 
 
+def _option(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+#: Library parameter -> option (with the option's unit where it differs from SI), for :func:`as_options`.
+_OPTIONS = {"dt": "--dt", "noise": "--sigma-*",
+            **{f: (_option(d), s, u) if s != 1.0 else _option(d) for d, f, u, s in NOISE_OPTIONS}}
+
+
 def noise_from_args(args: argparse.Namespace):
     """:class:`~spinlin.analysis.saturation.NoiseModel` of the ``--sigma-*`` options (SPEC §5 defaults)."""
     from ..analysis.saturation import NoiseModel
@@ -35,7 +44,7 @@ def noise_from_args(args: argparse.Namespace):
         value = getattr(args, dest)
         if value is not None:
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"--{dest.replace('_', '-')} = {value!r} must be a finite number > 0")
+                raise OptionError(_option(dest), value, "must be a finite number > 0")
             given[field_name] = value * scale
     return NoiseModel(**given)
 
@@ -66,7 +75,8 @@ def run_saturation(args: argparse.Namespace) -> tuple[dict, str]:
     v = load_vehicle(args)
     h = solve_hover(v)
     inputs = list(design_model(v, h).inputs)
-    res = saturation_analysis(v, noise, dt, hover=h)
+    with as_options(_OPTIONS):  # dt and sigma ranges (noise_bounds), named as the options
+        res = saturation_analysis(v, noise, dt, hover=h)
     out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "inputs": inputs}
     out.update(res.as_dict())
     n = noise

@@ -18,7 +18,7 @@ from ..analysis.lqr import lqr_for_vehicle
 from ..model.catalogue import CATALOGUE, get_vehicle
 from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
 from ..report.text import display_clean, text_table
-from .common import check_dt, cplx, labels, load_vehicle, num
+from .common import as_options, check_dt, cplx, labels, load_vehicle, num
 
 __all__ = ["PBH_TOL", "run_vehicles", "run_hover", "run_linearize", "run_controllability", "run_lqr"]
 
@@ -126,7 +126,8 @@ def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     v = load_vehicle(args)
     model = linearize(v, reduced=args.reduced, motor=args.motor)
     if dt is not None:
-        model = discretize(model, dt)
+        with as_options({"dt": "--dt"}):
+            model = discretize(model, dt)
     out = {"vehicle": v.name, "kind": v.kind, "reduced": model.reduced, "motor": model.motor,
            "discrete": model.dt is not None}
     out.update(model.as_dict())
@@ -218,7 +219,8 @@ def run_lqr(args: argparse.Namespace) -> tuple[dict, str]:
     """LQR gain with the Zhang2019 Sec. 4 weights (continuous, or discrete with ``--dt``)."""
     dt = check_dt(args.dt)
     v = load_vehicle(args)
-    d = lqr_for_vehicle(v, dt=dt)
+    with as_options({"dt": "--dt"}):
+        d = lqr_for_vehicle(v, dt=dt)
     model = d.model
     out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "motor": model.motor, "discrete": dt is not None}
     out.update(d.as_dict())

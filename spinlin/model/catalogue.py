@@ -5,13 +5,16 @@
 
 from __future__ import annotations
 
+import errno
 import math
+import os
+import stat
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..errors import UnknownVehicleError, VehicleValidationError
+from ..errors import UnknownVehicleError, VehicleValidationError, short_repr
 from .vehicle import GRAVITY, Vehicle, load_toml
 
 __all__ = [
@@ -341,20 +344,38 @@ def get_vehicle(name_or_path: str | Path) -> Vehicle:
     Raises
     ------
     UnknownVehicleError
-        If the name is not in the catalogue and no such file exists.
+        If the name is not in the catalogue and no such file exists (or the path is a broken
+        symbolic link, a symbolic-link loop, or not a regular file).
     VehicleValidationError
         If the TOML file is invalid.
+    OSError
+        If the file exists but cannot be read (e.g. permission denied).
     """
-    key = str(name_or_path)
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise UnknownVehicleError(f"vehicle {short_repr(name_or_path)} must be a catalogue name or a path (str)")
+    key = os.fspath(name_or_path)
+    if isinstance(key, bytes):
+        key = os.fsdecode(key)
     if key in CATALOGUE:
         return CATALOGUE[key]()
     p = Path(key)
-    if p.suffix == ".toml" or p.exists():
-        if not p.exists():
-            raise UnknownVehicleError(f"vehicle file {key!r} does not exist")
-        if not p.is_file():
-            raise UnknownVehicleError(f"vehicle path {key!r} is not a file")
+    q = short_repr(key)
+    if p.suffix == ".toml" or p.is_symlink() or p.exists():
+        try:
+            st = os.stat(p)  # follows symbolic links
+        except FileNotFoundError:
+            if p.is_symlink():
+                raise UnknownVehicleError(f"vehicle path {q} is a broken symbolic link (its target "
+                                          f"{short_repr(os.readlink(p))} does not exist)") from None
+            raise UnknownVehicleError(f"vehicle file {q} does not exist") from None
+        except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise UnknownVehicleError(f"vehicle path {q} cannot be resolved: it is a symbolic link loop "
+                                          "(too many levels of symbolic links)") from None
+            raise
+        if not stat.S_ISREG(st.st_mode):
+            raise UnknownVehicleError(f"vehicle path {q} is not a file")
         return load_toml(p)
     raise UnknownVehicleError(
-        f"unknown vehicle {key!r}: not a catalogue name ({', '.join(CATALOGUE)}) nor a TOML file"
+        f"unknown vehicle {q}: not a catalogue name ({', '.join(CATALOGUE)}) nor a TOML file"
     )

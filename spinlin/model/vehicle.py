@@ -257,9 +257,13 @@ class Vehicle:
         set_("rotor_speed_band", band)
         if not isinstance(self.sources, Mapping):
             raise VehicleValidationError("sources", self.sources, "must be a mapping field -> source")
-        unknown = set(self.sources) - set(FIELD_DOCS)
+        unknown = [k for k in self.sources if k not in FIELD_DOCS]
         if unknown:
-            raise VehicleValidationError("sources", sorted(unknown), "names fields that do not exist")
+            raise VehicleValidationError("sources", unknown, "names fields that do not exist")
+        not_text = [k for k, v in self.sources.items() if not isinstance(v, str)]
+        if not_text:
+            raise VehicleValidationError(f"sources.{not_text[0]}", self.sources[not_text[0]],
+                                         "must be a string (the source of the field)")
         set_("sources", dict(self.sources))
 
     # ------------------------------------------------------------------ helpers
@@ -375,7 +379,8 @@ def load_toml(path: str | Path) -> Vehicle:
     Raises
     ------
     VehicleValidationError
-        For TOML syntax errors, unknown keys, missing keys or invalid values.
+        For TOML syntax errors, nesting too deep to parse, unknown keys, missing keys or invalid
+        values (the message quotes at most 200 characters of a value).
     """
     p = Path(path)
     try:
@@ -386,4 +391,11 @@ def load_toml(path: str | Path) -> Vehicle:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise VehicleValidationError("<toml>", str(p), f"is not valid TOML ({exc})") from None
-    return vehicle_from_dict(data)
+    except RecursionError:  # tomllib parses nested arrays / inline tables recursively
+        raise VehicleValidationError("<toml>", str(p), "is nested too deeply to parse (arrays or inline tables "
+                                     "nested beyond Python's recursion limit; a vehicle needs at most 2 levels)") from None
+    try:
+        return vehicle_from_dict(data)
+    except RecursionError:  # e.g. numpy converting a nested array just below the parser's limit
+        raise VehicleValidationError("<toml>", str(p), "has values nested too deeply (a vehicle needs at most "
+                                     "2 levels of arrays)") from None

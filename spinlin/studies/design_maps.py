@@ -243,7 +243,7 @@ def saturation_chunk_point(point: dict, rng: np.random.Generator | None = None) 
     method = ["batch" if o else "failed" for o in ok]
     for k in np.flatnonzero(~ok):
         try:
-            h = solve_hover(vs[k], guess=guess[k])
+            h = solve_hover(vs[k], guess=guess[k], check_limits=False)
             r = saturation_analysis(vs[k], noise, dt, hover=h)
         except Exception:  # noqa: BLE001 - recorded as failed (NaN)
             continue
@@ -311,7 +311,7 @@ def saturation_at(x: float, y: float, omega_guess=None, noise: NoiseModel = Nois
     from ..analysis.hover import solve_hover
 
     if omega_guess is None:
-        omega_guess = solve_hover(design_vehicle(x, y)).omega_B.tolist()
+        omega_guess = solve_hover(design_vehicle(x, y), check_limits=False).omega_B.tolist()
     r = saturation_chunk_point({"x": [float(x)], "y": [float(y)], "omega": [list(map(float, omega_guess))],
                                 "dt": float(dt), **noise.as_dict()})
     return {k: v[0] for k, v in r.items() if k != "ij"}
@@ -372,7 +372,7 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
             continue
         v = design_vehicle(float(xs[k]), float(ys[k]))
         try:
-            h = solve_hover(v, guess=np.asarray(omegas[k], dtype=float))
+            h = solve_hover(v, guess=np.asarray(omegas[k], dtype=float), check_limits=False)
             d = position_lqr_design(v, h, dt=dt)
         except NoHoverSolution:
             continue

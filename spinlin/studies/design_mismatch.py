@@ -37,12 +37,12 @@ def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(
     from ..analysis.lqr import design_model
     from ..sim.controllers.factory import position_lqr_design
 
-    h = solve_hover(nominal) if hover is None else hover
+    h = solve_hover(nominal, check_limits=False) if hover is None else hover
     design = position_lqr_design(nominal, h, dt=dt)  # the Monte Carlo's controller (montecarlo_chunk)
     md, K = design.model, design.K
     meas = measured_states(md)
     K_f, C, _ = kalman_gain(md, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas)
-    mp = discretize(design_model(perturbed, solve_hover(perturbed, guess=h.omega_B)), dt)
+    mp = discretize(design_model(perturbed, solve_hover(perturbed, guess=h.omega_B, check_limits=False)), dt)
     A, B, Ap, Bp = md.A, md.B, mp.A, mp.B
     if loop == "state":
         return float(np.max(np.abs(np.linalg.eigvals(Ap - Bp @ K))))

@@ -18,7 +18,10 @@ numpy calls on arrays with a leading batch axis instead of a Python loop over ve
 :func:`design_batch` chains them like :func:`spinlin.analysis.lqr.lqr_for_vehicle`.  Members
 that fail at some stage (no hover, not stabilisable, no stabilising Riccati solution)
 are flagged by boolean masks and carry NaN in every float output -- never zeros and
-never an exception for the whole batch.  Input validation errors are ``ValueError``.
+never an exception for the whole batch.  A member whose hover needs a thrust outside
+``[f_min, f_max]`` (which :func:`spinlin.analysis.hover.solve_hover` refuses) is flagged by
+``BatchDesign.feasible``: its hover and model are kept, its gain is NaN (``check_limits=False``
+designs it anyway).  Input validation errors are ``ValueError``.
 
 The stages live in :mod:`.hover`, :mod:`.controllability` and :mod:`.lqr`; their public names are
 also available here, the pipeline's public API.
@@ -31,6 +34,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ...errors import InputError
 from ...model.dynamics import ModelParams
 from ...model.vehicle import Vehicle
 from .controllability import PBHBatch, balance_batch, pbh_batch
@@ -68,6 +72,9 @@ class BatchDesign:
         Only for stabilisable members (others: ``ok`` False, NaN).
     Q, R : ndarray
         Weights used.
+    feasible : ndarray of bool, shape (N,)
+        Members with a hover whose thrust lies in ``[f_min, f_max]`` (all members with a hover when
+        designed with ``check_limits=False``).
     """
 
     hovers: HoverArrays
@@ -78,11 +85,13 @@ class BatchDesign:
     lqr: LQRBatch
     Q: np.ndarray
     R: np.ndarray
+    feasible: np.ndarray | None = None
 
     @property
     def ok(self) -> np.ndarray:
-        """Members with hover, stabilisable design model and LQR gain."""
-        return self.hovers.ok & self.pbh.stabilizable & self.lqr.ok
+        """Members with a (feasible) hover, stabilisable design model and LQR gain."""
+        ok = self.hovers.ok & self.pbh.stabilizable & self.lqr.ok
+        return ok if self.feasible is None else ok & self.feasible
 
     @property
     def K(self) -> np.ndarray:
@@ -90,7 +99,7 @@ class BatchDesign:
 
 
 def design_batch(vehicles: Sequence[Vehicle], Q: np.ndarray | None = None, R: np.ndarray | None = None,
-                 guess: np.ndarray | None = None) -> BatchDesign:
+                 guess: np.ndarray | None = None, *, check_limits: bool = True) -> BatchDesign:
     """Vectorised :func:`spinlin.analysis.lqr.lqr_for_vehicle` (continuous) for N vehicles.
 
     Parameters
@@ -101,6 +110,9 @@ def design_batch(vehicles: Sequence[Vehicle], Q: np.ndarray | None = None, R: np
         Weights; default :func:`zhang_costs_batch` (Zhang2019 Sec. 4).
     guess : array_like, optional
         Starting body rates for :func:`solve_hover_batch` [rad/s].
+    check_limits : bool
+        Flag members whose hover thrust lies outside ``[f_min, f_max]`` (``feasible`` False, no gain),
+        as :func:`spinlin.analysis.hover.solve_hover` refuses them; ``False`` designs them too.
 
     Returns
     -------
@@ -113,6 +125,8 @@ def design_batch(vehicles: Sequence[Vehicle], Q: np.ndarray | None = None, R: np
         raise ValueError("design_batch: some vehicles have tau_mot > 0 and some not; the design model "
                          "(motor-augmented or not) must be shared across the batch")
     motor = motor_flags.pop()
+    if not isinstance(check_limits, (bool, np.bool_)):
+        raise InputError("check_limits", check_limits, "design_batch: must be True or False")
     hovers = solve_hover_batch(vehicles, guess, params=params)
     A, B = linearize_batch(params, hovers, reduced=True, motor=motor)
     states = state_names(reduced=True, motor=motor)
@@ -120,6 +134,14 @@ def design_batch(vehicles: Sequence[Vehicle], Q: np.ndarray | None = None, R: np
     Q = Q0 if Q is None else Q
     R = R0 if R is None else R
     rep = pbh_batch(A, B)
-    Al = np.where(rep.stabilizable[:, None, None], A, np.nan)  # as design_lqr: refuse non-stabilisable pairs
+    feasible = hovers.ok.copy()
+    if check_limits:
+        f_min = np.array([v.f_min for v in vehicles])
+        f_max = np.array([v.f_max for v in vehicles])
+        with np.errstate(invalid="ignore"):
+            feasible &= (hovers.thrust >= f_min) & (hovers.thrust <= f_max)
+    # as design_lqr: refuse non-stabilisable pairs; as solve_hover: infeasible hovers
+    Al = np.where((rep.stabilizable & (feasible | ~hovers.ok))[:, None, None], A, np.nan)
     res = lqr_batch(Al, B, Q, R)
-    return BatchDesign(hovers=hovers, A=A, B=B, states=states, pbh=rep, lqr=res, Q=np.asarray(Q), R=np.asarray(R))
+    return BatchDesign(hovers=hovers, A=A, B=B, states=states, pbh=rep, lqr=res, Q=np.asarray(Q), R=np.asarray(R),
+                       feasible=feasible)
