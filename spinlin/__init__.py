@@ -43,6 +43,7 @@ _EXPORTS = {
     # errors
     "SpinlinError": "errors", "VehicleValidationError": "errors", "UnknownVehicleError": "errors",
     "NoHoverSolution": "errors", "NotStabilizableError": "errors",
+    "InputError": "errors", "InfeasibleHover": "errors",
 }
 
 __all__ = ["__version__", *_EXPORTS]
