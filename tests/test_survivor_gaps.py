@@ -150,17 +150,19 @@ def test_saturation_result_as_dict_fields(mono):
 
 
 def test_make_controller_solves_the_hover_only_when_not_given(mono):
-    """``make_controller(name, v)`` designs about ``solve_hover(v)``; a given hover is used as given
-    (here the hover of a 5 % heavier copy: another equilibrium, another gain)."""
+    """``make_controller(name, v)`` designs about ``solve_hover(v)``; a given hover is used as given (the
+    controller holds that very object; a hover of another vehicle is refused by linearize)."""
     from spinlin.analysis.hover import solve_hover
+    from spinlin.errors import InputError
     from spinlin.sim.controllers.factory import make_controller
 
     own = make_controller("lqr", mono)
-    np.testing.assert_array_equal(own.design.K, make_controller("lqr", mono, solve_hover(mono)).design.K)
-    other = solve_hover(mono.replace(mass=1.05 * mono.mass))
-    given = make_controller("lqr", mono, other)
-    assert given.hover is other
-    assert np.abs(given.design.K - own.design.K).max() > 1e-6 * np.abs(own.design.K).max()
+    given_hover = solve_hover(mono)
+    given = make_controller("lqr", mono, given_hover)
+    assert given.hover is given_hover and own.hover is not given_hover
+    np.testing.assert_array_equal(own.design.K, given.design.K)
+    with pytest.raises(InputError, match="not an equilibrium"):
+        make_controller("lqr", mono, solve_hover(mono.replace(mass=1.05 * mono.mass)))
 
 
 def test_stacked_controller_blocks_of_several_members(bern, bern_hover):

@@ -17,9 +17,10 @@ Subcommands (``VEHICLE`` is a catalogue name or the path of a vehicle TOML file)
 
 Every subcommand prints aligned human-readable tables (units in the headers) by
 default, or exactly one JSON object on stdout with ``--json``.  Bad input (unknown
-vehicle, invalid TOML, bad option value, no hover, not stabilisable, unreadable
-file) prints exactly one line ``spinlin: error: ...`` on stderr and exits with
-status 2; ``--debug`` re-raises the exception instead.  ``--json`` and ``--debug``
+vehicle, invalid TOML, bad option value, no hover or a hover the actuator cannot
+hold (f_bar outside [f_min, f_max]), not stabilisable, unreadable or unwritable
+file, a sweep resumed with other inputs) prints exactly one line
+``spinlin: error: ...`` on stderr, writes no output file and exits with status 2; ``--debug`` re-raises the exception instead.  ``--json`` and ``--debug``
 may be given before or after the subcommand.
 
 The text tables round numbers for reading (and show entries of A and B below

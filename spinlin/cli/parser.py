@@ -170,7 +170,7 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--seed", type=int, required=True, metavar="N", help="sweep seed (>= 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (manifest, points/, results.json)")
     p.add_argument("--name", default=None, help="sweep name (default STUDY-VEHICLE)")
-    p.add_argument("--resume", action="store_true", help="continue the sweep already in DIR (manifest must match)")
+    p.add_argument("--resume", action="store_true", help="continue the sweep already in DIR (its seed, grid, study and vehicle must match; a changed input is refused, naming it)")
     p.add_argument("--retry-failed", action="store_true", help="with --resume: evaluate failed points again")
     p.add_argument("--workers", type=int, default=None, metavar="K",
                    help="local worker processes (default: one per CPU; 1 = in this process)")
