@@ -43,9 +43,12 @@ test-all: $(STAMP)
 # mutation-scores.txt (killed / total per module) and mutation-survivors.txt (one mutant a line;
 # `$(VENV)/bin/mutmut show NAME` prints its diff). MUTMUT_ARGS passes options, e.g. --max-children 2.
 MUTMUT_ARGS ?= --max-children 2
+# One BLAS / OpenMP / numba thread: mutmut forks a worker per mutant, and a child forked while a
+# thread pool holds its lock deadlocks (seen: children asleep at 0 s CPU until the wall timeout).
+MUTMUT_ENV = OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 MPLBACKEND=Agg
 mutation: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[mutation]'
-	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) || true
+	$(MUTMUT_ENV) $(VENV)/bin/mutmut run $(MUTMUT_ARGS) || true
 	$(PY) tests/mutation_scores.py --mutmut $(VENV)/bin/mutmut --scores mutation-scores.txt --survivors mutation-survivors.txt
 
 # The estimate recorded in the closing notes (about 2 h on 2 cores): a seeded sample of
@@ -55,9 +58,9 @@ MUTANTS_PER_MODULE ?= 40
 MUTATION_SEED ?= 2026
 mutation-sample: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[mutation]'
-	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) 'spinlin.analysis.lqr.x_zhang_costs__mutmut_1' || true
+	$(MUTMUT_ENV) $(VENV)/bin/mutmut run $(MUTMUT_ARGS) 'spinlin.analysis.lqr.x_zhang_costs__mutmut_1' || true
 	$(PY) tests/mutation_scores.py --sample $(MUTANTS_PER_MODULE) --seed $(MUTATION_SEED) > mutants/sample.txt
-	MPLBACKEND=Agg $(VENV)/bin/mutmut run $(MUTMUT_ARGS) $$(cat mutants/sample.txt) || true
+	$(MUTMUT_ENV) $(VENV)/bin/mutmut run $(MUTMUT_ARGS) $$(cat mutants/sample.txt) || true
 	$(PY) tests/mutation_scores.py --mutmut $(VENV)/bin/mutmut --only mutants/sample.txt --scores mutation-scores.txt --survivors mutation-survivors.txt
 
 bench: $(STAMP)

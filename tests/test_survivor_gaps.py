@@ -189,3 +189,45 @@ def test_equator_ring_for_an_axis_along_x():
         np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
         np.testing.assert_allclose(d @ axis, np.repeat([0.03, 0.01, 0.003], 8), atol=1e-12)
         assert np.linalg.matrix_rank(d - np.outer(d @ axis, axis), tol=1e-9) == 2  # spread around the ring
+
+
+def test_deviation_numpy_twin_equals_the_compiled_rows(mono_hover, monkeypatch):
+    """The numpy fallback of ``grouped_deviation`` (used without numba) equals the compiled row loop:
+    random states about two different hovers (Zhang2019 (32) deviation), 1e-12."""
+    from spinlin.analysis.hover import solve_hover
+    from spinlin.model.catalogue import monospinner
+    from spinlin.sim.controllers import lqr_control as lc
+
+    h2 = solve_hover(monospinner().replace(mass=0.22))
+    hs = (mono_hover, h2)
+    args = (np.stack([h.R_CB for h in hs]), np.stack([h.s_C for h in hs]), np.stack([h.v_C for h in hs]),
+            np.array([h.omega_bar for h in hs]), np.array([h.thrust for h in hs]))
+    rng = np.random.default_rng(4)
+    y = np.tile(hover_state(mono_hover, 0.3), (6, 1)) + 0.05 * rng.standard_normal((6, 14))
+    y[:, QUATERNION] /= np.linalg.norm(y[:, QUATERNION], axis=1, keepdims=True)
+    s_ref = np.array([0.1, -0.2, 0.3])
+    compiled = lc.grouped_deviation(*args, 3, y, s_ref)
+    monkeypatch.setattr(lc, "_HAVE_NUMBA", False)
+    fallback = lc.grouped_deviation(*args, 3, y, s_ref)
+    assert np.abs(compiled).max() > 0.01  # a real deviation, not zeros
+    np.testing.assert_allclose(fallback, compiled, rtol=0, atol=1e-12)
+
+
+def test_position_lqr_design_passes_its_weights(mono, mono_hover):
+    """``position_lqr_design(position=...)`` reaches the Zhang2019 Sec. 4 weights: Q on the positions."""
+    from spinlin.sim.controllers.factory import position_lqr_design
+
+    a = position_lqr_design(mono, mono_hover)
+    b = position_lqr_design(mono, mono_hover, position=4.0)
+    i = list(a.model.states).index("s_x")
+    assert (a.Q[i, i], b.Q[i, i]) == (1.0, 4.0)  # Q = diag(position, ..., roll_pitch, ...)
+    assert np.abs(b.K - a.K).max() > 1e-3 * np.abs(a.K).max()
+
+
+def test_grouped_kalman_refuses_a_continuous_design(mono, mono_hover):
+    """GroupedDiscreteLQRKalman needs designs with a sample time (Zhang2019 (47)-(49) are discrete)."""
+    from spinlin.sim.controllers.factory import position_lqr_design
+    from spinlin.sim.controllers.lqr_control import GroupedDiscreteLQRKalman
+
+    with pytest.raises(ValueError, match="DiscreteLQRKalman needs a discrete design"):
+        GroupedDiscreteLQRKalman([position_lqr_design(mono, mono_hover)], 1, {}, 0.1)
