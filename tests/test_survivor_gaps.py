@@ -231,3 +231,39 @@ def test_grouped_kalman_refuses_a_continuous_design(mono, mono_hover):
 
     with pytest.raises(ValueError, match="DiscreteLQRKalman needs a discrete design"):
         GroupedDiscreteLQRKalman([position_lqr_design(mono, mono_hover)], 1, {}, 0.1)
+
+
+# ---------------------------------------------------------------------------- analysis: controllability, lqr
+def test_distance_to_uncontrollability_known_answer():
+    """Eising distance on a hand-solved pair: A = diag(-1, -3), B = [1, 1]^T.  ``_balance`` leaves A and
+    scales B to |A|_2 = 3: B_b = (3/sqrt 2)[1, 1]^T, c^2 = 4.5.  By symmetry the minimiser is lambda = -2,
+    where [lambda I - A, B_b] = [[-1, 0, c], [0, 1, c]] has sigma_min = 1; |[A_b B_b]|_2^2 is the largest
+    eigenvalue of [[5.5, 4.5], [4.5, 13.5]], (19 + sqrt 145)/2.  Distance = 1 / sqrt((19 + sqrt 145)/2)."""
+    from spinlin.analysis.controllability import distance_to_uncontrollability
+
+    d, lam = distance_to_uncontrollability(np.diag([-1.0, -3.0]), np.array([[1.0], [1.0]]))
+    assert d == pytest.approx(1.0 / np.sqrt((19.0 + np.sqrt(145.0)) / 2.0), rel=1e-10)  # 0.253830
+    assert abs(lam - (-2.0)) < 1e-6
+
+
+def test_lqr_for_vehicle_designs_about_the_given_hover(mono):
+    """``lqr_for_vehicle(v, hover=h)`` linearises about that very hover (no second solve)."""
+    from spinlin.analysis.hover import solve_hover
+    from spinlin.analysis.lqr import lqr_for_vehicle
+
+    h = solve_hover(mono)
+    assert lqr_for_vehicle(mono, hover=h).model.hover is h
+
+
+def test_spin_error_wrapper_passes_the_time(bern, bern_hover):
+    """SpinErrorController hands the inner controller the true time: with a moving goal m_bar(t) the
+    command at t = 0.5 s is the inner controller's at 0.5 s (not at another time)."""
+    from spinlin.sim.controllers.wrappers import SpinErrorController
+
+    goal = lambda t: np.array([np.sin(t), 0.0, np.cos(t)])  # noqa: E731
+    inner = MNVController(bern, m_bar=goal)
+    w = SpinErrorController(inner, psi=[0.0])
+    y = hover_state(bern_hover, 0.0)[None, :]
+    got = w.command(0.5, y, w.initial_state(1))[0]
+    np.testing.assert_allclose(got, inner.command(0.5, y, inner.initial_state(1))[0], rtol=0, atol=1e-14)
+    assert np.abs(got - inner.command(0.0, y, inner.initial_state(1))[0]).max() > 1e-6
