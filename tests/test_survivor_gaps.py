@@ -267,3 +267,26 @@ def test_spin_error_wrapper_passes_the_time(bern, bern_hover):
     got = w.command(0.5, y, w.initial_state(1))[0]
     np.testing.assert_allclose(got, inner.command(0.5, y, inner.initial_state(1))[0], rtol=0, atol=1e-14)
     assert np.abs(got - inner.command(0.0, y, inner.initial_state(1))[0]).max() > 1e-6
+
+
+def test_saturation_analysis_uses_the_given_hover(mono, mono_hover, monkeypatch):
+    """``saturation_analysis(v, hover=h)`` designs about ``h``: no second hover solve (which would also
+    hide a caller's hover)."""
+    import spinlin.analysis.lqr as lqr_mod
+    from spinlin.analysis.saturation import saturation_analysis
+
+    ref = saturation_analysis(mono, hover=mono_hover)
+
+    def no_solve(*a, **k):
+        raise AssertionError("solve_hover called although a hover was given")
+
+    monkeypatch.setattr(lqr_mod, "solve_hover", no_solve)
+    assert saturation_analysis(mono, hover=mono_hover).log10_p == ref.log10_p
+
+
+def test_position_lqr_design_passes_the_input_weight(mono, mono_hover):
+    """``position_lqr_design(input_weight=...)`` is R of Zhang2019 Sec. 4 (R = input_weight, 1 by default)."""
+    from spinlin.sim.controllers.factory import position_lqr_design
+
+    assert np.asarray(position_lqr_design(mono, mono_hover).R).ravel().tolist() == [1.0]
+    assert np.asarray(position_lqr_design(mono, mono_hover, input_weight=4.0).R).ravel().tolist() == [4.0]
