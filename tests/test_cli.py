@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -411,12 +412,15 @@ def _write(tmp_path, name, text):
 @pytest.fixture
 def bad_files(tmp_path):
     good = dump_toml(monospinner())
-    assert "mass = 0.208\n" in good
+    assert "mass = 0.208\n" in good and good.startswith("# spinlin vehicle") and "\ninertia = [[0.00103," in good
     return {
         "negative_mass": _write(tmp_path, "neg.toml", good.replace("mass = 0.208\n", "mass = -0.208\n")),
         "unknown_key": _write(tmp_path, "unk.toml", good.replace("mass = 0.208\n", "mass = 0.208\ncolour = 'red'\n")),
         "syntax": _write(tmp_path, "syntax.toml", 'name = "x"\nkind = \n'),
         "non_unit_axis": _write(tmp_path, "axis.toml", good.replace("n_P = [0.0, 0.0, 1.0]", "n_P = [0.0, 0.0, 2.0]")),
+        # issue #11: principal moments (1, 1, 3) e-3 violate the triangle inequality (no rigid body has them)
+        "triangle": _write(tmp_path, "triangle.toml", re.sub(r"inertia = .*\n", "inertia = [[1e-3, 0.0, 0.0], "
+                                                            "[0.0, 1e-3, 0.0], [0.0, 0.0, 3e-3]]\n", good, count=1)),
         "binary": _write(tmp_path, "binary.toml", b"\xff\xfe\x00mass = 1\n"),
         "missing": str(tmp_path / "does_not_exist.toml"),
         # no drag: nothing balances the propeller torque -> NoHoverSolution (SPEC §3)
@@ -475,6 +479,9 @@ def test_bad_input_catalogue(capsys, argv, needles, json_flag):
     ("unknown_key", "linearize", ["'colour'", "unknown key"]),
     ("syntax", "hover", ["not valid TOML"]),
     ("non_unit_axis", "controllability", ["'n_P'", "unit vector"]),
+    *[("triangle", cmd, ["'inertia'", "[[0.001, 0.0, 0.0], [0.0, 0.001, 0.0], [0.0, 0.0, 0.003]]",
+                         "violate the triangle inequality I_max <= I_min + I_mid", "tolerance 1e-09 of the trace"])
+      for cmd in ("hover", "linearize", "controllability", "lqr", "saturation")],
     ("binary", "hover", ["binary.toml", "not UTF-8"]),
     ("missing", "lqr", ["does not exist"]),
     ("no_hover", "hover", ["no relaxed hover solution"]),

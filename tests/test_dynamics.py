@@ -78,9 +78,13 @@ def test_batch_of_different_vehicles(factory):
     rng = np.random.default_rng(2)
     base = factory()
     vehicles = []
+    lam0, V0 = np.linalg.eigh(base.inertia)
     for _ in range(8):
         A = rng.normal(size=(3, 3)) * 0.05
-        inertia = base.inertia @ (np.eye(3) + A) @ (np.eye(3) + A).T  # SPD perturbation
+        Q, _ = np.linalg.qr(np.eye(3) + A)  # turned principal axes
+        lam = np.sort(lam0 * (1 + rng.uniform(-0.1, 0.1, 3)))
+        lam[2] = min(lam[2], lam[0] + lam[1])  # keep the triangle inequality of a rigid body's moments
+        inertia = Q @ V0 @ np.diag(lam) @ V0.T @ Q.T
         inertia = 0.5 * (inertia + inertia.T)
         vehicles.append(base.replace(
             mass=base.mass * rng.uniform(0.8, 1.2), inertia=inertia,

@@ -10,7 +10,9 @@ import pytest
 from spinlin.model.catalogue import (BERNARDES2023_TABLE1, CATALOGUE, bernardes2023, get_vehicle, monospinner,
                                three_body_to_com)
 from spinlin.errors import UnknownVehicleError, VehicleValidationError
-from spinlin.model.vehicle import FIELD_DOCS, FIELD_UNITS, Vehicle, dump_toml, load_toml, vehicle_from_dict, vehicle_to_dict
+from spinlin.model.design import design_vehicle, load_design_geometry
+from spinlin.model.vehicle import (FIELD_DOCS, FIELD_UNITS, TRIANGLE_RTOL, Vehicle, dump_toml, inertia_triangle_excess,
+                                   load_toml, vehicle_from_dict, vehicle_to_dict)
 
 FIELDS = [f.name for f in dataclasses.fields(Vehicle)]
 NUMERIC = {"mass", "inertia", "r_P", "n_P", "I_Pd", "I_Pz", "k_f", "kappa", "K_d", "tau_mot", "f_min", "f_max",
@@ -36,6 +38,9 @@ MALFORMED = [
     ("asymmetric inertia", "inertia", np.array([[1e-3, 2e-4, 0], [0, 2e-3, 0], [0, 0, 3e-3]]), "0.0002"),
     ("inertia wrong shape", "inertia", np.eye(2) * 1e-3, "0.001"),
     ("inertia NaN", "inertia", np.diag([1e-3, np.nan, 1e-3]), "nan"),
+    # issue #11: principal moments of a rigid body satisfy I_max <= I_min + I_mid (any axis may be the max)
+    ("triangle inequality I_zz", "inertia", np.diag([1e-3, 1e-3, 3e-3]), "0.003"),
+    ("triangle inequality I_xx", "inertia", np.diag([4.5e-3, 1e-3, 3e-3]), "0.0045"),
     ("non-unit axis", "n_P", [0.0, 0.0, 2.0], "2.0"),
     ("zero axis", "n_P", [0.0, 0.0, 0.0], "[0.0, 0.0, 0.0]"),
     ("negative mass", "mass", -0.2, "-0.2"),
@@ -75,6 +80,63 @@ def test_malformed_field_raises(label, field, value, text):
     with pytest.raises(ValueError) as exc_info:
         base.replace(**{field: value}, **extra)
     _check_error(exc_info, field, text)
+
+
+def test_triangle_inequality_rule_and_tolerance():
+    """Issue #11: the message states the rule and its tolerance (1e-9 of the trace); a planar body (on the
+    boundary I_zz = I_xx + I_yy), also turned to arbitrary axes, is accepted; an excess of 1.5e-9 of the trace
+    is refused, one of 0.5e-9 accepted (the tolerance is relative to the trace, whatever the units)."""
+    base = monospinner()
+    with pytest.raises(VehicleValidationError) as ei:
+        base.replace(inertia=np.diag([1e-3, 1e-3, 3e-3]))
+    msg = str(ei.value)
+    assert "triangle inequality I_max <= I_min + I_mid" in msg and "excess 0.2 of the trace" in msg, msg
+    assert "tolerance 1e-09 of the trace" in msg and len(msg.splitlines()) == 1
+    assert TRIANGLE_RTOL == 1e-9
+    a, b = 1.03e-3, 3.07e-3
+    R = np.linalg.qr(np.random.default_rng(4).normal(size=(3, 3)))[0]
+    for scale in (1.0, 1e-6, 1e6):  # kg m^2 or any other unit: the same verdicts
+        planar = np.diag([a, b, a + b]) * scale
+        assert np.array_equal(base.replace(inertia=planar).inertia, planar)
+        base.replace(inertia=R @ planar @ R.T)  # planar body in turned axes: accepted
+        tr = 2 * (a + b) * scale
+        base.replace(inertia=np.diag([a * scale, b * scale, (a + b) * scale + 0.5e-9 * tr]))
+        with pytest.raises(VehicleValidationError, match="triangle inequality"):
+            base.replace(inertia=np.diag([a * scale, b * scale, (a + b) * scale + 1.5e-9 * tr]))
+        with pytest.raises(VehicleValidationError, match="triangle inequality"):
+            base.replace(inertia=R @ np.diag([a, b, 1.01 * (a + b)]) @ R.T * scale)
+
+
+def test_inertia_triangle_excess():
+    """(I_3 - I_1 - I_2) / trace of the sorted principal moments, also on stacks; basis independent."""
+    R = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))[0]
+    assert inertia_triangle_excess(np.diag([1.0, 1.0, 3.0])) == pytest.approx(0.2, rel=1e-15)
+    assert inertia_triangle_excess(R @ np.diag([3.0, 1.0, 1.0]) @ R.T) == pytest.approx(0.2, rel=1e-12)
+    assert inertia_triangle_excess(np.diag([1.0, 2.0, 2.0])) == pytest.approx(-0.2, rel=1e-15)
+    st = inertia_triangle_excess(np.stack([np.diag([1.0, 1.0, 3.0]), np.diag([1.0, 2.0, 3.0])]))
+    np.testing.assert_allclose(st, [0.2, 0.0], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", sorted(CATALOGUE))
+def test_catalogue_vehicles_are_rigid_bodies(name):
+    """Issue #11: every catalogue vehicle validates; case 1 (planar) sits on the boundary, the others inside."""
+    ex = inertia_triangle_excess(CATALOGUE[name]().inertia)
+    assert ex <= TRIANGLE_RTOL
+    if name in ("case1", "case3"):  # case 1: diag(Tx, Ty, Tx + Ty); case 3 default diag(1, 3, 4) e-3
+        assert abs(ex) <= 1e-15
+    else:
+        assert ex < -0.01
+
+
+def test_design_family_is_planar_and_validates():
+    """Issue #11: every member of the design family on its default grid (0.02 m) validates, planar to
+    rounding: |excess| <= 1e-15 of the trace (observed 3e-16), 10^6 below the tolerance."""
+    g = load_design_geometry()
+    xs = np.arange(g.grid_x[0], g.grid_x[1] + 1e-9, 0.02)
+    ys = np.arange(g.grid_y[0], g.grid_y[1] + 1e-9, 0.02)
+    ex = np.array([inertia_triangle_excess(design_vehicle(x, y).inertia) for x in xs for y in ys])
+    assert len(ex) == len(xs) * len(ys) > 700
+    assert np.abs(ex).max() <= 1e-15
 
 
 def test_unknown_key_raises():

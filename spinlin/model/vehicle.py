@@ -29,6 +29,8 @@ __all__ = [
     "FIELD_UNITS",
     "FIELD_DOCS",
     "GRAVITY",
+    "TRIANGLE_RTOL",
+    "inertia_triangle_excess",
     "load_toml",
     "dump_toml",
     "vehicle_from_dict",
@@ -37,6 +39,14 @@ __all__ = [
 
 #: Standard gravity [m/s^2]; ``g^E = (0, 0, -GRAVITY)`` (SPEC §1).
 GRAVITY = 9.81
+
+#: Tolerance of the triangle inequality of principal moments, relative to the trace of the inertia:
+#: a vehicle is rejected when ``I_max - I_min - I_mid > TRIANGLE_RTOL * trace`` (see
+#: :func:`inertia_triangle_excess`).  A planar body sits exactly on the boundary (``I_zz = I_xx + I_yy``);
+#: the eigenvalues of a computed planar inertia (the design family, a rotated catalogue inertia) miss it
+#: by rounding, <= 1e-15 of the trace, so 1e-9 accepts every planar body with a 10^6 margin while any
+#: measurable violation (a 1 % inconsistency in I_zz is 5e-3 of the trace) is refused.
+TRIANGLE_RTOL = 1e-9
 
 KINDS = ("fixed-axis", "swashplateless")
 GYRO_MODES = ("full", "off", "reference-code", "wrong-sign")
@@ -68,7 +78,8 @@ FIELD_DOCS: dict[str, str] = {
     "name": "vehicle name",
     "kind": "'fixed-axis' (thrust along n_P) or 'swashplateless' (thrust vector r(alpha, beta))",
     "mass": "total mass m",
-    "inertia": "body inertia I_B about the CoM in B, excluding the propeller (3x3, SPD)",
+    "inertia": "body inertia I_B about the CoM in B, excluding the propeller (3x3, SPD, principal moments with "
+               "I_max <= I_min + I_mid)",
     "r_P": "propeller position from the CoM, in B",
     "n_P": "thrust axis in B (unit); swashplateless: direction at alpha = 0",
     "I_Pd": "propeller transverse inertia",
@@ -107,6 +118,29 @@ def _as_array(field_name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray
     return arr
 
 
+def inertia_triangle_excess(inertia: Any) -> float:
+    """Violation of the triangle inequality of principal moments, relative to the trace [-].
+
+    For principal moments ``I_1 <= I_2 <= I_3`` (eigenvalues of the symmetric ``inertia``) a rigid body
+    has ``I_3 <= I_1 + I_2`` (and hence the two other cyclic inequalities): ``I_1 + I_2 - I_3 =
+    2 sum m z^2 >= 0`` in principal axes.  Returns ``(I_3 - I_1 - I_2) / (I_1 + I_2 + I_3)``: ``<= 0`` for a
+    body, ``0`` for a planar one, ``> 0`` for an inertia no body has.
+
+    Parameters
+    ----------
+    inertia : array_like, shape (..., 3, 3)
+        Symmetric positive definite inertia [kg m^2] (a stack is allowed).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The relative excess (shape ``...``).
+    """
+    lam = np.linalg.eigvalsh(np.asarray(inertia, dtype=float))
+    out = (lam[..., 2] - lam[..., 0] - lam[..., 1]) / np.sum(lam, axis=-1)
+    return float(out) if out.ndim == 0 else out
+
+
 def _as_float(field_name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise VehicleValidationError(field_name, value, "must be a real number")
@@ -136,7 +170,8 @@ class Vehicle:
         Total mass m [kg].
     inertia : array_like, shape (3, 3)
         Body inertia ``I_B`` about the CoM in B without the propeller [kg m^2];
-        symmetric positive definite.
+        symmetric positive definite, principal moments satisfying the triangle inequality
+        ``I_max <= I_min + I_mid`` to :data:`TRIANGLE_RTOL` of the trace (planar bodies sit on the boundary).
     r_P : array_like, shape (3,)
         Propeller position from the CoM in B [m].
     n_P : array_like, shape (3,)
@@ -235,6 +270,13 @@ class Vehicle:
             raise VehicleValidationError(
                 "inertia", inertia.tolist(), f"must be positive definite (smallest eigenvalue {eig[0]:.3g})"
             )
+        excess = (eig[2] - eig[0] - eig[1]) / float(np.sum(eig))
+        if excess > TRIANGLE_RTOL:
+            raise VehicleValidationError(
+                "inertia", inertia.tolist(),
+                f"principal moments ({eig[0]:.4g}, {eig[1]:.4g}, {eig[2]:.4g}) violate the triangle inequality "
+                f"I_max <= I_min + I_mid of a rigid body (excess {excess:.3g} of the trace; tolerance "
+                f"{TRIANGLE_RTOL:g} of the trace)")
         set_("inertia", inertia)
         set_("r_P", _as_array("r_P", self.r_P, (3,)))
         n_P = _as_array("n_P", self.n_P, (3,))
