@@ -71,7 +71,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def perturbed_monospinners(n: int, seed: int, rel: float):
-    """``n`` monospinners with inertia entries, mass and drag scaled by U[1-rel, 1+rel] (:func:`spinlin.studies.perturb.perturb_vehicles`)."""
+    """``n`` monospinners with principal moments, mass and drag scaled by U[1-rel, 1+rel] and principal axes
+    turned slightly (rigid bodies; :func:`spinlin.studies.perturb.perturb_vehicles`, ``'principal'`` rule)."""
     return perturb_vehicles(monospinner(), n, rel, np.random.default_rng(seed))
 
 

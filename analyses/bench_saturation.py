@@ -78,7 +78,8 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def perturbed(base, n: int, seed: int, rel: float):
-    """``n`` copies of ``base`` with inertia entries, mass and drag x U[1-rel, 1+rel] (:func:`spinlin.studies.perturb.perturb_vehicles`)."""
+    """``n`` copies of ``base`` with principal moments, mass and drag x U[1-rel, 1+rel] and principal axes turned
+    slightly (rigid bodies; :func:`spinlin.studies.perturb.perturb_vehicles`, ``'principal'`` rule)."""
     return perturb_vehicles(base, n, rel, np.random.default_rng(seed))
 
 

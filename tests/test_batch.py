@@ -2,7 +2,8 @@
 
 Reference for every quantity is the library (``solve_hover``, ``linearize``, ``pbh``,
 ``control.lqr``) run vehicle by vehicle on the same seeded batch of perturbed monospinners
-(inertia, mass and drag each scaled by an independent factor in [0.9, 1.1]).
+(principal moments, mass and drag each scaled by an independent factor in [0.9, 1.1], principal
+axes turned by at most 0.02 rad: :func:`spinlin.studies.perturb.perturb_vehicles`).
 
 Tolerances (relative unless stated):
 
@@ -39,9 +40,9 @@ AB_RTOL = 1e-10
 K_RTOL = 1e-9
 
 
-def _perturbed(v, rng, n, rel=0.1):
-    """``n`` copies of ``v`` with inertia entries, mass and drag scaled by factors in [1 - rel, 1 + rel]."""
-    return perturb_vehicles(v, n, rel, rng)
+def _perturbed(v, rng, n, rel=0.1, **kw):
+    """``n`` copies of ``v`` with principal moments, mass and drag scaled by factors in [1 - rel, 1 + rel]."""
+    return perturb_vehicles(v, n, rel, rng, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +140,7 @@ def test_linearize_batch_other_models(fleet, batched, reduced, motor):
 
 def test_linearize_batch_swashplateless():
     """Three thrust-vector inputs (SPEC §4) and the degenerate C-frame of an upright spin."""
-    fl = _perturbed(bernardes2023(), np.random.default_rng(SEED + 1), 4)  # principal-axis inertia stays diagonal
+    fl = _perturbed(bernardes2023(), np.random.default_rng(SEED + 1), 4, tilt=0.0)  # axes kept: upright spin
     hov = batch.solve_hover_batch(fl)
     A, B = batch.linearize_batch(ModelParams.from_vehicles(fl), hov, reduced=True)
     assert B.shape == (4, 11, 3)

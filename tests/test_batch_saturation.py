@@ -1,7 +1,7 @@
 """spinlin.analysis.batch.saturation: the batched saturation pipeline equals the per-point library path.
 
-References, point by point on a seeded batch of 20 perturbed monospinners (inertia, mass and
-drag each x U[0.9, 1.1]): python-control (``sample_system``, ``dlqr``, ``dlqe``, ``dlyap``; no
+References, point by point on a seeded batch of 20 perturbed monospinners (principal moments, mass
+and drag each x U[0.9, 1.1], principal axes turned by <= 0.02 rad): python-control (``sample_system``, ``dlqr``, ``dlqe``, ``dlyap``; no
 slycot here, so scipy's ``expm`` / ``solve_discrete_are`` / ``solve_discrete_lyapunov``) and
 :func:`spinlin.analysis.saturation.saturation_analysis`.
 

@@ -214,11 +214,15 @@ def test_perturb_parameters_scales_only_the_named_group(bern):
     for g in PARAMETER_GROUPS:
         vs = perturb_parameters(v0, 30, 0.2, np.random.default_rng(3), (g,))
         for v in vs:
+            # inertia group: principal moments (sorted) each within its factor (issue #11 "principal" rule)
+            lam = np.linalg.eigvalsh(v.inertia) / np.linalg.eigvalsh(v0.inertia)
             f = {"mass": v.mass / v0.mass, "k_f": v.k_f / v0.k_f, "h_P": v.r_P[2] / v0.r_P[2],
-                 "drag": v.K_d[0] / v0.K_d[0], "inertia": v.inertia[0, 0] / v0.inertia[0, 0]}
+                 "drag": v.K_d[0] / v0.K_d[0], "inertia": lam}
             for k, val in f.items():
                 if k == g:
-                    assert 0.8 <= val <= 1.2
+                    assert np.all((0.8 <= val) & (val <= 1.2))
+                elif k == "inertia":
+                    assert np.array_equal(v.inertia, v0.inertia)
                 else:
                     assert val == pytest.approx(1.0, abs=1e-15)
         assert np.std([getattr(v, {"h_P": "r_P", "drag": "K_d"}.get(g, g)).__array__().ravel()[-1]

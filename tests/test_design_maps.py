@@ -14,7 +14,7 @@ import pytest
 
 from analysis_helpers import load_analysis
 from spinlin.studies import design_maps as dm
-from spinlin.model.design import design_mass_properties, design_vehicle, load_design_geometry
+from spinlin.model.design import DesignPoint, design_mass_properties, design_vehicle, load_design_geometry
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.saturation import NoiseModel, saturation_analysis
 from spinlin.studies.sweep_executors import ProcessExecutor, SerialExecutor
@@ -184,16 +184,38 @@ MC_KW = dict(n_vehicles=4, duration=1.0, perturbation=0.10)
 
 
 def test_perturbation_bounds(rng):
+    """Fig. 7 perturbations (issue #11, "components" rule): each vehicle rebuilt from perturbed components is a
+    planar rigid body (I_zz = I_xx + I_yy to 1e-15 of the trace); K_d factors uniform on [0.9, 1.1]; the total
+    mass within (1 -+ 0.1)^2 (rods: density x length) with a spread below a single factor's; the CoM moves, so
+    r_P changes (the old per-entry rule kept it and broke the triangle inequality in half the draws)."""
     v = design_vehicle(*CHOSEN)
-    ps = dm.perturb_vehicles(v, 100, 0.1, rng)
+    ps = dm.perturb_vehicles(DesignPoint(*CHOSEN), 100, 0.1, rng)
     m = np.array([p.mass for p in ps]) / v.mass
     kd = np.array([p.K_d for p in ps]) / v.K_d
-    nz = v.inertia != 0
-    ii = np.array([p.inertia[nz] / v.inertia[nz] for p in ps])
-    for a in (m, kd, ii):
-        assert a.min() >= 0.9 and a.max() <= 1.1 and a.std() > 0.04  # uniform on [0.9, 1.1]
-    assert all(np.array_equal(p.inertia, p.inertia.T) and np.linalg.eigvalsh(p.inertia)[0] > 0 for p in ps)
-    assert all(np.array_equal(p.r_P, v.r_P) for p in ps)  # CoM / propeller not perturbed
+    assert kd.min() >= 0.9 and kd.max() <= 1.1 and kd.std() > 0.04  # uniform on [0.9, 1.1]: std 0.0577
+    assert m.min() >= 0.9**2 and m.max() <= 1.1**2 and 0.01 < m.std() < 0.05
+    for p in ps:
+        I = p.inertia
+        assert abs(I[2, 2] - I[0, 0] - I[1, 1]) <= 1e-15 * np.trace(I)  # still planar
+        assert I[0, 2] == I[1, 2] == 0.0 and np.linalg.eigvalsh(I)[0] > 0
+    assert all(not np.array_equal(p.r_P, v.r_P) for p in ps)  # the CoM moves with the components
+
+
+def test_montecarlo_chunk_perturbs_components(monkeypatch):
+    """montecarlo_chunk (Fig. 7) draws its vehicles by the component rule: it passes a DesignPoint (not the
+    Vehicle, which would select the principal-moment rule) of its grid point to perturb_vehicles."""
+    seen = []
+    real = dm.perturb_vehicles
+
+    def spy(target, *a, **kw):
+        seen.append(target)
+        return real(target, *a, **kw)
+
+    monkeypatch.setattr(dm, "perturb_vehicles", spy)
+    x, y = CHOSEN
+    om = solve_hover(design_vehicle(x, y)).omega_B.tolist()
+    dm.montecarlo_chunk([x], [y], [0], [om], 3, n_vehicles=2, duration=0.01, perturbation=0.1)
+    assert seen == [DesignPoint(x, y)]
 
 
 @pytest.fixture(scope="module")

@@ -506,7 +506,7 @@ def test_kernel_equals_numpy_bernardes_mnv(bern, bern_hover):
 
 
 def _perturbed(v, rng, n):
-    return perturb_vehicles(v, n, 0.05, rng)  # mass, inertia entries and drag within 5 %
+    return perturb_vehicles(v, n, 0.05, rng)  # mass, principal moments and drag within 5 %, axes turned <= 0.01 rad
 
 
 def test_batch_of_perturbed_vehicles_equals_single_runs(mono, mono_hover, mono_lqr, bern, bern_hover):

@@ -22,7 +22,7 @@ import numpy as np
 from .catalogue import monospinner
 from .vehicle import Vehicle
 
-__all__ = ["DesignGeometry", "load_design_geometry", "design_vehicle", "design_mass_properties"]
+__all__ = ["DesignGeometry", "DesignPoint", "load_design_geometry", "design_vehicle", "design_mass_properties"]
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,12 @@ def design_mass_properties(x_e, y_e, geometry: DesignGeometry | None = None):
 
 
 def design_vehicle(x_e: float, y_e: float, geometry: DesignGeometry | None = None) -> Vehicle:
-    """The design vehicle with electronics at ``(x_e, y_e)`` [m] in the design frame D."""
+    """The design vehicle with electronics at ``(x_e, y_e)`` [m] in the design frame D.
+
+    Mass, CoM, inertia and the propeller position ``r_P`` (motor vertex minus CoM) are rebuilt from the
+    components of ``geometry`` (default: :func:`load_design_geometry`); all components lie in the
+    plane z = 0, so the body is planar (``I_zz = I_xx + I_yy``).
+    """
     g = geometry or load_design_geometry()
     mass, com, inertia = design_mass_properties(x_e, y_e, g)
     base = monospinner()
@@ -113,3 +118,25 @@ def design_vehicle(x_e: float, y_e: float, geometry: DesignGeometry | None = Non
     })
     return base.replace(name=f"design({x_e:+.4f},{y_e:+.4f})", mass=float(mass), inertia=inertia, r_P=r_P,
                         sources=src)
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """A member of the design family by its components: electronics at ``(x_e, y_e)`` [m] in D.
+
+    Passed to :func:`spinlin.studies.perturb.perturb_vehicles` instead of the :class:`Vehicle` it builds,
+    it selects the component perturbation rule (masses, positions and rod density perturbed, mass,
+    CoM and inertia rebuilt).  ``geometry`` None means :func:`load_design_geometry`.
+    """
+
+    x_e: float
+    y_e: float
+    geometry: DesignGeometry | None = None
+
+    def resolved_geometry(self) -> DesignGeometry:
+        """``geometry`` or the default :func:`load_design_geometry`."""
+        return self.geometry or load_design_geometry()
+
+    def vehicle(self) -> Vehicle:
+        """The nominal vehicle, :func:`design_vehicle` ``(x_e, y_e, geometry)``."""
+        return design_vehicle(float(self.x_e), float(self.y_e), self.geometry)

@@ -32,12 +32,16 @@ Robustness diagnostics (why Fig. 7 counts are high with 10 % errors): :func:`mon
 :func:`mismatch_table` (the nominal LQR + Kalman loop closed around a linearised plant with one
 parameter off).
 
-Perturbation (the paper says only "within a certain percentage range"): each of the six independent
-entries of ``I_B``, the mass ``m`` and the three drag coefficients ``K_d,xx, K_d,yy, K_d,zz`` is
-multiplied by its own factor ``1 + u``, ``u ~ U(-p, p)``, default ``p = 10 %``
-(:data:`DEFAULT_PERTURBATION`).  The CoM, the propeller position and the propeller / motor
-parameters are not perturbed.  A draw whose perturbed inertia is not positive definite (possible
-only for nearly degenerate inertias) is redrawn from the same stream.
+Perturbation (the paper says only "within a certain percentage range" of the inertia, mass and drag):
+the *components* are perturbed and each vehicle rebuilt from them (the ``"components"`` rule of
+:mod:`spinlin.studies.perturb`, issue #11): the masses of motor, battery and electronics and the rod
+density each multiplied by its own factor ``1 + u``, ``u ~ U(-p, p)``; each component's distance from the
+frame centre by such a factor and its direction turned by ``U(-p, p)`` rad; mass, CoM, inertia and the
+propeller position ``r_P`` follow, so every perturbed vehicle is a (planar) rigid body.  The three drag
+coefficients ``K_d,xx, K_d,yy, K_d,zz`` get one factor each.  Default ``p = 10 %``
+(:data:`DEFAULT_PERTURBATION`).  The propeller / motor parameters are not perturbed.  (Scaling the six
+inertia entries independently, the rule before issue #11, gives an inertia no body has in about half
+the draws on this planar family.)
 
 Sweeps and seeds.  Every grid study runs through :mod:`spinlin.studies.sweep` (one sweep point = one
 chunk of grid points, usually one grid row), so executors (serial / process / dask), resume and
@@ -67,11 +71,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.design import design_vehicle
+from ..model.design import DesignPoint, design_vehicle
 from .design_defaults import DEFAULT_PERTURBATION, DT, DURATION, EXIT_RADIUS, FAIL_RADIUS, N_VEHICLES
 from .design_hover import (SOURCE_CONTINUATION, SOURCE_DIRECT, SOURCE_NONE, HoverGrid, _hover_fields, continue_hover,
                            grid_axes)
-from .design_mismatch import _MISMATCH_PARAMS, mismatch_spectral_radius, perturb_one
+from .design_mismatch import _MISMATCH_PARAMS, mismatch_spectral_radius, perturb_design_one, perturb_one
 from .perturb import perturb_vehicles
 from ..analysis.saturation import NoiseModel
 
@@ -102,6 +106,7 @@ __all__ = [
     "mismatch_spectral_radius",
     "montecarlo_levels",
     "perturb_one",
+    "perturb_design_one",
     "mismatch_point",
     "mismatch_table",
 ]
@@ -386,7 +391,7 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
             status[k] = "no_filter"
             continue
         rng = point_rng(seed, int(indices[k]))
-        plants.extend(perturb_vehicles(v, n, perturbation, rng))
+        plants.extend(perturb_vehicles(DesignPoint(float(xs[k]), float(ys[k])), n, perturbation, rng))
         designs.append(d)
         x0s.append(np.tile(hover_state(h, 0.0), (n, 1)))  # nominal hover (Zhang2019 Sec. 5.2.2)
         gens.append(rng)
@@ -564,7 +569,8 @@ def mismatch_point(point: dict, rng: np.random.Generator | None = None) -> dict:
     """Sweep point function: :func:`mismatch_spectral_radius` of the design at ``(x, y)`` with ``param``
     scaled by ``1 + rel`` (keys ``x``, ``y``, ``param``, ``rel``, optional ``loop``, ``dt`` and noise sigmas)."""
     v = design_vehicle(float(point["x"]), float(point["y"]))
-    rho = mismatch_spectral_radius(v, perturb_one(v, point["param"], float(point["rel"])), _noise_from(point),
+    vp = perturb_design_one(float(point["x"]), float(point["y"]), point["param"], float(point["rel"]))
+    rho = mismatch_spectral_radius(v, vp, _noise_from(point),
                                    float(point.get("dt", DT)), loop=point.get("loop", "lqg"))
     return {"spectral_radius": rho, "growth_rate": float(np.log(rho) / float(point.get("dt", DT)))}
 

@@ -2,7 +2,7 @@
 
 Why the Fig. 7 failure counts of :mod:`spinlin.studies.design_maps` are high with 10 % parameter
 errors: :func:`mismatch_spectral_radius` closes the nominal discrete LQR + Kalman loop (46)-(50)
-around the linearised plant of a vehicle with one parameter off (:func:`perturb_one`); a spectral
+around the linearised plant of a vehicle with one parameter off (:func:`perturb_design_one`); a spectral
 radius above 1 means the Monte Carlo vehicle diverges (linearly).  The sweep over parameters and
 sizes is :func:`spinlin.studies.design_maps.mismatch_table`.
 """
@@ -12,9 +12,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis.saturation import NoiseModel
+from ..model.design import DesignPoint, design_vehicle
 from .design_defaults import DT
+from .perturb import COMPONENT_PARAMS, perturb_component
 
-__all__ = ["mismatch_spectral_radius", "perturb_one"]
+__all__ = ["mismatch_spectral_radius", "perturb_design_one", "perturb_one"]
 
 
 def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(), dt: float = DT,
@@ -52,21 +54,46 @@ def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
-_MISMATCH_PARAMS = ("I_xx", "I_yy", "I_zz", "I_xy", "mass", "K_d")
+#: Parameters of the design study's mismatch table: the components of the design family
+#: (:data:`spinlin.studies.perturb.COMPONENT_PARAMS`, vehicle rebuilt) and three single-field changes
+#: that a rigid body can have: ``I_xy`` (keeps the planar body planar), ``mass`` (a point mass at the
+#: CoM) and ``K_d``.  ``I_xx``, ``I_yy``, ``I_zz`` alone are not among them: on a planar body a decrease
+#: of ``I_xx`` or ``I_yy`` or an increase of ``I_zz`` violates the triangle inequality (issue #11).
+_MISMATCH_PARAMS = tuple(COMPONENT_PARAMS) + ("I_xy", "mass", "K_d")
 
 
 def perturb_one(vehicle, param: str, rel: float):
     """``vehicle`` with one parameter scaled by ``1 + rel`` (``I_xx``, ``I_yy``, ``I_zz``, ``I_xy``, ``mass``,
-    ``K_d`` = all three drag coefficients)."""
+    ``K_d`` = all three drag coefficients).
+
+    Raises
+    ------
+    VehicleValidationError
+        If the result is not a rigid body (e.g. ``I_zz`` increased on a planar body: triangle inequality).
+    """
     if param == "mass":
         return vehicle.replace(mass=vehicle.mass * (1 + rel))
     if param == "K_d":
         return vehicle.replace(K_d=np.asarray(vehicle.K_d) * (1 + rel))
     idx = {"I_xx": (0, 0), "I_yy": (1, 1), "I_zz": (2, 2), "I_xy": (0, 1)}.get(param)
     if idx is None:
-        raise ValueError(f"param = {param!r} must be one of {', '.join(_MISMATCH_PARAMS)}")
+        raise ValueError(f"param = {param!r} must be one of I_xx, I_yy, I_zz, I_xy, mass, K_d")
     I = np.array(vehicle.inertia, dtype=float)
     I[idx] *= 1 + rel
     I[idx[::-1]] = I[idx]
     return vehicle.replace(inertia=I)
 
+
+
+def perturb_design_one(x_e: float, y_e: float, param: str, rel: float):
+    """The design vehicle at ``(x_e, y_e)`` [m] with one parameter scaled by ``1 + rel``.
+
+    A component parameter (:data:`spinlin.studies.perturb.COMPONENT_PARAMS`) rebuilds the vehicle from
+    the changed component (:func:`spinlin.studies.perturb.perturb_component`); any other goes to
+    :func:`perturb_one` on the nominal vehicle.
+    """
+    if param in COMPONENT_PARAMS:
+        return perturb_component(DesignPoint(float(x_e), float(y_e)), param, rel)
+    if param not in ("I_xx", "I_yy", "I_zz", "I_xy", "mass", "K_d"):
+        raise ValueError(f"param = {param!r} must be one of {', '.join(_MISMATCH_PARAMS)}, I_xx, I_yy, I_zz")
+    return perturb_one(design_vehicle(float(x_e), float(y_e)), param, rel)

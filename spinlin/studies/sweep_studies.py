@@ -138,7 +138,10 @@ def montecarlo_point(point: dict, rng: np.random.Generator) -> dict:
     The mass is scaled by ``1 + rel_sigma_mass * N(0, 1)``, the principal moments of
     inertia by ``1 + rel_sigma_inertia * N(0, 1)`` each, and the principal axes rotated by a
     random rotation vector with components ``sigma_tilt * N(0, 1)`` [rad], all drawn from
-    ``rng`` (the point's own generator).  Then ``analysis`` runs on the perturbed vehicle.
+    ``rng`` (the point's own generator, in this order).  Moments that are not a rigid body's
+    (not positive, or violating the triangle inequality ``I_max <= I_min + I_mid`` by more than the
+    nominal vehicle does) are redrawn (:func:`spinlin.studies.perturb.draw_moments`), so the
+    moments are Gaussian conditioned on being a body's.  Then ``analysis`` runs on the perturbed vehicle.
 
     Parameters
     ----------
@@ -158,6 +161,7 @@ def montecarlo_point(point: dict, rng: np.random.Generator) -> dict:
     """
     from ..analysis.hover import solve_hover
     from ..analysis.saturation import saturation_analysis
+    from .perturb import draw_moments
 
     mc = {k: point[k] for k in _MC_KEYS if k in point}
     base = {k: v for k, v in point.items() if k not in _MC_KEYS}
@@ -172,8 +176,8 @@ def montecarlo_point(point: dict, rng: np.random.Generator) -> dict:
         if not (math.isfinite(s) and s >= 0):
             raise ValueError(f"{k} = {s!r} must be a finite number >= 0")
     mass = vehicle.mass * (1.0 + s_m * rng.standard_normal())
-    lam, V = np.linalg.eigh(vehicle.inertia)
-    lam = lam * (1.0 + s_i * rng.standard_normal(3))
+    lam0, V = np.linalg.eigh(vehicle.inertia)
+    lam = draw_moments(lam0, lambda: 1.0 + s_i * rng.standard_normal(3), what="rel_sigma_inertia")
     rv = s_t * rng.standard_normal(3)
     th = float(np.linalg.norm(rv))
     Kx = np.array([[0.0, -rv[2], rv[1]], [rv[2], 0.0, -rv[0]], [-rv[1], rv[0], 0.0]])
