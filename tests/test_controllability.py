@@ -22,6 +22,12 @@ ERRATA found while writing these tests (Zhang2019 Appendix B; verified numerical
   ``-K_zz r |omega|`` at ``(0, 0, r)`` is ``-2 K_zz r``.  The conclusion (uncontrollable) is unaffected.
 - (B.17), (B.18), (B.19), (B.21), (B.28), (B.31), (B.41)-(B.45) hold exactly as printed with the
   C-frame of SPEC §1 and U_0, U_i built as (37)-(38).
+
+Every closed form is compared with a quantity spinlin computed (its hover, its A_S / B_S, its U matrices,
+its PBH modes); identities between closed forms alone were removed (the (B.29) = corrected (B.30) identity
+is now checked on spinlin's hover in test_case1_B30_root_loses_attitude_controllability).  Case 1's
+"stabilisable, not controllable" branch ((B.28) = 0) and the flat plate Theta_x = Theta_y have their own
+tests (test_case1_B30_root_loses_attitude_controllability, test_case1_flat_plate_controllable).
 """
 
 from __future__ import annotations
@@ -510,9 +516,10 @@ def test_theorem_case1_reduced_always_stabilisable(p):
     B21 = -1j * be * al * w**4 / f * (-(be**2 + D * al**2 - 1))
     det_Ui = np.linalg.det(Ui)
     assert abs(det_Ui - B21) <= 1e-8 * abs(B21) + 1e-12 * hadamard(Ui)
+    assert abs(rt.det_Ui - B21) <= 1e-8 * abs(B21) + 1e-12 * hadamard(Ui)
     # (B.22)-(B.23): det U_i = 0 would need Theta_x - Theta_y = Theta_x + Theta_y: never; both nonzero, so
     # spinlin's reduced tests and its PBH verdicts at 0 and +-omega_bar i say "controllable" (Appendix A)
-    assert rt.det_U0 < 0 and abs(rt.det_Ui) > 0
+    assert rt.det_U0 < 0 and abs(rt.det_Ui.imag) > 1e-6 * hadamard(Ui)  # signs of (B.19), (B.21) on spinlin's U
     assert rt.U0_sigma > TOL and rt.Ui_sigma > TOL, (rt.U0_sigma, rt.Ui_sigma)
     for lam in (0.0, 1j * w, -1j * w):
         assert all(m.controllable for m in find_mode(rep, lam, red.A, rel=1e-4)), lam
@@ -579,19 +586,24 @@ def _case1_with_beta2(Tx, Ty, K, kap, f, beta2):
 @pytest.mark.parametrize("Tx, Ty, K, kap, f", [(1e-3, 2e-3, 1e-4, 0.01, 2.0), (6e-4, 4e-3, 5e-5, 0.02, 1.0),
                                                (2e-3, 2.5e-3, 2e-4, 0.015, 3.0)])
 def test_case1_B30_root_loses_attitude_controllability(Tx, Ty, K, kap, f):
-    """Zhang2019 App. B1 (B.28)-(B.30): det C = 0 (the attitude pair (A_S, B_S) loses controllability) iff
+    """Zhang2019 App. B1 (B.28)-(B.30), the branch behind "case 1 is at least *stabilisable*" (not
+    "controllable"): det C = 0 (the attitude pair (A_S, B_S) loses controllability) iff
     D alpha^2 + beta^2 + k^2 beta^2 = 0, i.e. (alpha^2 = 1 - beta^2) beta^2 = -D/(k^2 - D + 1) (B.29) =
-    (B.30) with the corrected denominator; possible for Theta_x < Theta_y (D < 0).  At that root the
-    characteristic polynomial (B.31) has the real root lambda = -k beta omega (substituting gives
-    k beta omega^3 (D alpha^2 + beta^2 + k^2 beta^2) = 0), which is stable: case 1 stays stabilisable
-    (Sec. 3.2.3 (ii)) but is not controllable there.
+    (B.30) with the corrected denominator (ERRATUM: printed -2 Theta_y - 2 Theta_x Theta_y - K^2, the
+    square missing); possible for Theta_x < Theta_y (D < 0).  At that root the characteristic polynomial
+    (B.31) has the real root lambda = -k beta omega (substituting gives
+    k beta omega^3 (D alpha^2 + beta^2 + k^2 beta^2) = 0), stable, and all of spec(A_S) is stable
+    (Routh-Hurwitz with D < 0): case 1 stays stabilisable (Sec. 3.2.3 (ii)) but is not controllable there.
 
     Checked on spinlin (hover, linearize, reduced_tests, pbh) for vehicles built to sit on the root:
-    the hover's beta^2 equals the root (1e-6 relative); U_s(lambda) (39) is rank deficient at exactly one
-    eigenvalue of A_S (rel sigma <= 1e-12; observed ~5e-18) while the others stay > 1e-3; PBH on the
-    reduced 11-state pair reports exactly that one mode, at -k beta omega (1e-8 relative to omega),
-    uncontrollable but stable.  Off the root (l 10 % larger) and at the printed (B.30)'s root the pair
-    is controllable (every U_s sigma >= 1e-6; observed >= 1.4e-6)."""
+    the hover's beta satisfies (B.29) (|D + beta^2 (k^2 - D + 1)| <= 1e-6), so beta^2 equals the corrected
+    root (1e-6 relative); det C of spinlin's (A_S^B, B_S^B) vanishes (<= 1e-9 of its Hadamard bound; off the
+    root it is (B.28) to 1e-8); U_s(lambda) (39) is rank deficient at exactly one eigenvalue of A_S (rel sigma
+    <= 1e-12; observed ~5e-18) while the others stay > 1e-3; every eigenvalue of spinlin's A_S has Re < 0;
+    PBH on the reduced 11-state pair reports exactly one uncontrollable mode, at -k beta omega (1e-8
+    relative to omega), simple and flagged stable (Re lambda < 0), every other mode controllable: verdict
+    stabilisable, not controllable.  Off the root (l 10 % larger) and at the printed (B.30)'s root the pair
+    is controllable (every U_s sigma >= 1e-6; observed >= 1.4e-6), which also shows the printed root wrong."""
     root = _B30_root(Tx, Ty, K)
     assert 0 < root < 1
     for label, beta2, l_factor in (("root", root, 1.0), ("off", root, 1.1),
@@ -603,30 +615,97 @@ def test_case1_B30_root_loses_attitude_controllability(Tx, Ty, K, kap, f):
         rt = reduced_tests(red)
         rep = pbh(red.A, red.B)
         sig = np.array([s for _, s in rt.Us])
+        R_BC = h.R_CB.T
+        A_B, B_B = R_BC @ red.A_S @ R_BC.T, R_BC @ red.B_S
+        C = np.column_stack([B_B, A_B @ B_B, A_B @ A_B @ B_B])  # (B.24) of spinlin's pair
+        al, be, k, D, w = q["alpha"], q["beta"], q["k"], q["D"], q["w"]
+        B28 = k * be**5 * al**2 * w**9 / f**3 * (D * al**2 + be**2 + k**2 * be**2)
         if label != "root":
             assert sig.min() >= 1e-6 and rep.controllable, (label, sig)
+            assert np.linalg.det(C) == pytest.approx(B28, rel=1e-8, abs=1e-12 * hadamard(C))
             continue
-        assert q["beta"] ** 2 == pytest.approx(root, rel=1e-6)
+        assert abs(D + be**2 * (k**2 - D + 1)) <= 1e-6  # (B.29) on spinlin's hover
+        assert be**2 == pytest.approx(root, rel=1e-6)
+        assert abs(np.linalg.det(C)) <= 1e-9 * hadamard(C)  # (B.28) = 0
+        assert np.all(np.linalg.eigvals(red.A_S).real < 0)  # (B.31) Routh-Hurwitz, D < 0
         assert np.sum(sig <= 1e-12) == 1 and np.sort(sig)[1] > 1e-3, sig
-        lam = -q["k"] * q["beta"] * q["w"]
+        lam = -k * be * w
         assert not rep.controllable and rep.stabilizable
-        assert len(rep.uncontrollable) == 1 and abs(rep.uncontrollable[0] - lam) <= 1e-8 * q["w"], rep.uncontrollable
+        assert len(rep.uncontrollable) == 1 and abs(rep.uncontrollable[0] - lam) <= 1e-8 * w, rep.uncontrollable
+        assert rep.offending == ()
+        (mode,) = [m for m in rep.modes if not m.controllable]
+        assert mode.stable and mode.multiplicity == 1 and mode.eigenvalue.real < 0
+        assert all(m.controllable for m in rep.modes if m is not mode)
         (bad,) = [l for l, s in rt.Us if s <= 1e-12]
-        assert abs(bad - lam) <= 1e-8 * q["w"]
+        assert abs(bad - lam) <= 1e-8 * w
 
 
-def test_doc_case1_B29_equals_corrected_B30():
-    """Documents the paper; checks no spinlin code.  ERRATUM (B.30): with k = K/(Theta_x + Theta_y) and
-    D = (Theta_x - Theta_y)/(Theta_x + Theta_y) (B.9), the root -D/(k^2 - D + 1) of (B.29) is
-    (Theta_x^2 - Theta_y^2)/(-2 Theta_y^2 - 2 Theta_x Theta_y - K^2) (1e-12 relative on a grid), not the
-    printed denominator -2 Theta_y - 2 Theta_x Theta_y - K^2 (not even dimensionally consistent)."""
-    for Tx in (6e-4, 1e-3, 3e-3):
-        for Ty in (5e-4, 2e-3, 4e-3):
-            for K in (3e-5, 1e-4, 2e-4):
-                k, D = K / (Tx + Ty), (Tx - Ty) / (Tx + Ty)
-                root_29 = -D / (k**2 - D + 1)
-                assert _B30_root(Tx, Ty, K) == pytest.approx(root_29, rel=1e-12)
-                assert abs(_B30_printed_root(Tx, Ty, K) / root_29 - 1) > 0.5 or root_29 == 0
+# The flat plate Theta_x = Theta_y (Zhang2019 Sec. 3.2.3 after case 1: I = diag(Theta, Theta, 2 Theta), e.g. the
+# Maneuverable Piccolissimo): D = 0, so (B.29) would need beta^2 (k^2 + 1) = 0 -- never -- and (B.28) is
+# k beta^7 alpha^2 omega^9 (1 + k^2) / f^3 != 0: controllable.  With D = 0, (B.31) factors as
+# (lambda^2 + beta^2 omega^2)(lambda + 2 k beta omega): the nutation of the axisymmetric plate is undamped
+# (eigenvalues +-i beta omega of A_S, on the imaginary axis) and must be reached by the thrust.
+FLAT_PLATES = [dict(Theta_x=10**-3.25, Theta_y=10**-3.25, l=0.25, K=10**-3.75, kappa=0.01171875, f_bar=1.0),
+               dict(Theta_x=2e-3, Theta_y=2e-3, l=0.15, K=7e-5, kappa=0.016, f_bar=2.1),
+               dict(Theta_x=6e-4, Theta_y=6e-4, l=0.05, K=2e-4, kappa=0.03, f_bar=4.0)]
+
+
+@st.composite
+def flat_plate_params(draw):
+    """Case 1 with Theta_x = Theta_y (monospinner size, as case1_params)."""
+    p = draw(case1_params())
+    p["Theta_y"] = p["Theta_x"]
+    return p
+
+
+def _check_flat_plate(p):
+    v, h, q = _case1_quantities(p)
+    assert v.inertia[2, 2] == 2 * v.inertia[0, 0] == 2 * v.inertia[1, 1]  # diag(Theta, Theta, 2 Theta)
+    np.testing.assert_allclose(h.omega_B, case1_hover_B7(p), rtol=1e-9, atol=1e-9 * q["w"])
+    al, be, k, w, f = q["alpha"], q["beta"], q["k"], q["w"], q["f"]
+    assert q["D"] == 0.0
+    red = linearize(v, h, reduced=True)
+    # spec(A_S) = {+-i beta omega, -2 k beta omega}: (B.31) with D = 0, on spinlin's A_S
+    eig = np.linalg.eigvals(red.A_S)
+    expect = np.array([1j * be * w, -1j * be * w, -2 * k * be * w])
+    for lam in expect:
+        assert np.min(np.abs(eig - lam)) <= 1e-8 * w, (eig, expect)
+    # (B.28) with D = 0 on spinlin's (A_S^B, B_S^B): nonzero, to 1e-8
+    R_BC = h.R_CB.T
+    A_B, B_B = R_BC @ red.A_S @ R_BC.T, R_BC @ red.B_S
+    C = np.column_stack([B_B, A_B @ B_B, A_B @ A_B @ B_B])
+    B28 = k * be**7 * al**2 * w**9 * (1 + k**2) / f**3
+    assert np.linalg.det(C) == pytest.approx(B28, rel=1e-8, abs=1e-12 * hadamard(C))
+    assert abs(B28) > 1e-6 * hadamard(C)
+    # spinlin: every U_s, U_0, U_i full rank; the reduced pair controllable, the +-i beta omega modes
+    # controllable but not stable (on the imaginary axis: spinlin must not count them as stable)
+    rt = reduced_tests(red)
+    assert min(s for _, s in rt.Us) > 1e-6 and rt.U0_sigma > 1e-6 and rt.Ui_sigma > 1e-6
+    rep = pbh(red.A, red.B)
+    assert rep.controllable and rep.stabilizable and rep.uncontrollable == ()
+    for sgn in (+1, -1):
+        (m,) = find_mode(rep, sgn * 1j * be * w, red.A)
+        assert m.controllable and not m.stable and m.multiplicity == 1
+    r, ok = ctrb_rank(red.A, red.B)
+    assert not ok or r == red.n_states  # (rank trusted only with a clear gap)
+    return rep
+
+
+@pytest.mark.parametrize("p", FLAT_PLATES, ids=["hover-regression", "monospinner-size", "small-heavy"])
+def test_case1_flat_plate_controllable(p):
+    """Zhang2019 Sec. 3.2.3 flat plate (Theta_x = Theta_y, comment above): spinlin's reduced pair is
+    controllable, its A_S has the undamped nutation +-i beta omega and -2 k beta omega of (B.31) with D = 0
+    (1e-8 omega), det C = (B.28) with D = 0 (1e-8), PBH flags +-i beta omega controllable and not stable."""
+    rep = _check_flat_plate(p)
+    assert rep.margin_decades >= 2.0  # verdict >= 2 decades from the 1e-9 threshold
+
+
+@settings(max_examples=40, derandomize=True, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(p=flat_plate_params())
+def test_theorem_case1_flat_plate(p):
+    """The same checks over random flat plates (Theta_x = Theta_y drawn as in case1_params)."""
+    _check_flat_plate(p)
 
 
 @st.composite
