@@ -323,9 +323,15 @@ def _section_fig7(rw: ReportWriter, res: dict, args) -> None:
     N = mc.n_vehicles
     rw.section("Fig. 7: Monte Carlo failure counts (Zhang2019 Sec. 5.2.2)")
     rw.para(f"For each position: nominal hover, nominal discrete LQR + Kalman filter (as Fig. 6); {N} perturbed "
-            f"vehicles: each of the six inertia entries, the mass and K_d,xx, K_d,yy, K_d,zz multiplied by its own "
-            f"factor 1 + u, u ~ U(−{args.perturbation:g}, {args.perturbation:g}) (the paper states no percentage; "
-            f"±{100 * args.perturbation:g} % is spinlin's choice; CoM and propeller not perturbed); "
+            f"vehicles, each a rigid body rebuilt from perturbed components (spinlin.studies.perturb): the masses "
+            f"of motor, battery and electronics and the rod density each multiplied by its own factor 1 + u, "
+            f"u ~ U(−{args.perturbation:g}, {args.perturbation:g}), each component's distance from the frame "
+            f"centre by such a factor and its direction turned by U(−{args.perturbation:g}, "
+            f"{args.perturbation:g}) rad, and K_d,xx, K_d,yy, K_d,zz by one factor each; mass, CoM, inertia and "
+            "propeller position follow, so every vehicle is again a planar body with I_max ≤ I_min + I_mid "
+            f"(the paper states no percentage; ±{100 * args.perturbation:g} % is spinlin's choice. The earlier "
+            "rule, one factor per inertia entry, gave bodies violating the triangle inequality in 50 % of the "
+            "±10 % draws); "
             f"{args.duration:g} s nonlinear simulation (RK4, 1 ms, controller at 1 kHz) from the nominal hover with "
             "measurement noise (47) (same σ as Fig. 6, velocities not measured) and actuator noise (50), thrust "
             f"clipped to [f_min, f_max]. Failure: farther than {dm.FAIL_RADIUS:g} m from the reference at the "
@@ -407,9 +413,11 @@ def _section_robustness(rw: ReportWriter, res: dict, args) -> None:
             f"{', '.join(unstable) if unstable else '—'} already destabilise the output-feedback loop, while the "
             "state-feedback loop is unstable only for "
             + (", ".join(f"{k} {100 * r:+g} %" for k, r in sfb_bad) if sfb_bad else "none of these errors")
-            + ". The body is planar (I_zz = I_xx + I_yy): differences of moments such as I_zz − I_yy = I_xx "
-            f"enter the hover, and a relative error in I_zz is amplified by I_zz/I_xx = {Ic[2, 2] / Ic[0, 0]:.1f} "
-            "in that difference.")
+            + ". Each parameter is changed as a physical body allows (component masses, rod density and "
+            "component distances rebuild the planar body; I_xy, mass and K_d directly): a single principal moment "
+            "of a planar body (I_zz = I_xx + I_yy) cannot be changed alone without leaving the triangle "
+            f"inequality, and differences of moments such as I_zz − I_yy = I_xx (here I_zz/I_xx = "
+            f"{Ic[2, 2] / Ic[0, 0]:.1f}) enter the hover.")
     rows = [[f"{k} (LQR + Kalman)"] + list(v) for k, v in lqg.items()]
     rows += [[f"{k} (state feedback)"] + list(v) for k, v in sfb.items()]
     rw.table(["parameter"] + [f"δ = {100 * r:+g} %" for r in MISMATCH_RELS], rows,
