@@ -280,6 +280,8 @@ def test_kalman_gain_arguments(mono, mono_hover):
     sig = np.full(len(meas), 0.01)
     for args, field in [((design_model(mono, mono_hover), sig, 0.1, meas), "model_d"),
                         ((md, sig[:-1], 0.1, meas), "meas_sigma"), ((md, -sig, 0.1, meas), "meas_sigma"),
+                        ((md, np.r_[sig[:-1], np.nan], 0.1, meas), "meas_sigma"),
+                        ((md, np.r_[sig[:-1], np.inf], 0.1, meas), "meas_sigma"),
                         ((md, sig, 0.0, meas), "act_sigma"), ((md, sig, np.nan, meas), "act_sigma"),
                         ((md, sig, 0.1, ("s_x", "nope")), "meas_states")]:
         with pytest.raises(InputError) as ei:
