@@ -290,3 +290,13 @@ def test_position_lqr_design_passes_the_input_weight(mono, mono_hover):
 
     assert np.asarray(position_lqr_design(mono, mono_hover).R).ravel().tolist() == [1.0]
     assert np.asarray(position_lqr_design(mono, mono_hover, input_weight=4.0).R).ravel().tolist() == [4.0]
+
+
+def test_linear_model_state_units(mono, mono_hover):
+    """``LinearModel.state_units`` (the CLI's A/B table headers): SI unit of every Zhang2019 (32) state."""
+    from spinlin.analysis.linearize import linearize
+
+    m = linearize(mono, mono_hover, reduced=False)
+    units = dict(zip(m.states, m.state_units))
+    assert [units[k] for k in ("s_x", "s_y", "s_z", "v_x", "v_z", "phi", "theta", "p", "r")] == [
+        "m", "m", "m", "m/s", "m/s", "rad", "rad", "rad/s", "rad/s"]
