@@ -411,8 +411,8 @@ def _section_robustness(rw: ReportWriter, res: dict, args) -> None:
             "gain on the true state (no filter). The filter's only process noise is the actuator noise (49), so it "
             "trusts the nominal model: errors of at most 2 % in "
             f"{', '.join(unstable) if unstable else '—'} already destabilise the output-feedback loop, while the "
-            "state-feedback loop is unstable only for "
-            + (", ".join(f"{k} {100 * r:+g} %" for k, r in sfb_bad) if sfb_bad else "none of these errors")
+            + ("state-feedback loop is unstable only for " + ", ".join(f"{k} {100 * r:+g} %" for k, r in sfb_bad)
+               if sfb_bad else "state-feedback loop stays stable for all of these errors")
             + ". Each parameter is changed as a physical body allows (component masses, rod density and "
             "component distances rebuild the planar body; I_xy, mass and K_d directly): a single principal moment "
             "of a planar body (I_zz = I_xx + I_yy) cannot be changed alone without leaving the triangle "
