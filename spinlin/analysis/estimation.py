@@ -7,7 +7,7 @@ import numpy as np
 from ..errors import InputError
 from .linearize import LinearModel
 
-__all__ = ["kalman_gain", "measured_states"]
+__all__ = ["kalman_gain", "measured_states", "process_covariance"]
 
 
 def measured_states(model: LinearModel) -> tuple[str, ...]:
@@ -15,10 +15,56 @@ def measured_states(model: LinearModel) -> tuple[str, ...]:
     return tuple(s for s in model.states if not s.startswith("v_"))
 
 
-def kalman_gain(model_d: LinearModel, meas_sigma, act_sigma, meas_states: tuple[str, ...]):
+def process_covariance(process_noise, model: LinearModel) -> np.ndarray | None:
+    """Validated process-noise covariance ``Q_w`` on every state of ``model`` (or None).
+
+    Parameters
+    ----------
+    process_noise : None, float, array_like (n,) or array_like (n, n)
+        ``None``: no process noise besides the actuator noise.  A float or an ``(n,)`` vector:
+        standard deviations per sample step of a white noise added to every state, in the
+        units of each state (``model.states``: [m], [m/s], [rad], [rad/s], [N]),
+        ``Q_w = diag(sigma^2)``.  An ``(n, n)`` array: ``Q_w`` itself (symmetric, ``>= 0``).
+
+    Returns
+    -------
+    ndarray (n, n) or None
+
+    Raises
+    ------
+    InputError
+        Naming ``process_noise`` (wrong shape, not finite, negative, not symmetric or not ``>= 0``).
+    """
+    if process_noise is None:
+        return None
+    n = model.n_states
+    rule = (f"must be None, a standard deviation >= 0 (float or {n} values, units of the states "
+            f"{model.states}) or a symmetric positive semi-definite ({n}, {n}) covariance")
+    if isinstance(process_noise, (bool, np.bool_)):
+        raise InputError("process_noise", process_noise, rule)
+    try:
+        q = np.asarray(process_noise, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("process_noise", process_noise, rule) from None
+    if q.ndim <= 1:
+        if q.shape not in ((), (n,)) or not np.all(np.isfinite(q)) or np.any(q < 0):
+            raise InputError("process_noise", process_noise, rule)
+        return np.diag(np.broadcast_to(q, (n,)) ** 2)
+    if q.shape != (n, n) or not np.all(np.isfinite(q)):
+        raise InputError("process_noise", process_noise, rule)
+    scale = max(float(np.linalg.norm(q, 2)), np.finfo(float).tiny)
+    if np.linalg.norm(q - q.T, 2) > 1e-10 * scale or np.linalg.eigvalsh(0.5 * (q + q.T))[0] < -1e-10 * scale:
+        raise InputError("process_noise", process_noise, rule)
+    return 0.5 * (q + q.T)
+
+
+def kalman_gain(model_d: LinearModel, meas_sigma, act_sigma, meas_states: tuple[str, ...], *,
+                process_cov: np.ndarray | None = None):
     """Steady-state current-estimate Kalman gain ``K_f`` of Zhang2019 (49).
 
-    Process noise is the actuator noise entering through ``B_d`` ((51): ``G = B_d``);
+    Process noise is the actuator noise entering through ``B_d`` ((51): ``G = B_d``),
+    plus, when ``process_cov`` is given, a white noise ``Q_w`` on every state (process noise
+    covariance ``B_d diag(act_sigma^2) B_d^T + Q_w``, ``G = I``);
     ``control.dlqe`` gives the a-priori covariance ``P`` and the predictor gain
     ``L = A_d K_f``; the filter (49) uses ``K_f = P C^T (C P C^T + R)^-1``.
 
@@ -32,6 +78,9 @@ def kalman_gain(model_d: LinearModel, meas_sigma, act_sigma, meas_states: tuple[
         Actuator noise standard deviation [N].
     meas_states : tuple of str
         Measured states (rows of the identity form ``C_d``, (48)).
+    process_cov : ndarray (n, n), optional
+        ``Q_w`` per sample step in state units squared (see :func:`process_covariance`,
+        which validates it); ``None``: none (the form above, unchanged).
 
     Returns
     -------
@@ -69,7 +118,12 @@ def kalman_gain(model_d: LinearModel, meas_sigma, act_sigma, meas_states: tuple[
         raise InputError("act_sigma", act_sigma, "kalman_gain: must be finite and > 0 N")
     RN = np.diag(sig**2)
     QN = np.atleast_2d(np.diag(act ** 2))
-    _, P, _ = control.dlqe(model_d.A, model_d.B, C, QN, RN)
+    if process_cov is None:
+        _, P, _ = control.dlqe(model_d.A, model_d.B, C, QN, RN)
+    else:
+        Qw = process_covariance(process_cov, model_d)
+        QN = model_d.B @ QN @ model_d.B.T + Qw
+        _, P, _ = control.dlqe(model_d.A, np.eye(model_d.n_states), C, 0.5 * (QN + QN.T), RN)
     P = np.asarray(P)
     K_f = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)
     return K_f, C, P

@@ -45,7 +45,7 @@ import scipy.integrate
 import scipy.special
 
 from ..errors import InputError
-from .estimation import kalman_gain, measured_states
+from .estimation import kalman_gain, measured_states, process_covariance
 from .hover import HoverSolution, solve_hover
 from .linearize import discretize
 from .lqr import design_lqr, design_model
@@ -263,6 +263,10 @@ class SaturationResult:
         Per limit (``'f_min'``, ``'f_max'`` or ``'rotor_low'``, ``'rotor_high'``, ``'alpha_max'``).
     thrust : float
         Mean thrust ``f_bar`` [N].
+    design_noise : NoiseModel or None
+        Noise the Kalman gain was designed for when it differs from the true ``noise`` (None: the same).
+    process_noise : ndarray (n, n) or None
+        Extra process noise ``Q_w`` on every state of the filter design [state units^2 per step].
     """
 
     vehicle_name: str
@@ -279,6 +283,39 @@ class SaturationResult:
     limits: dict
     closed_loop_spectral_radius: float
     matrices: dict = field(repr=False, default_factory=dict)
+    design_noise: NoiseModel | None = None
+    process_noise: np.ndarray | None = field(repr=False, default=None)
+
+    def input_covariance_parts(self) -> dict[str, np.ndarray]:
+        """``P_u`` (54b) split by noise source: ``{'measurement': P_u_m, 'actuator': P_u_a}`` [N^2].
+
+        Two Lyapunov solves (54a) of the same closed loop, each with one noise source (``W`` with
+        the other block zeroed).  The sources are independent, so the parts add:
+        ``P_u_m + P_u_a = P_u`` (to rounding).
+
+        Returns
+        -------
+        dict
+            ``(m, m)`` covariances of the true input [N^2].
+        """
+        import control  # deferred: python-control imports matplotlib at import time
+
+        A_e, B_e, C_e, D_e, W = (self.matrices[k] for k in ("A_e", "B_e", "C_e", "D_e", "W"))
+        p = self.matrices["C_d"].shape[0]
+        out = {}
+        for name, sl in (("measurement", slice(0, p)), ("actuator", slice(p, W.shape[0]))):
+            Wi = np.zeros_like(W)
+            Wi[sl, sl] = W[sl, sl]
+            Pi = np.asarray(control.dlyap(A_e, B_e @ Wi @ B_e.T))
+            Pi = 0.5 * (Pi + Pi.T)
+            out[name] = C_e @ Pi @ C_e.T + D_e @ Wi @ D_e.T
+        return out
+
+    @property
+    def sigma_u_parts(self) -> dict[str, np.ndarray]:
+        """Standard deviations of the true input due to each noise source alone [N]
+        (:meth:`input_covariance_parts`); they add in variance to ``sigma_u``."""
+        return {k: np.sqrt(np.diag(v)) for k, v in self.input_covariance_parts().items()}
 
     @property
     def log10_p(self) -> float:
@@ -295,7 +332,9 @@ class SaturationResult:
                 "sigma_u": self.sigma_u.tolist(), "P_u": self.P_u.tolist(), "thrust": self.thrust,
                 "log_p": self.log_p, "log10_p": self.log10_p,
                 "log10_p_parts": {k: v * LOG10E for k, v in self.log_p_parts.items()},
-                "limits": self.limits, "closed_loop_spectral_radius": self.closed_loop_spectral_radius}
+                "limits": self.limits, "closed_loop_spectral_radius": self.closed_loop_spectral_radius,
+                **({} if self.design_noise is None else {"design_noise": self.design_noise.as_dict()}),
+                **({} if self.process_noise is None else {"process_noise": self.process_noise.tolist()})}
 
 
 def saturation_analysis(
@@ -306,6 +345,8 @@ def saturation_analysis(
     hover: HoverSolution | None = None,
     Q: np.ndarray | None = None,
     R: np.ndarray | None = None,
+    design_noise: NoiseModel | None = None,
+    process_noise=None,
 ) -> SaturationResult:
     """Per-step saturation probability of the discrete LQR + Kalman loop (Zhang2019 Sec. 5.2.1).
 
@@ -320,6 +361,14 @@ def saturation_analysis(
     hover : HoverSolution, optional
     Q, R : ndarray, optional
         LQR weights (default Zhang2019 Sec. 4).
+    design_noise : NoiseModel, optional
+        Noise the Kalman gain (49) is designed for, when it differs from the true ``noise``
+        (a mistuned or deliberately robustified filter); the covariance (54a) always uses the
+        true ``noise``.  Default None: the filter is designed for ``noise`` (Zhang2019).
+    process_noise : float, array_like (n,) or (n, n), optional
+        Extra process noise ``Q_w`` on every state in the filter *design* only (see
+        :func:`~spinlin.analysis.estimation.process_covariance`: per-step sigmas in state units, or the
+        covariance); the true plant still has only the actuator noise.  Default None: none.
 
     Returns
     -------
@@ -331,7 +380,7 @@ def saturation_analysis(
         From the pipeline (an infeasible hover, ``f_bar`` outside ``[f_min, f_max]``, is refused when
         the hover is solved here; a given ``hover`` is used as it is).
     InputError
-        Naming ``vehicle`` / ``noise`` / ``hover`` of the wrong type, ``dt`` (see
+        Naming ``vehicle`` / ``noise`` / ``design_noise`` / ``hover`` of the wrong type, ``process_noise``, ``dt`` (see
         :func:`~spinlin.analysis.linearize.discretize`), a sigma outside :func:`noise_bounds`, ``Q`` / ``R``
         (see :func:`~spinlin.analysis.lqr.check_weights`), or ``noise`` when the Kalman filter or the
         Lyapunov equation has no finite numerical solution.
@@ -347,15 +396,22 @@ def saturation_analysis(
     hover = solve_hover(vehicle) if hover is None else hover
     model_d = discretize(design_model(vehicle, hover), dt)
     check_noise(noise, vehicle, hover)
+    if design_noise is not None:
+        if not isinstance(design_noise, NoiseModel):
+            raise InputError("design_noise", design_noise, "must be None or a NoiseModel")
+        check_noise(design_noise, vehicle, hover)
+    Q_w = process_covariance(process_noise, model_d)
+    fnoise = noise if design_noise is None else design_noise
     design = design_lqr(model_d, Q, R)
     meas = measured_states(model_d)
     sig = np.array([noise.sigma_of(s) for s in meas])
+    sig_f = np.array([fnoise.sigma_of(s) for s in meas])
     try:
-        K_f, C, _ = kalman_gain(model_d, sig, noise.sigma_actuator, meas)
+        K_f, C, _ = kalman_gain(model_d, sig_f, fnoise.sigma_actuator, meas, process_cov=Q_w)
     except (ValueError, ArithmeticError, control.ControlArgument) as exc:
-        raise _numerics("steady-state Kalman filter (49)", noise, dt) from exc
+        raise _numerics("steady-state Kalman filter (49)", fnoise, dt) from exc
     if not np.all(np.isfinite(K_f)):
-        raise _numerics("steady-state Kalman filter (49)", noise, dt)
+        raise _numerics("steady-state Kalman filter (49)", fnoise, dt)
     A_e, B_e, C_e, D_e = extended_system(model_d.A, model_d.B, design.K, K_f, C)
     m = model_d.B.shape[1]
     W = np.diag(np.concatenate([sig**2, np.full(m, noise.sigma_actuator**2)]))
@@ -398,4 +454,5 @@ def saturation_analysis(
         sigma_u=sigma_u, thrust=f_bar, log_p=l_tot, log_p_parts=parts, limits=limits,
         closed_loop_spectral_radius=rho,
         matrices={"A_d": model_d.A, "B_d": model_d.B, "C_d": C, "A_e": A_e, "B_e": B_e, "C_e": C_e, "D_e": D_e, "W": W},
+        design_noise=design_noise, process_noise=Q_w,
     )
