@@ -22,7 +22,14 @@ import numpy as np
 import pytest
 
 from spinlin.analysis.lqr import lqr_for_vehicle
-from spinlin.analysis.margins import LOOPS, _disk, channel_loop, disk_margin, loop_margins, loop_transfers
+from spinlin.analysis.margins import (
+    LOOPS,
+    _disk,
+    channel_loop,
+    disk_margin,
+    loop_margins,
+    loop_transfers,
+)
 from spinlin.analysis.saturation import NoiseModel, saturation_analysis
 from spinlin.errors import InputError
 

@@ -409,3 +409,96 @@ def test_nonlinear_closed_loop_saturation_frequency_fast(mono, mono_hover):
           f"batch-means SE / binomial SE = {se_batch / se_binom:.2f}")
     assert 0.7 <= se_batch / se_binom <= 1.3
     assert ci.low <= r.probability <= ci.high
+
+
+# ------------------------------------------------------------------ (f) filter design noise vs true noise (issue #11 §4)
+# Numbers of the monospinner / bernardes2023 at SPEC §5 default noise, dt = 1 ms, computed with
+# saturation_analysis at commit cc0d7789 (before design_noise / process_noise existed).
+PINNED = {"monospinner": (-12.011229519717144, [0.1005520690871703]),
+          "bernardes2023": (-48.87280926185026, [0.10096621738773097, 0.10094713897586667, 0.10008779218130873])}
+
+
+@pytest.mark.parametrize("vehicle", ["monospinner", "bernardes2023"])
+def test_default_design_noise_is_byte_identical(vehicle, mono, mono_hover, bern, bern_hover):
+    v, h = (mono, mono_hover) if vehicle == "monospinner" else (bern, bern_hover)
+    r = saturation_analysis(v, NoiseModel(), hover=h)
+    assert r.log10_p == PINNED[vehicle][0] and r.sigma_u.tolist() == PINNED[vehicle][1]
+    r2 = saturation_analysis(v, NoiseModel(), hover=h, design_noise=NoiseModel(), process_noise=None)
+    assert np.array_equal(r2.P_ext, r.P_ext) and np.array_equal(r2.K_f, r.K_f) and r2.log_p == r.log_p
+    assert "design_noise" not in r.as_dict() and "process_noise" not in r.as_dict()
+
+
+def test_design_noise_designs_the_filter_true_noise_the_covariance(mono, mono_hover):
+    true, design = NoiseModel(), NoiseModel(sigma_actuator=0.4, sigma_attitude=2e-2)
+    r = saturation_analysis(mono, true, hover=mono_hover, design_noise=design)
+    r_design = saturation_analysis(mono, design, hover=mono_hover)
+    r_true = saturation_analysis(mono, true, hover=mono_hover)
+    np.testing.assert_array_equal(r.K_f, r_design.K_f)  # the gain of the design noise ...
+    np.testing.assert_array_equal(r.matrices["W"], r_true.matrices["W"])  # ... the noise intensity of the truth
+    A_e, B_e = r.matrices["A_e"], r.matrices["B_e"]
+    resid = A_e @ r.P_ext @ A_e.T - r.P_ext + B_e @ r.matrices["W"] @ B_e.T
+    assert np.linalg.norm(resid) <= 1e-10 * np.linalg.norm(r.P_ext)
+    assert r.as_dict()["design_noise"] == design.as_dict()
+
+
+def _estimation_error_cov(r):
+    n = r.K.shape[1]
+    T = np.hstack([np.eye(n), -np.eye(n)])
+    return T @ r.P_ext @ T.T
+
+
+@pytest.mark.parametrize("kw", [{"design_noise": NoiseModel(sigma_actuator=0.5)},
+                                {"design_noise": NoiseModel(sigma_position=1e-2, sigma_rates=0.005)},
+                                {"process_noise": 1e-3}])
+def test_matched_kalman_filter_has_the_smallest_error_covariance(kw, mono, mono_hover):
+    """Independent fact: the Kalman filter of the true noise minimises the error covariance of the
+    current estimate in the positive semi-definite order, whatever the mistuning."""
+    E_opt = _estimation_error_cov(saturation_analysis(mono, NoiseModel(), hover=mono_hover))
+    E_mis = _estimation_error_cov(saturation_analysis(mono, NoiseModel(), hover=mono_hover, **kw))
+    lam = np.linalg.eigvalsh(E_mis - E_opt)
+    assert lam[0] >= -1e-9 * np.linalg.norm(E_opt, 2) and lam[-1] > 1e-6 * np.linalg.norm(E_opt, 2)
+
+
+def test_process_noise_enters_the_filter_design(mono, mono_hover):
+    import scipy.linalg
+
+    from spinlin.analysis.linearize import discretize
+    from spinlin.analysis.lqr import design_model
+
+    r = saturation_analysis(mono, NoiseModel(), hover=mono_hover, process_noise=1e-3)
+    md = r.matrices
+    n = md["A_d"].shape[0]
+    np.testing.assert_array_equal(r.process_noise, np.eye(n) * 1e-6)
+    # independent: the a-priori Riccati solution with G = I, Q = B s_a^2 B^T + Q_w (scipy, not control.dlqe)
+    C = md["C_d"]
+    meas = measured_states(discretize(design_model(mono, mono_hover), 1e-3))
+    RN = np.diag(np.array([NoiseModel().sigma_of(s) for s in meas]) ** 2)
+    QN = md["B_d"] @ md["B_d"].T * 0.1**2 + np.eye(n) * 1e-6
+    P = scipy.linalg.solve_discrete_are(md["A_d"].T, C.T, QN, RN)
+    np.testing.assert_allclose(r.K_f, P @ C.T @ np.linalg.inv(C @ P @ C.T + RN), rtol=1e-7, atol=1e-10)
+    assert r.as_dict()["process_noise"] == r.process_noise.tolist()
+
+
+@pytest.mark.parametrize("vehicle", ["monospinner", "bernardes2023"])
+def test_input_covariance_parts_add_up(vehicle, mono, mono_hover, bern, bern_hover):
+    v, h = (mono, mono_hover) if vehicle == "monospinner" else (bern, bern_hover)
+    r = saturation_analysis(v, NoiseModel(), hover=h, design_noise=NoiseModel(sigma_actuator=0.3))
+    parts = r.input_covariance_parts()
+    np.testing.assert_allclose(parts["measurement"] + parts["actuator"], r.P_u, rtol=1e-10, atol=1e-10 * np.abs(r.P_u).max())
+    s = r.sigma_u_parts
+    np.testing.assert_allclose(s["measurement"] ** 2 + s["actuator"] ** 2, r.sigma_u**2, rtol=1e-10)
+    assert np.all(s["actuator"] > 0) and np.all(s["measurement"] > 0)
+    # the actuator part alone is at least the direct term sigma_act^2 of (54b)
+    assert np.all(s["actuator"] >= 0.1 * (1 - 1e-12))
+
+
+def test_design_noise_bad_arguments(mono, mono_hover):
+    from spinlin.errors import InputError
+
+    with pytest.raises(InputError, match="field 'design_noise' ") as e:
+        saturation_analysis(mono, NoiseModel(), hover=mono_hover, design_noise={"sigma_actuator": 0.1})
+    assert "\n" not in str(e.value)
+    with pytest.raises(InputError, match="field 'sigma_actuator' "):
+        saturation_analysis(mono, NoiseModel(), hover=mono_hover, design_noise=NoiseModel(sigma_actuator=10.0))
+    with pytest.raises(InputError, match="field 'process_noise' "):
+        saturation_analysis(mono, NoiseModel(), hover=mono_hover, process_noise=[1.0, 2.0])
