@@ -197,3 +197,16 @@ def test_bad_arguments_name_the_field(mono, mono_hover, mono_tf):
 
 def test_loop_names(mono_m1):
     assert tuple(mono_m1.loops) == LOOPS
+
+
+# ----------------------------------------------------------------------------- figure
+def test_plot_loop_margins(tmp_path, mono_m1):
+    from spinlin.report.plotting_margins import plot_loop_margins
+
+    labels = {"LQR state feedback": "state_feedback", "LQR + Kalman": "lqg", "LQR + Kalman, Q_w": "lqg_process_noise"}
+    out = plot_loop_margins({k: mono_m1[v][0] for k, v in labels.items()}, tmp_path / "m.png", title="monospinner")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    for bad in ({}, {"x": object()}, [1]):
+        with pytest.raises(InputError, match="field 'loops' "):
+            plot_loop_margins(bad, tmp_path / "bad.png")
+    assert not (tmp_path / "bad.png").exists()
