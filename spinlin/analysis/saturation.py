@@ -337,6 +337,33 @@ class SaturationResult:
                 **({} if self.process_noise is None else {"process_noise": self.process_noise.tolist()})}
 
 
+def _limit_tails(vehicle: Vehicle, hover: HoverSolution, P_u: np.ndarray, sigma_u: np.ndarray):
+    """``(l_tot, parts, limits)``: log tail probabilities of the actuator limits for the input covariance ``P_u``."""
+    f_bar = hover.thrust
+    if vehicle.kind == "fixed-axis":
+        l_lo, l_hi, l_tot = log_gaussian_tails(f_bar, sigma_u[0], vehicle.f_min, vehicle.f_max)
+        parts = {"f_min": l_lo, "f_max": l_hi}
+        limits = {"f_min": vehicle.f_min, "f_max": vehicle.f_max if np.isfinite(vehicle.f_max) else None}
+    else:
+        n_hat = hover.n_P_C / np.linalg.norm(hover.n_P_C)
+        var_par = float(n_hat @ P_u @ n_hat)
+        omega_h = vehicle.hover_rotor_speed
+        lo_f = vehicle.k_f * (vehicle.rotor_speed_band[0] * omega_h) ** 2
+        hi_f = vehicle.k_f * (vehicle.rotor_speed_band[1] * omega_h) ** 2
+        l_lo, l_hi, _ = log_gaussian_tails(f_bar, np.sqrt(var_par), lo_f, hi_f)
+        Pp = (np.eye(3) - np.outer(n_hat, n_hat)) @ P_u @ (np.eye(3) - np.outer(n_hat, n_hat))
+        lam = np.sort(np.linalg.eigvalsh(Pp))[::-1][:2]
+        lam2 = max(lam[1], 0.0)
+        c_lo, c_hi, t_alpha, c_alpha = swashplate_corrections(f_bar, var_par, lam[0], lam2, lo_f, hi_f,
+                                                              vehicle.alpha_max)
+        l_lo, l_hi = l_lo + float(c_lo), min(l_hi + float(c_hi), 0.0)
+        l_alpha = log_quadform_tail_2d(lam[0], lam2, float(t_alpha)) + float(c_alpha)
+        parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
+        l_tot = float(np.logaddexp.reduce([l_lo, l_hi, l_alpha]))
+        limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": vehicle.alpha_max}
+    return l_tot, parts, limits
+
+
 def saturation_analysis(
     vehicle: Vehicle,
     noise: NoiseModel = NoiseModel(),
@@ -426,27 +453,7 @@ def saturation_analysis(
         raise _numerics("Lyapunov equation (54a)", noise, dt)
     sigma_u = np.sqrt(np.diag(P_u))
     f_bar = hover.thrust
-    if vehicle.kind == "fixed-axis":
-        l_lo, l_hi, l_tot = log_gaussian_tails(f_bar, sigma_u[0], vehicle.f_min, vehicle.f_max)
-        parts = {"f_min": l_lo, "f_max": l_hi}
-        limits = {"f_min": vehicle.f_min, "f_max": vehicle.f_max if np.isfinite(vehicle.f_max) else None}
-    else:
-        n_hat = hover.n_P_C / np.linalg.norm(hover.n_P_C)
-        var_par = float(n_hat @ P_u @ n_hat)
-        omega_h = vehicle.hover_rotor_speed
-        lo_f = vehicle.k_f * (vehicle.rotor_speed_band[0] * omega_h) ** 2
-        hi_f = vehicle.k_f * (vehicle.rotor_speed_band[1] * omega_h) ** 2
-        l_lo, l_hi, _ = log_gaussian_tails(f_bar, np.sqrt(var_par), lo_f, hi_f)
-        Pp = (np.eye(3) - np.outer(n_hat, n_hat)) @ P_u @ (np.eye(3) - np.outer(n_hat, n_hat))
-        lam = np.sort(np.linalg.eigvalsh(Pp))[::-1][:2]
-        lam2 = max(lam[1], 0.0)
-        c_lo, c_hi, t_alpha, c_alpha = swashplate_corrections(f_bar, var_par, lam[0], lam2, lo_f, hi_f,
-                                                              vehicle.alpha_max)
-        l_lo, l_hi = l_lo + float(c_lo), min(l_hi + float(c_hi), 0.0)
-        l_alpha = log_quadform_tail_2d(lam[0], lam2, float(t_alpha)) + float(c_alpha)
-        parts = {"rotor_low": l_lo, "rotor_high": l_hi, "alpha_max": l_alpha}
-        l_tot = float(np.logaddexp.reduce([l_lo, l_hi, l_alpha]))
-        limits = {"thrust_low": lo_f, "thrust_high": hi_f, "alpha_max": vehicle.alpha_max}
+    l_tot, parts, limits = _limit_tails(vehicle, hover, P_u, sigma_u)
     if np.isnan(l_tot) or any(np.isnan(v) for v in parts.values()):
         raise _numerics("saturation probability (Gaussian tails)", noise, dt)
     return SaturationResult(
