@@ -168,6 +168,11 @@ def test_as_dict_infinite_gain_margin_is_none():
     assert d["gain_margin"][1] is None and d["stable"]  # |S| = 2/3: alpha 1.5 > 1, no upper limit
 
 
+def test_unstable_loop_has_zero_margin():
+    m = disk_margin(control.ss([[0.5]], [[1.0]], [[-1.0]], 0, 1e-3), n_freq=20)  # closed loop: z = 1.5
+    assert not m.stable and m.alpha == 0.0 and m.gain_margin == (1.0, 1.0) and m.phase_margin_deg == 0.0
+
+
 # ----------------------------------------------------------------------------- bad input
 def test_bad_arguments_name_the_field(mono, mono_hover, mono_tf):
     n = mono_tf["model"].n_states

@@ -124,7 +124,20 @@ class LoopMargins:
 
 @dataclass(frozen=True, eq=False)
 class MarginsResult:
-    """Margins of the loops of :func:`loop_margins`: ``loops[name]`` is a tuple, one per input channel."""
+    """Margins of the loops of :func:`loop_margins`.
+
+    Attributes
+    ----------
+    vehicle_name : str
+    dt : float
+        Sample time [s].
+    noise : NoiseModel
+        Noise the Kalman filters were designed for.
+    process_noise : ndarray (n, n) or None
+        ``Q_w`` of the ``lqg_process_noise`` loop [state units^2 per step].
+    loops : dict
+        ``{name: (LoopMargins, ...)}``, one per input channel, for the names of :data:`LOOPS` computed.
+    """
 
     vehicle_name: str
     dt: float
@@ -271,6 +284,15 @@ def disk_margin(L, *, loop: str = "", channel: str = "", skew: float = 0.0, n_fr
     Returns
     -------
     LoopMargins
+        ``alpha = 0`` (gain margin ``(1, 1)``, phase margin 0) when the nominal closed loop
+        ``feedback(L, 1)`` is unstable.  The minimum is searched on the grid and refined between the
+        neighbours of the grid's worst point only: a peak narrower than the grid spacing elsewhere
+        (about 1 % of the frequency for ``n_freq = 1000``) can be missed.
+
+    Raises
+    ------
+    InputError
+        Naming ``L``, ``skew``, ``n_freq`` or ``omega_min``.
     """
     import control
 
