@@ -132,6 +132,30 @@ def test_loop_transfer_recovery_with_process_noise(mono, mono_hover):
     assert lqg_gap > gaps[0] > gaps[1] > 0 and abs(gaps[2]) < 1e-4  # (0.0089, 1.4e-6, -1e-7)
 
 
+@pytest.mark.parametrize("vehicle", ["monospinner", "bernardes2023"])
+def test_doyle_stein_recovery_with_fictitious_input_noise(vehicle, mono, mono_hover, bern, bern_hover):
+    """Doyle & Stein's form ``Q_w = q^2 B_d B_d^T`` (fictitious noise at the plant input): every channel's
+    margin recovers the state-feedback one as ``q`` grows (both vehicles' loops are recoverable)."""
+    v, h = (mono, mono_hover) if vehicle == "monospinner" else (bern, bern_hover)
+    B = loop_transfers(v, h)["model"].B
+    gaps = []
+    for q in (1.0, 100.0):
+        r = loop_margins(v, h, n_freq=200, process_noise=q**2 * B @ B.T)
+        gaps.append([a.alpha - b.alpha for a, b in zip(r["state_feedback"], r["lqg_process_noise"])])
+    lqg_gap = [a.alpha - b.alpha for a, b in zip(r["state_feedback"], r["lqg"])]
+    assert max(map(abs, gaps[1])) < 1e-4 * max(m.alpha for m in r["state_feedback"])
+    assert max(map(abs, gaps[0])) > max(map(abs, gaps[1])) and max(lqg_gap) > 0.03
+
+
+def test_noise_on_every_state_does_not_recover_every_channel(bern, bern_hover):
+    """``Q_w = q^2 I`` is not the Doyle-Stein form: for bernardes2023's thrust channel F_z^C the margin
+    stays below the state-feedback one however large ``q`` (0.844 vs 1.154, skew 0), below even the
+    plain LQR + Kalman loop (1.079)."""
+    r = loop_margins(bern, bern_hover, n_freq=200, process_noise=100.0)
+    sf, lqg, qw = (r[k][2].alpha for k in LOOPS)
+    assert qw < lqg - 0.1 and qw < sf - 0.2
+
+
 def test_process_noise_forms_agree(mono, mono_hover, mono_tf):
     n = mono_tf["model"].n_states
     for q in (np.full(n, 1e-3), np.eye(n) * 1e-6):

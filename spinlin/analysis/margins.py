@@ -15,7 +15,11 @@ fixed-axis vehicle, the thrust vector ``F^C`` of a swashplateless one) of the ZO
     ``spec(A_d - B_d K) u spec((I - K_f C_d) A_d)`` (separation).
 ``lqg_process_noise``
     The same with a filter designed for extra process noise ``Q_w`` on every state (given only
-    when ``process_noise`` is): a filter that trusts the model less.
+    when ``process_noise`` is): a filter that trusts the model less.  Loop transfer recovery
+    (Doyle & Stein 1979: the margins tend to the state-feedback ones as ``q -> inf``) holds for the
+    fictitious input noise ``Q_w = q^2 B_d B_d^T`` (checked for the monospinner and bernardes2023);
+    noise on every state, ``Q_w = q^2 I``, recovers the monospinner's loop but not bernardes2023's
+    ``F_z^C`` channel (margin 0.84 against 1.15), see ``tests/test_margins.py``.
 
 Margins.  ``control.disk_margins`` (python-control >= 0.10.1) on a log grid of frequencies up to
 the Nyquist frequency ``pi / dt``, the minimum refined by a bounded scalar search between the
