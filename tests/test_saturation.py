@@ -498,7 +498,7 @@ def test_design_noise_bad_arguments(mono, mono_hover):
     with pytest.raises(InputError, match="field 'design_noise' ") as e:
         saturation_analysis(mono, NoiseModel(), hover=mono_hover, design_noise={"sigma_actuator": 0.1})
     assert "\n" not in str(e.value)
-    with pytest.raises(InputError, match="field 'sigma_actuator' "):
+    with pytest.raises(InputError, match=r"field 'design_noise\.sigma_actuator' = 10\.0: must lie in"):
         saturation_analysis(mono, NoiseModel(), hover=mono_hover, design_noise=NoiseModel(sigma_actuator=10.0))
     with pytest.raises(InputError, match="field 'process_noise' "):
         saturation_analysis(mono, NoiseModel(), hover=mono_hover, process_noise=[1.0, 2.0])

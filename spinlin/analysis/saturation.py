@@ -426,7 +426,10 @@ def saturation_analysis(
     if design_noise is not None:
         if not isinstance(design_noise, NoiseModel):
             raise InputError("design_noise", design_noise, "must be None or a NoiseModel")
-        check_noise(design_noise, vehicle, hover)
+        try:
+            check_noise(design_noise, vehicle, hover)
+        except InputError as exc:  # name the filter's noise, not the true one
+            raise InputError(f"design_noise.{exc.field}", exc.value, exc.rule) from None
     Q_w = process_covariance(process_noise, model_d)
     fnoise = noise if design_noise is None else design_noise
     design = design_lqr(model_d, Q, R)
