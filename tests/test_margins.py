@@ -69,6 +69,15 @@ def test_discrete_lqr_close_to_safonov_athans(mono_m1):
     assert 59.0 < sf.phase_margin_deg <= 60.0
 
 
+def test_continuous_lqr_safonov_athans_and_the_discrete_loop_near_it(mono, mono_hover, mono_m1):
+    d = lqr_for_vehicle(mono, hover=mono_hover)  # continuous design
+    Lc = control.ss(d.model.A, d.model.B, d.K, 0)
+    w = mono_m1["state_feedback"][0].frequencies
+    alpha_c, _, _ = control.disk_margins(Lc, w, skew=1.0, returnall=True)
+    assert np.min(alpha_c) >= 1 - 1e-9  # |S(jw)| <= 1: gain margin [1/2, inf), phase margin >= 60 deg
+    assert mono_m1["state_feedback"][0].alpha == pytest.approx(1.0, abs=0.01)  # discrete, 1 kHz (0.9927)
+
+
 def test_discrete_lqr_tends_to_continuous_as_dt_shrinks(mono, mono_hover):
     ms = [loop_margins(mono, mono_hover, dt=dt, skew=1.0, n_freq=N_FREQ)["state_feedback"][0].peak_sensitivity
           for dt in (4e-3, 1e-3, 2.5e-4)]
