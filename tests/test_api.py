@@ -36,7 +36,9 @@ def test_import_spinlin_is_light():
 def test_sweep_runner_does_not_load_the_package():
     # issue #9: worker processes import the generic runner; it must not pull in the pipeline
     loaded = _loaded_after("import spinlin.studies.sweep")
-    assert {m for m in loaded if m.startswith("spinlin")} == {"spinlin", "spinlin._version", "spinlin.studies",
+    # base modules only (_version, and _io for the atomic-write helpers: standard library)
+    assert {m for m in loaded if m.startswith("spinlin")} == {"spinlin", "spinlin._version", "spinlin._io",
+                                                             "spinlin.studies",
                                                              "spinlin.studies.sweep", "spinlin.studies.sweep_records",
                                                              "spinlin.studies.sweep_executors"}
     assert not loaded & {"scipy", "control", "numba", "matplotlib"}

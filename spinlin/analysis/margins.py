@@ -54,10 +54,9 @@ from ..errors import InputError
 from ..model.noise import NoiseModel
 from ..model.vehicle import Vehicle
 from .estimation import kalman_gain, measured_states, process_covariance
-from .hover import HoverSolution, solve_hover
-from .linearize import discretize
-from .lqr import design_lqr, design_model
-from .saturation import check_noise
+from .hover import HoverSolution
+from .lqr import design_lqr
+from .saturation import checked_design_model
 
 __all__ = ["LOOPS", "LoopMargins", "MarginsResult", "channel_loop", "disk_margin", "loop_margins", "loop_transfers"]
 
@@ -199,17 +198,7 @@ def loop_transfers(vehicle: Vehicle, hover: HoverSolution | None = None, dt: flo
     """
     import control  # deferred: python-control imports matplotlib at import time
 
-    if not isinstance(vehicle, Vehicle):
-        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
-    if not isinstance(noise, NoiseModel):
-        raise InputError("noise", noise, "must be a NoiseModel")
-    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
-        raise InputError("dt", dt, "sample time must be a finite number > 0 s")
-    if hover is not None and not isinstance(hover, HoverSolution):
-        raise InputError("hover", hover, "must be None or a HoverSolution")
-    hover = solve_hover(vehicle) if hover is None else hover
-    model_d = discretize(design_model(vehicle, hover), dt)
-    check_noise(noise, vehicle, hover)
+    hover, model_d = checked_design_model(vehicle, noise, dt, hover)
     Q_w = process_covariance(process_noise, model_d)
     K = design_lqr(model_d, Q, R).K
     A, B = model_d.A, model_d.B

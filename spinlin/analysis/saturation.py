@@ -364,6 +364,44 @@ def _limit_tails(vehicle: Vehicle, hover: HoverSolution, P_u: np.ndarray, sigma_
     return l_tot, parts, limits
 
 
+def checked_design_model(vehicle: Vehicle, noise: NoiseModel, dt, hover: HoverSolution | None):
+    """Check the arguments shared by the discrete LQR + Kalman analyses; the hover and the ZOH design model.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    noise : NoiseModel
+        Checked against :func:`noise_bounds` of the hover.
+    dt : float
+        Sample time [s] (range checked by :func:`~spinlin.analysis.linearize.discretize`).
+    hover : HoverSolution or None
+        Solved here when None (an infeasible hover is refused).
+
+    Returns
+    -------
+    hover : HoverSolution
+    model_d : LinearModel
+        ``discretize(design_model(vehicle, hover), dt)``.
+
+    Raises
+    ------
+    InputError
+        Naming ``vehicle``, ``noise``, ``dt``, ``hover`` or a sigma.
+    """
+    if not isinstance(vehicle, Vehicle):
+        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
+    if not isinstance(noise, NoiseModel):
+        raise InputError("noise", noise, "must be a NoiseModel")
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
+        raise InputError("dt", dt, "sample time must be a finite number > 0 s")
+    if hover is not None and not isinstance(hover, HoverSolution):
+        raise InputError("hover", hover, "must be None or a HoverSolution")
+    hover = solve_hover(vehicle) if hover is None else hover
+    model_d = discretize(design_model(vehicle, hover), dt)
+    check_noise(noise, vehicle, hover)
+    return hover, model_d
+
+
 def saturation_analysis(
     vehicle: Vehicle,
     noise: NoiseModel = NoiseModel(),
@@ -414,15 +452,7 @@ def saturation_analysis(
     """
     import control  # deferred: python-control imports matplotlib at import time
 
-    if not isinstance(vehicle, Vehicle):
-        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
-    if not isinstance(noise, NoiseModel):
-        raise InputError("noise", noise, "must be a NoiseModel")
-    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
-        raise InputError("dt", dt, "sample time must be a finite number > 0 s")
-    hover = solve_hover(vehicle) if hover is None else hover
-    model_d = discretize(design_model(vehicle, hover), dt)
-    check_noise(noise, vehicle, hover)
+    hover, model_d = checked_design_model(vehicle, noise, dt, hover)
     if design_noise is not None:
         if not isinstance(design_noise, NoiseModel):
             raise InputError("design_noise", design_noise, "must be None or a NoiseModel")

@@ -26,7 +26,8 @@ sweep's and its checksum matches.  The checksum detects accidental or hand edits
 deliberate forgery (anyone can recompute it).  Directories of format ``spinlin-sweep/1`` (no
 fingerprints, no checksums) are refused.
 
-Imports nothing of spinlin, so worker processes load it quickly.
+Imports nothing of spinlin but the standard-library base module ``spinlin._io``, so worker processes load
+it quickly.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
+
+from .._io import _fsync_dir
 
 if TYPE_CHECKING:  # pragma: no cover
     from .sweep import Sweep
@@ -254,21 +257,6 @@ class SweepMismatchError(ValueError):
 
 
 # ---------------------------------------------------------------------------- storage
-def _fsync_dir(path: Path) -> None:
-    if os.name != "posix":  # pragma: no cover
-        return
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover - some filesystems refuse
-        pass
-    finally:
-        os.close(fd)
-
-
 def _atomic_write(path: Path, text: str, sync_dir: bool = False) -> None:
     """Write ``text`` to ``path`` atomically (temp file in the same dir, fsync, ``os.replace``)."""
     fd, tmp = tempfile.mkstemp(prefix=_TMP_PREFIX + path.name + ".", dir=path.parent)
