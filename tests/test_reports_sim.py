@@ -45,11 +45,18 @@ def _check_files(out: Path, n_min: int) -> None:
 
 
 def _runs(tmp_path_factory, name, argv):
+    """One run of ``name`` (the second run of the determinism tests is slow: ``make test-all``)."""
     mod = _load(name)
-    outs = [tmp_path_factory.mktemp(f"{name}{i}") for i in range(2)]
-    for o in outs:
-        assert mod.main(["--out", str(o)] + argv) == 0
-    return outs
+    out = tmp_path_factory.mktemp(f"{name}0")
+    assert mod.main(["--out", str(out)] + argv) == 0
+    return [out]
+
+
+def _second_run_identical(tmp_path, name, argv, first):
+    """Issue #5: the same arguments give byte-identical data.json and report.md."""
+    assert _load(name).main(["--out", str(tmp_path)] + argv) == 0
+    for f in ("data.json", "report.md"):
+        assert (tmp_path / f).read_bytes() == (first / f).read_bytes(), f
 
 
 @pytest.fixture(scope="module")
@@ -63,11 +70,13 @@ def sims_runs(tmp_path_factory):
 
 
 # ------------------------------------------------------------------ reference-code defects
-def test_defects_files_and_determinism(defects_runs, mplcleanup):
-    a, b = defects_runs
-    _check_files(a, 5)
-    assert (a / "data.json").read_bytes() == (b / "data.json").read_bytes()
-    assert (a / "report.md").read_bytes() == (b / "report.md").read_bytes()
+def test_defects_files(defects_runs, mplcleanup):
+    _check_files(defects_runs[0], 5)
+
+
+@pytest.mark.slow
+def test_defects_determinism(defects_runs, tmp_path, mplcleanup):
+    _second_run_identical(tmp_path, "reference_code_defects", ["--smoke"], defects_runs[0])
 
 
 def test_defects_key_numbers(defects_runs, mplcleanup):
@@ -114,11 +123,14 @@ def test_defects_parse_args():
 
 
 # ------------------------------------------------------------------ Bernardes2023 simulations
-def test_sims_files_and_determinism(sims_runs, mplcleanup):
-    a, b = sims_runs
+@pytest.mark.slow
+def test_sims_determinism(sims_runs, tmp_path, mplcleanup):
+    _second_run_identical(tmp_path, "bernardes2023_simulations", ["--smoke"], sims_runs[0])
+
+
+def test_sims_files(sims_runs, mplcleanup):
+    a = sims_runs[0]
     _check_files(a, 10)
-    assert (a / "data.json").read_bytes() == (b / "data.json").read_bytes()
-    assert (a / "report.md").read_bytes() == (b / "report.md").read_bytes()
     md = (a / "report.md").read_text(encoding="utf-8")
     assert "Ambiguity of κ, P and Ω" in md and "P_code" in md
 
