@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Zhang2019 Sec. 5.2 design maps: hover existence, saturation probability (Fig. 6), Monte Carlo (Fig. 7).
+"""Zhang2019 Sec. 5.2 design maps: hover existence and saturation probability (Fig. 6).
 
 Writes ``OUT/report.md``, ``OUT/data.json`` (deterministic), PNG maps and the sweep records
 (``OUT/_work/sweeps/``, not tracked by git, resumable with ``--resume``)::
@@ -7,8 +7,8 @@ Writes ``OUT/report.md``, ``OUT/data.json`` (deterministic), PNG maps and the sw
     python analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps            # minutes
     python analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps --full     # paper resolution
 
-Defaults (``make report``): Fig. 6 at 1 cm, Fig. 7 at 10 cm x 50 vehicles.  ``--full``: the
-paper's resolutions, Fig. 6 at 1 mm and Fig. 7 at 2 cm x 200 vehicles (hours on 2 cores).
+Defaults (``make report``): Fig. 6 at 1 cm.  ``--full``: the paper's resolution, 1 mm.  The Fig. 7
+Monte Carlo (four loops, four perturbation sizes, margins) is ``analyses/zhang2019_fig7.py``.
 Everything numeric comes from :mod:`spinlin.studies.design_maps` (through :mod:`spinlin.studies.sweep`); this
 script only collects and renders.
 """
@@ -30,29 +30,20 @@ from spinlin.report import ReportWriter, fmt_num
 from spinlin.analysis.saturation import NoiseModel
 
 DEFAULT_OUT = "reports/zhang2019_design_maps"
-DEFAULTS = {"fig6_step": 0.01, "fig7_step": 0.10, "vehicles": 50}
-FULL = {"fig6_step": 0.001, "fig7_step": 0.02, "vehicles": dm.N_VEHICLES}
-MISMATCH_RELS = (-0.10, -0.05, -0.02, -0.01, 0.01, 0.02, 0.05, 0.10)
+DEFAULTS = {"fig6_step": 0.01}
+FULL = {"fig6_step": 0.001}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path, help=f"output directory (default {DEFAULT_OUT})")
-    p.add_argument("--seed", type=int, default=2019, help="Monte Carlo seed (default 2019)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all CPUs; 1 = serial)")
     p.add_argument("--dask-scheduler", default=None, help="dask.distributed scheduler address (instead of --workers)")
     p.add_argument("--resume", action="store_true", help="continue the sweeps stored in OUT/_work/sweeps")
     p.add_argument("--quiet", action="store_true", help="no progress bars or stage messages")
-    p.add_argument("--full", action="store_true",
-                   help="paper resolutions: Fig. 6 at 1 mm, Fig. 7 at 2 cm x 200 vehicles")
+    p.add_argument("--full", action="store_true", help="paper resolution: Fig. 6 at 1 mm")
     p.add_argument("--fig6-step", type=float, default=None, help="Fig. 6 / hover grid spacing [m] (default 0.01)")
-    p.add_argument("--fig7-step", type=float, default=None,
-                   help="Fig. 7 grid spacing [m] (default 0.10; a multiple of the Fig. 6 spacing)")
-    p.add_argument("--vehicles", type=int, default=None, help="perturbed vehicles per Fig. 7 point (default 50)")
-    p.add_argument("--perturbation", type=float, default=dm.DEFAULT_PERTURBATION,
-                   help="relative half-width of the uniform parameter perturbation (default 0.10)")
-    p.add_argument("--duration", type=float, default=dm.DURATION, help="simulated time per vehicle [s] (default 10)")
     p.add_argument("--x-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="grid extent in x [m] (default from the geometry file)")
     p.add_argument("--y-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
@@ -62,8 +53,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for k, v in base.items():
         if getattr(a, k) is None:
             setattr(a, k, v)
-    if a.vehicles < 1:
-        p.error(f"--vehicles = {a.vehicles} must be >= 1")
     return a
 
 
@@ -74,7 +63,7 @@ def _log(args, msg: str) -> None:
 
 
 def compute(args, executor) -> dict:
-    """Run the three maps and the chosen-design evaluations; returns plain data + timings."""
+    """Run the hover and Fig. 6 maps and the chosen-design evaluation; returns plain data + timings."""
     geo = load_design_geometry()
     out = Path(args.out)
     sweeps = out / "_work" / "sweeps"
@@ -104,35 +93,9 @@ def compute(args, executor) -> dict:
     chosen_sat = dm.saturation_at(cx, cy, guess, noise, dm.DT)
     h_chosen = solve_hover(design_vehicle(cx, cy), guess=np.asarray(guess))
 
-    # Fig. 7 on a sub-grid of the hover grid (same hover branch); own grid if not aligned
-    x7, y7 = dm.grid_axes(args.fig7_step, args.x_range, args.y_range)
-    try:
-        hg7 = hg.subgrid(x7, y7)
-    except ValueError:
-        _log(args, "Fig. 7 grid not on the Fig. 6 grid: solving its hovers separately")
-        hg7 = dm.hover_grid(x7, y7, executor=executor, out_dir=sweeps / "hover7", resume=args.resume, quiet=args.quiet)
-    _log(args, f"Fig. 7 Monte Carlo {len(x7)} x {len(y7)} x {args.vehicles} vehicles x {args.duration:g} s ...")
-    t0 = time.perf_counter()
-    mc, extras = dm.montecarlo_grid(hg7, seed=args.seed, n_vehicles=args.vehicles, perturbation=args.perturbation,
-                                    duration=args.duration, noise=noise, executor=executor,
-                                    out_dir=sweeps / "montecarlo", resume=args.resume, quiet=args.quiet,
-                                    extra_points=[(cx, cy, h_chosen.omega_B.tolist())])
-    times["Fig. 7 Monte Carlo"] = time.perf_counter() - t0
+    return {"geo": geo, "hg": hg, "sg": sg, "chosen": (cx, cy), "chosen_on_grid": on, "chosen_hover": h_chosen,
+            "chosen_sat": chosen_sat, "noise": noise, "times": times}
 
-    # robustness diagnostics at the chosen design
-    _log(args, "robustness diagnostics at the chosen design ...")
-    t0 = time.perf_counter()
-    levels = sorted({0.0, 0.01, 0.02, 0.05, 0.10, float(args.perturbation)})
-    lv = dm.montecarlo_levels(cx, cy, h_chosen.omega_B.tolist(), levels, seed=args.seed, n_vehicles=args.vehicles,
-                              duration=args.duration, noise=noise, executor=executor, out_dir=sweeps / "levels",
-                              resume=args.resume, quiet=args.quiet)
-    mism = dm.mismatch_table(cx, cy, MISMATCH_RELS, noise=noise, executor=executor, out_dir=sweeps / "mismatch",
-                             resume=args.resume, quiet=args.quiet)
-    times["robustness diagnostics"] = time.perf_counter() - t0
-    return {"levels": lv, "mismatch": mism, "geo": geo, "hg": hg, "sg": sg, "hg7": hg7, "mc": mc,
-            "chosen": (cx, cy), "chosen_on_grid": on,
-            "chosen_hover": h_chosen, "chosen_sat": chosen_sat, "chosen_mc": extras[0], "noise": noise,
-            "times": times}
 
 
 # --------------------------------------------------------------------------- figures
@@ -317,122 +280,11 @@ def _section_fig6(rw: ReportWriter, res: dict, args) -> None:
              floatfmt=[".3f", ".3f", ".4g"], caption="Lowest saturation probabilities on the grid")
 
 
-def _section_fig7(rw: ReportWriter, res: dict, args) -> None:
-    geo, hg, mc, cm = res["geo"], res["hg"], res["mc"], res["chosen_mc"]
-    cx, cy = res["chosen"]
-    N = mc.n_vehicles
-    rw.section("Fig. 7: Monte Carlo failure counts (Zhang2019 Sec. 5.2.2)")
-    rw.para(f"For each position: nominal hover, nominal discrete LQR + Kalman filter (as Fig. 6); {N} perturbed "
-            f"vehicles, each a rigid body rebuilt from perturbed components (spinlin.studies.perturb): the masses "
-            f"of motor, battery and electronics and the rod density each multiplied by its own factor 1 + u, "
-            f"u ~ U(−{args.perturbation:g}, {args.perturbation:g}), each component's distance from the frame "
-            f"centre by such a factor and its direction turned by U(−{args.perturbation:g}, "
-            f"{args.perturbation:g}) rad, and K_d,xx, K_d,yy, K_d,zz by one factor each; mass, CoM, inertia and "
-            "propeller position follow, so every vehicle is again a planar body with I_max ≤ I_min + I_mid "
-            f"(the paper states no percentage; ±{100 * args.perturbation:g} % is spinlin's choice. The earlier "
-            "rule, one factor per inertia entry, gave bodies violating the triangle inequality in 50 % of the "
-            "±10 % draws); "
-            f"{args.duration:g} s nonlinear simulation (RK4, 1 ms, controller at 1 kHz) from the nominal hover with "
-            "measurement noise (47) (same σ as Fig. 6, velocities not measured) and actuator noise (50), thrust "
-            f"clipped to [f_min, f_max]. Failure: farther than {dm.FAIL_RADIUS:g} m from the reference at the "
-            f"end, or diverged (non-finite state), or beyond {dm.EXIT_RADIUS:g} m at any time (the simulation "
-            f"stops such members). Seed {args.seed}: grid point i draws from `point_rng(seed, i)`, so the counts "
-            "do not depend on the chunking or the number of workers.")
-    sim = mc.status == "ok"
-    fv = mc.failures[sim]
-    rw.table(["quantity", "value"], [
-        ["grid points", int(mc.failures.size)],
-        ["simulated (hover + controller)", int(np.count_nonzero(sim))],
-        ["no hover", int(np.count_nonzero(mc.status == "no_hover"))],
-        ["not stabilisable", int(np.count_nonzero(mc.status == "not_stabilizable"))],
-        ["points with 0 failures", int(np.count_nonzero(fv == 0)) if fv.size else 0],
-        [f"points with all {N} failing", int(np.count_nonzero(fv == N)) if fv.size else 0],
-        ["median failures (simulated points)", f"{np.median(fv):.4g}" if fv.size else "—"],
-        [f"chosen design: failures out of {cm.get('n_vehicles', N)}", cm.get("failures")],
-        ["chosen design: diverged / left 50 m / ended beyond 5 m",
-         f"{cm.get('n_diverged')} / {cm.get('n_left')} / {cm.get('n_far')}"],
-        ["chosen design: median final distance [m]", fmt_num(cm.get("median_final_distance"), ".4g")],
-        ["simulated vehicle-steps", f"{mc.vehicle_steps:.4g}"],
-    ], floatfmt=["s", "s"])
-    p = _map(rw.figure_path("fig7_montecarlo.png"), mc.xs, mc.ys, mc.failures, mc.status == "no_hover",
-             cmap="viridis", vmin=0, vmax=N, label=f"failures out of {N}", geo=geo, chosen=(cx, cy),
-             title=f"Fig. 7: failures of {N} perturbed vehicles in {args.duration:g} s "
-                   f"(grid {args.fig7_step * 1000:g} mm)",
-             contour=(hg.xs, hg.ys, hg.thrust_fraction, 1.0, "f̄ = f_max (Fig. 6 grid)"),
-             outline=(hg.xs, hg.ys, hg.exists), fail_mask=(mc.status != "ok") & (mc.status != "no_hover"))
-    rw.figure(p, f"Fig. 7 analogue: number of failures out of {N} perturbed vehicles per position, hatched where "
-                 "no hover solution exists; red star: chosen design.")
-    _fig7_details(rw, res)
-
-
-def _fig7_details(rw: ReportWriter, res: dict) -> None:
-    """Collapsed table of every simulated Fig. 7 point."""
-    mc, hg7 = res["mc"], res["hg7"]
-    N = mc.n_vehicles
-    sim = mc.status == "ok"
-    rows = []
-    for i in range(mc.ys.size):
-        for j in range(mc.xs.size):
-            if sim[i, j]:
-                rows.append([mc.xs[j], mc.ys[i], int(mc.failures[i, j]), int(mc.n_diverged[i, j]),
-                             int(mc.n_left[i, j]), int(mc.n_far[i, j]), hg7.thrust_fraction[i, j]])
-    body = "\n".join([
-        f"| x [m] | y [m] | failures / {N} | diverged | left {dm.EXIT_RADIUS:g} m | beyond {dm.FAIL_RADIUS:g} m "
-        "at end | f̄/f_max |", "|---:|---:|---:|---:|---:|---:|---:|"]
-        + [f"| {r[0]:.3f} | {r[1]:.3f} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} |" for r in rows])
-    rw.details(f"All {len(rows)} simulated Fig. 7 points", body)
-
-
-def _section_robustness(rw: ReportWriter, res: dict, args) -> None:
-    N = res["mc"].n_vehicles
-    cx, cy = res["chosen"]
-    rw.section("Robustness of the nominal LQR + Kalman loop at the chosen design")
-    lv = res["levels"]
-    rw.para("Failure counts at the chosen design for several perturbation sizes (same draws scaled by the level, "
-            f"{N} vehicles, {args.duration:g} s, same noise as above; these draws are not those of the chosen "
-            "design's Fig. 7 count above, so the rows at the same level differ by sampling). "
-            + (f"Without perturbation {lv[0]['failures']} of {N} fail (median final distance "
-               f"{1000 * lv[0]['median_final_distance']:.3g} mm): the noise alone is harmless, the failures come "
-               "from the parameter errors." if lv and lv[0]["perturbation"] == 0 and lv[0]["failures"] is not None
-               and lv[0]["median_final_distance"] is not None else ""))
-    rw.table(["perturbation ±", f"failures / {N}", "diverged", f"left {dm.EXIT_RADIUS:g} m",
-              f"beyond {dm.FAIL_RADIUS:g} m at end", "median final distance [m]"],
-             [[f"{100 * r['perturbation']:g} %", r["failures"], r["n_diverged"], r["n_left"], r["n_far"],
-               r["median_final_distance"]] for r in lv], floatfmt=["s", "d", "d", "d", "d", ".3g"])
-    mism = res["mismatch"]
-    lqg, sfb = mism["lqg"], mism["state"]
-    unstable = sorted({k for k, v in lqg.items() for r, rho in zip(MISMATCH_RELS, v) if abs(r) <= 0.02 and rho > 1})
-    sfb_bad = [(k, r) for k, v in sfb.items() for r, rho in zip(MISMATCH_RELS, v) if rho > 1]
-    Ic = design_mass_properties(cx, cy)[2]
-    rw.para("Linear check: spectral radius of the nominal discrete LQR + Kalman loop (46)-(50) closed around the "
-            "ZOH model of a vehicle with one parameter scaled by 1 + δ (linearised about its own hover, > 1: the "
-            "perturbed vehicle diverges; nominal "
-            f"{dm.mismatch_spectral_radius(design_vehicle(cx, cy), design_vehicle(cx, cy)):.6f}), and of the same "
-            "gain on the true state (no filter). The filter's only process noise is the actuator noise (49), so it "
-            "trusts the nominal model: errors of at most 2 % in "
-            f"{', '.join(unstable) if unstable else '—'} already destabilise the output-feedback loop, while the "
-            + ("state-feedback loop is unstable only for " + ", ".join(f"{k} {100 * r:+g} %" for k, r in sfb_bad)
-               if sfb_bad else "state-feedback loop stays stable for all of these errors")
-            + ". Each parameter is changed as a physical body allows (component masses, rod density and "
-            "component distances rebuild the planar body; I_xy, mass and K_d directly): a single principal moment "
-            "of a planar body (I_zz = I_xx + I_yy) cannot be changed alone without leaving the triangle "
-            f"inequality, and differences of moments such as I_zz − I_yy = I_xx (here I_zz/I_xx = "
-            f"{Ic[2, 2] / Ic[0, 0]:.1f}) enter the hover.")
-    rows = [[f"{k} (LQR + Kalman)"] + list(v) for k, v in lqg.items()]
-    rows += [[f"{k} (state feedback)"] + list(v) for k, v in sfb.items()]
-    rw.table(["parameter"] + [f"δ = {100 * r:+g} %" for r in MISMATCH_RELS], rows,
-             floatfmt=["s"] + [".5f"] * len(MISMATCH_RELS))
-
-
 def _section_notes(rw: ReportWriter, res: dict, args) -> None:
-    hg, sg, mc, cs, cm = res["hg"], res["sg"], res["mc"], res["chosen_sat"], res["chosen_mc"]
-    N = mc.n_vehicles
+    hg, sg, cs = res["hg"], res["sg"], res["chosen_sat"]
     feas, lp = hg.feasible & sg.ok, sg.log10_p
-    sim = mc.status == "ok"
-    fv = mc.failures[sim]
     rw.section("Notes")
     best6 = _best(hg.xs, hg.ys, lp, feas, k=1)
-    best7 = _best(mc.xs, mc.ys, mc.failures, sim, k=1)
     rw.bullets([
         "The geometry is spinlin's (the paper's is unpublished), so the maps are analogues of Figs. 6-7, not "
         "reproductions: in this geometry the no-hover region is a band from the upper left to the right edge, "
@@ -443,20 +295,19 @@ def _section_notes(rw: ReportWriter, res: dict, args) -> None:
         "At the chosen position the hover thrust is "
         f"{100 * cs['thrust'] / hg.f_max:.1f} % of f_max (paper's vehicle ≈ 75 %), so with the SPEC §5 noise the "
         "per-step saturation probability is tiny.",
-        (f"The chosen position is not the optimum of these maps: lowest log10 P {best6[0][2]:.4g} at "
-         f"({best6[0][0]:.3f}, {best6[0][1]:.3f}) m vs {cs['log10_p']:.4g}; fewest failures "
-         f"{int(best7[0][2])}/{N} at ({best7[0][0]:.3f}, {best7[0][1]:.3f}) m vs {cm.get('failures')}/{N}."
-         if best6 and best7 else "No optimum: a map is empty."),
-        (f"With ±{100 * args.perturbation:g} % perturbations the median simulated point has {np.median(fv):g} of "
-         f"{N} failures (see the robustness section): the Fig. 7 counts rank the positions, but their level "
-         "depends strongly on the unpublished perturbation range (`--perturbation`)." if fv.size else
-         "No Fig. 7 point was simulated."),
+        (f"The chosen position is not the optimum of Fig. 6: lowest log10 P {best6[0][2]:.4g} at "
+         f"({best6[0][0]:.3f}, {best6[0][1]:.3f}) m vs {cs['log10_p']:.4g}." if best6 else "No optimum: the map "
+         "is empty."),
+        "Fig. 7 (Monte Carlo failure counts; four loops, four perturbation sizes, loop margins, its shape "
+        "compared with this Fig. 6) is [zhang2019_fig7](../zhang2019_fig7/report.md); what σ_u and log10 P are made "
+        "of, and a validation of (54) against the nonlinear loop, are in "
+        "[zhang2019_saturation](../zhang2019_saturation/report.md).",
     ])
 
 
 def _store_data(rw: ReportWriter, res: dict, args) -> None:
     """Every number of the report into ``rw.data`` (deterministic: no run times)."""
-    geo, hg, sg, mc, h, cs, cm = (res[k] for k in ("geo", "hg", "sg", "mc", "chosen_hover", "chosen_sat", "chosen_mc"))
+    geo, hg, sg, h, cs = (res[k] for k in ("geo", "hg", "sg", "chosen_hover", "chosen_sat"))
     cx, cy = res["chosen"]
     m, com, I = design_mass_properties(cx, cy)
     v = design_vehicle(cx, cy)
@@ -473,34 +324,26 @@ def _store_data(rw: ReportWriter, res: dict, args) -> None:
                      "source": "spinlin/data/design_geometry.toml"},
         "chosen_design": {"position": [cx, cy], "mass": float(m), "com": com, "inertia": I, "r_P": v.r_P,
                           "omega_B": h.omega_B, "thrust": h.thrust, "thrust_fraction": h.thrust / hg.f_max,
-                          "log10_p": cs["log10_p"], "sigma_u": cs["sigma_u"], "montecarlo": cm},
+                          "log10_p": cs["log10_p"], "sigma_u": cs["sigma_u"]},
         "noise": noise.as_dict(),
-        "robustness": {"levels": res["levels"], "mismatch_rels": list(MISMATCH_RELS),
-                       "mismatch_spectral_radius": res["mismatch"]},
         "hover": dict(s, xs=hg.xs, ys=hg.ys, thrust=hg.thrust, source=hg.source,
                       source_codes={"0": "none", "1": "direct", "2": "continuation"}),
         "fig6": {"step": args.fig6_step, "dt": dm.DT, "log10_p": sg.log10_p, "sigma_u": sg.sigma_u},
-        "fig7": {"step": args.fig7_step, "xs": mc.xs, "ys": mc.ys, "failures": mc.failures,
-                 "status": mc.status.tolist(), "n_diverged": mc.n_diverged, "n_left": mc.n_left, "n_far": mc.n_far,
-                 "median_final_distance": mc.median_final_distance, "options": mc.options,
-                 "vehicle_steps": mc.vehicle_steps},
     })
 
 
 def render(res: dict, args) -> ReportWriter:
-    hg, mc = res["hg"], res["mc"]
-    rw = ReportWriter(args.out, "Zhang2019 Sec. 5.2: design maps over the electronics position (Figs. 6-7)")
-    mode = "full (paper resolutions)" if args.full else "default (reduced resolution, `make report`)"
-    rw.para(f"spinlin {spinlin.__version__}. Mode: **{mode}** — Fig. 6 grid {hg.shape[1]} × {hg.shape[0]} "
-            f"points at {args.fig6_step * 1000:g} mm, Fig. 7 grid {mc.xs.size} × {mc.ys.size} points at "
-            f"{args.fig7_step * 1000:g} mm with {args.vehicles} perturbed vehicles each (paper: 1 mm, 2 cm, 200 "
-            f"vehicles; `--full`). All numbers come from `spinlin.studies.design_maps` run through the sweep runner "
-            f"`spinlin.studies.sweep`; data in `data.json`, sweep records in `_work/sweeps/` (not tracked).")
+    hg = res["hg"]
+    rw = ReportWriter(args.out, "Zhang2019 Sec. 5.2: design maps over the electronics position (hover, Fig. 6)")
+    mode = "full (paper resolution)" if args.full else "default (reduced resolution, `make report`)"
+    rw.para(f"spinlin {spinlin.__version__}. Mode: **{mode}** — grid {hg.shape[1]} × {hg.shape[0]} points at "
+            f"{args.fig6_step * 1000:g} mm (paper: 1 mm; `--full`). All numbers come from "
+            "`spinlin.studies.design_maps` run through the sweep runner `spinlin.studies.sweep`; data in "
+            "`data.json`, sweep records in `_work/sweeps/` (not tracked). Fig. 7 is "
+            "[zhang2019_fig7](../zhang2019_fig7/report.md).")
     _section_geometry(rw, res)
     _section_hover(rw, res)
     _section_fig6(rw, res, args)
-    _section_fig7(rw, res, args)
-    _section_robustness(rw, res, args)
     _section_notes(rw, res, args)
     _store_data(rw, res, args)
     rw.write()

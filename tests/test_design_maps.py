@@ -282,8 +282,7 @@ def _load_analysis():
 
 def test_analysis_end_to_end_deterministic(tmp_path):
     mod = _load_analysis()
-    argv = ["--fig6-step", "0.05", "--fig7-step", "0.1", "--vehicles", "2", "--duration", "0.2", "--workers", "1",
-            "--quiet", "--x-range", "-0.4", "-0.2", "--y-range", "-0.1", "0.2"]
+    argv = ["--fig6-step", "0.05", "--workers", "1", "--quiet", "--x-range", "-0.4", "-0.2", "--y-range", "-0.1", "0.2"]
     outs = [tmp_path / "a", tmp_path / "b"]
     for o in outs:
         assert mod.main(["--out", str(o)] + argv) == 0
@@ -291,7 +290,7 @@ def test_analysis_end_to_end_deterministic(tmp_path):
     assert a == b
     md = (outs[0] / "report.md").read_text(encoding="utf-8")
     figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
-    assert len(figs) == 3
+    assert len(figs) == 2
     for f in figs:
         assert (outs[0] / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     d = json.loads(a)
