@@ -28,6 +28,7 @@ from spinlin.analysis.margins import (
     channel_loop,
     disk_margin,
     loop_margins,
+    loop_response as margins_loop_response,
     loop_transfers,
 )
 from spinlin.analysis.saturation import NoiseModel, saturation_analysis
@@ -194,6 +195,48 @@ def test_refined_margin_against_python_control(mono_tf):
     assert 20 * math.log10(m.gain_margin[1]) == pytest.approx(dgm, rel=1e-3)
     assert m.phase_margin_deg == pytest.approx(dpm, rel=1e-3)
     assert m.gain_margin_db[0] == pytest.approx(-20 * math.log10(m.gain_margin[1]))
+
+
+
+# ----------------------------------------------------------------------------- (e) batched evaluation
+def _python_control_response(L, z):
+    """The evaluation before the batched solve: python-control's ``L(z)``, one call per frequency."""
+    return np.array([complex(np.squeeze(L(zk))) for zk in z])
+
+
+@pytest.fixture(scope="module")
+def design_point():
+    from spinlin.analysis.hover import solve_hover
+    from spinlin.model.design import design_vehicle
+
+    v = design_vehicle(-0.32, -0.03)  # the chosen design of Zhang2019 Sec. 5.2.3
+    return v, solve_hover(v)
+
+
+@pytest.mark.parametrize("vehicle", ["monospinner", "design"])
+def test_batched_response_equals_python_control(vehicle, mono, mono_hover, design_point, monkeypatch):
+    import spinlin.analysis.margins as margins
+
+    v, h = (mono, mono_hover) if vehicle == "monospinner" else design_point
+    fast = loop_margins(v, h, process_noise=1e-3, n_freq=N_FREQ)
+    tf = loop_transfers(v, h, process_noise=1e-3)
+    monkeypatch.setattr(margins, "loop_response", _python_control_response)
+    slow = loop_margins(v, h, process_noise=1e-3, n_freq=N_FREQ)
+    for name in LOOPS:
+        a, b = fast[name][0], slow[name][0]
+        for f in ("alpha", "phase_margin_deg", "peak_sensitivity"):
+            assert getattr(a, f) == pytest.approx(getattr(b, f), rel=1e-9, abs=0), (name, f)
+        np.testing.assert_allclose(a.gain_margin, b.gain_margin, rtol=1e-9, atol=0)
+        np.testing.assert_allclose(a.sensitivity, b.sensitivity, rtol=1e-9, atol=0)
+        # alpha(w) against control.disk_margins itself (its own realisation of S)
+        dm, _, _ = control.disk_margins(tf[name], a.frequencies, skew=0.0, returnall=True)
+        np.testing.assert_allclose(a.alpha_curve, dm, rtol=1e-9, atol=0)
+
+
+def test_loop_response_at_a_pole_is_infinite():
+    L = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
+    r = margins_loop_response(L, [0.5, 2.0])
+    assert np.isinf(r[0]) and r[1] == pytest.approx(1.0 / 1.5, rel=1e-15)  # 1 / (z - 0.5)
 
 
 def test_as_dict_infinite_gain_margin_is_none():

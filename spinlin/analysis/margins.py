@@ -21,9 +21,21 @@ fixed-axis vehicle, the thrust vector ``F^C`` of a swashplateless one) of the ZO
     noise on every state, ``Q_w = q^2 I``, recovers the monospinner's loop but not bernardes2023's
     ``F_z^C`` channel (margin 0.84 against 1.15), see ``tests/test_margins.py``.
 
-Margins.  ``control.disk_margins`` (python-control >= 0.10.1) on a log grid of frequencies up to
+Loops of the robustness study (issue #11 §2) and what covers them.  Loop (a), "LQR on noisy
+measured states" (``u = -K (x + v)``), has the loop transfer of ``state_feedback``: the measurement
+noise ``v`` enters the loop as an exogenous input and does not change ``L(z)`` (nor ``S``), so the
+margins are those of the noise-free state feedback.  A loop whose filter runs at another rate than
+the controller (a multi-rate filter with a period of several control steps) is periodically
+time-varying: its loop "transfer function" is not an LTI ``L(z)`` and the disk margins of this
+module do not apply to it; it is not covered here.
+
+Margins.  The disk margin of ``control.disk_margins`` (python-control >= 0.10.1; for a single
+loop without slycot ``alpha(w) = 1 / |S + (sigma - 1)/2|``) on a log grid of frequencies up to
 the Nyquist frequency ``pi / dt``, the minimum refined by a bounded scalar search between the
-neighbouring grid points.  The disk margin ``alpha`` with skew ``sigma`` is
+neighbouring grid points.  ``L(e^{j w dt})`` is evaluated on the whole grid by one batched solve
+(:func:`loop_response`, no python call per frequency) and ``alpha(w)`` from it; the margins equal
+those of python-control's per-frequency evaluation and ``control.disk_margins`` to about 1e-13
+relative (``tests/test_margins.py``).  The disk margin ``alpha`` with skew ``sigma`` is
 ``1 / max_w |S + (sigma - 1)/2|``, ``S = (1 + L)^-1``; it guarantees stability for every
 simultaneous gain and phase change of the loop inside the disk through ``[gamma_min, gamma_max]``
 (the gain margin interval reported).  ``skew = 0`` (python-control's default, the balanced disk)
@@ -43,6 +55,7 @@ margins can overstate the robustness against simultaneous perturbations of sever
 
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -58,7 +71,7 @@ from .hover import HoverSolution
 from .lqr import design_lqr
 from .saturation import checked_design_model
 
-__all__ = ["LOOPS", "LoopMargins", "MarginsResult", "channel_loop", "disk_margin", "loop_margins", "loop_transfers"]
+__all__ = ["LOOPS", "LoopMargins", "MarginsResult", "channel_loop", "disk_margin", "loop_margins", "loop_response", "loop_transfers"]
 
 #: SPEC §5 noise, the default design noise of the filters.
 DEFAULT_NOISE = NoiseModel()
@@ -94,7 +107,8 @@ class LoopMargins:
     stable : bool
         Nominal closed loop stable (spectral radius < 1).
     frequencies, alpha_curve, sensitivity : ndarray
-        The grid [rad/s], ``alpha(w)`` of ``control.disk_margins`` [-] and ``|S(e^{jw dt})|`` [-].
+        The grid [rad/s], ``alpha(w) = 1 / |S + (skew - 1)/2|`` (that of ``control.disk_margins``) [-]
+        and ``|S(e^{jw dt})|`` [-].
     """
 
     loop: str
@@ -246,6 +260,41 @@ def channel_loop(L, i: int):
     return control.ss(Lc.A, Lc.B[:, [i]], Lc.C[[i], :], Lc.D[[i]][:, [i]], L.dt)
 
 
+def loop_response(L, z) -> np.ndarray:
+    """``L(z) = C (zI - A)^-1 B + D`` of a 1 x 1 ``control.StateSpace`` at the points ``z``, one batched solve.
+
+    The arithmetic of python-control's own evaluation (``StateSpace.__call__`` / ``frequency_response``
+    without slycot: ``solve(z I - A, B)`` frequency by frequency, in a python loop that also retries
+    the slycot import at every call); here numpy's stacked ``solve`` does all frequencies in one call
+    (hand-written because python-control has no vectorised evaluation without slycot).  Where
+    ``z I - A`` is singular (``z`` a pole) the value is ``inf`` (python-control: ``inf + nan j``).
+
+    Parameters
+    ----------
+    L : control.StateSpace (1 x 1)
+    z : array_like of complex, 1-D
+        Points of the complex plane (``e^{j w dt}`` for a discrete loop) [-].
+
+    Returns
+    -------
+    ndarray of complex, shape ``z.shape``
+    """
+    z = np.atleast_1d(np.asarray(z, dtype=complex))
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (L.A, L.B, L.C, L.D))
+    n = A.shape[0]
+    if n == 0:
+        return np.full(z.shape, complex(D[0, 0]))
+    M = z[:, None, None] * np.eye(n) - A
+    try:
+        return (C @ np.linalg.solve(M, np.broadcast_to(B, (len(z), n, 1))))[:, 0, 0] + D[0, 0]
+    except np.linalg.LinAlgError:  # some z is a pole: point by point, inf there
+        out = np.full(z.shape, complex(np.inf))
+        for k in range(len(z)):
+            with contextlib.suppress(np.linalg.LinAlgError):
+                out[k] = (C @ np.linalg.solve(M[k], B))[0, 0] + D[0, 0]
+        return out
+
+
 def _disk(alpha: float, skew: float) -> tuple[float, float, float]:
     """``(gamma_min, gamma_max, phase margin [deg])`` of the disk ``alpha`` with ``skew``."""
     a = 0.5 * alpha
@@ -259,7 +308,7 @@ def _disk(alpha: float, skew: float) -> tuple[float, float, float]:
 
 def disk_margin(L, *, loop: str = "", channel: str = "", skew: float = 0.0, n_freq: int = 1000,
                 omega_min: float = 1e-3) -> LoopMargins:
-    """Disk margin of a discrete single-input loop (``control.disk_margins`` + refinement).
+    """Disk margin of a discrete single-input loop (that of ``control.disk_margins``, refined).
 
     Parameters
     ----------
@@ -299,16 +348,15 @@ def disk_margin(L, *, loop: str = "", channel: str = "", skew: float = 0.0, n_fr
     if not (isinstance(omega_min, numbers.Real) and 0 < omega_min < w_nyq):
         raise InputError("omega_min", omega_min, f"must lie in (0, pi/dt = {w_nyq:.6g}) rad/s")
     w = np.minimum(np.logspace(math.log10(omega_min), math.log10(w_nyq), int(n_freq)), w_nyq)
-    alpha_w, _, _ = control.disk_margins(L, w, skew=float(skew), returnall=True)
-    alpha_w = np.asarray(alpha_w, dtype=float)
-    z = np.exp(1j * w * float(L.dt))
-    Sw = np.array([1.0 / (1.0 + complex(np.squeeze(L(zk)))) for zk in z])
+    Sw = 1.0 / (1.0 + loop_response(L, np.exp(1j * w * float(L.dt))))
+    # control.disk_margins(L, w, skew, returnall=True)[0] of a SISO loop without slycot, from the same L(z)
+    alpha_w = 1.0 / np.abs(Sw + 0.5 * (float(skew) - 1.0))
     rho = max(abs(np.linalg.eigvals(control.feedback(L, 1).A)), default=0.0)
     stable = bool(rho < 1.0)
 
     def st(logw):  # S at w = 10**logw
         wk = min(10.0 ** logw, w_nyq)  # (10**log10(w) may round above pi/dt)
-        return 1.0 / (1.0 + complex(np.squeeze(L(np.exp(1j * wk * float(L.dt))))))
+        return complex(1.0 / (1.0 + loop_response(L, np.array([np.exp(1j * wk * float(L.dt))]))[0]))
 
     def refine(vals, f):
         k = int(np.argmax(vals))
