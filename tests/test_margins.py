@@ -233,10 +233,13 @@ def test_batched_response_equals_python_control(vehicle, mono, mono_hover, desig
         np.testing.assert_allclose(a.alpha_curve, dm, rtol=1e-9, atol=0)
 
 
-def test_loop_response_at_a_pole_is_infinite():
-    L = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 1e-3)
-    r = margins_loop_response(L, [0.5, 2.0])
-    assert np.isinf(r[0]) and r[1] == pytest.approx(1.0 / 1.5, rel=1e-15)  # 1 / (z - 0.5)
+def test_loop_response_closed_form_and_at_a_pole():
+    L = control.ss([[0.5, 0.0], [0.0, -0.25]], [[1.0], [2.0]], [[1.0, 1.0]], [[0.25]], 1e-3)
+    z = np.array([2.0, 1j, np.exp(0.3j)])
+    expect = 1.0 / (z - 0.5) + 2.0 / (z + 0.25) + 0.25  # C (zI - A)^-1 B + D, A diagonal
+    np.testing.assert_allclose(margins_loop_response(L, z), expect, rtol=1e-14)
+    r = margins_loop_response(L, [0.5, 2.0])  # z = 0.5 is a pole
+    assert np.isinf(r[0]) and r[1] == pytest.approx(expect[0], rel=1e-14)
 
 
 def test_as_dict_infinite_gain_margin_is_none():
