@@ -13,11 +13,13 @@ Units: positions [m], rates [rad/s], thrust [N].
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.design import design_vehicle, load_design_geometry
 
 __all__ = ["SOURCE_NONE", "SOURCE_DIRECT", "SOURCE_CONTINUATION", "grid_axes", "HoverGrid", "continue_hover"]
@@ -32,7 +34,7 @@ _NEIGHBOURS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1,
 
 # --------------------------------------------------------------------------- grids
 def grid_axes(step: float, x_range: Sequence[float] | None = None, y_range: Sequence[float] | None = None,
-              *, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+              *, n: int | None = None, anchor: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Grid axes over the design extent (default: ``[grid]`` of the geometry file) [m].
 
     Parameters
@@ -43,12 +45,29 @@ def grid_axes(step: float, x_range: Sequence[float] | None = None, y_range: Sequ
     x_range, y_range : (lo, hi), optional
     n : int, optional
         Instead of a step: ``n`` equally spaced points on each axis (end points included).
+    anchor : (x, y), optional
+        A point the grid passes through [m] (e.g. the chosen design): the axes are ``x + k step``
+        (resp. ``y + k step``), ``k`` any integer, from the first ``>= lo`` to the last ``<= hi``
+        (tolerance 1e-9 step), rounded to 1e-9 m.  The anchor itself may lie outside the
+        range.  Not with ``n``.
+
+    Raises
+    ------
+    ValueError
+        A range with ``hi <= lo``, ``step <= 0``, ``n < 2``; :class:`~spinlin.errors.InputError`
+        naming ``anchor`` (not two finite numbers, given with ``n``, or no grid point in a range).
     """
     g = load_design_geometry()
     xr = tuple(x_range) if x_range is not None else g.grid_x
     yr = tuple(y_range) if y_range is not None else g.grid_y
+    if anchor is not None:
+        a = np.asarray(anchor, dtype=float) if _is_pair(anchor) else None
+        if a is None or not np.all(np.isfinite(a)):
+            raise InputError("anchor", anchor, "must be two finite numbers (x, y) [m]")
+        if n is not None:
+            raise InputError("anchor", anchor, "anchors a grid of spacing step; not with n")
 
-    def axis(lo, hi):
+    def axis(lo, hi, a0=None):
         lo, hi = float(lo), float(hi)
         if not hi > lo:
             raise ValueError(f"grid range ({lo}, {hi}) must have hi > lo")
@@ -58,10 +77,25 @@ def grid_axes(step: float, x_range: Sequence[float] | None = None, y_range: Sequ
             return np.round(np.linspace(lo, hi, int(n)), 9)
         if not (np.isfinite(step) and step > 0):
             raise ValueError(f"grid step = {step!r} must be > 0 m")
-        k = int(math.floor((hi - lo) / step + 1e-9))
-        return np.round(lo + step * np.arange(k + 1), 9)
+        if a0 is None:
+            k = int(math.floor((hi - lo) / step + 1e-9))
+            return np.round(lo + step * np.arange(k + 1), 9)
+        k_lo = int(math.ceil((lo - a0) / step - 1e-9))
+        k_hi = int(math.floor((hi - a0) / step + 1e-9))
+        if k_hi < k_lo:
+            raise InputError("anchor", anchor, f"no point {a0:g} + k * {step:g} lies in [{lo:g}, {hi:g}] m")
+        return np.round(a0 + step * np.arange(k_lo, k_hi + 1), 9)
 
-    return axis(*xr), axis(*yr)
+    if anchor is None:
+        return axis(*xr), axis(*yr)
+    return axis(*xr, a[0]), axis(*yr, a[1])
+
+
+def _is_pair(v) -> bool:
+    try:
+        return len(v) == 2 and all(isinstance(c, numbers.Real) and not isinstance(c, (bool, np.bool_)) for c in v)
+    except TypeError:
+        return False
 
 
 @dataclass(frozen=True, eq=False)
