@@ -48,6 +48,9 @@ def test_grid_axes_anchored_on_the_chosen_design():
     # an end point reached up to rounding is kept (-0.32 - 2 * 0.04 = -0.4000000000000001)
     xs, _ = grid_axes(0.04, (-0.40, -0.30), (-0.30, 0.30), anchor=(-0.32, -0.03))
     np.testing.assert_array_equal(xs, [-0.40, -0.36, -0.32])
+    xs, ys = grid_axes(0.01, (-0.30, -0.28), (-0.05, -0.03), anchor=(-0.32, -0.03))  # (lo - x) / step = 2 + 2e-15
+    np.testing.assert_array_equal(xs, [-0.30, -0.29, -0.28])
+    np.testing.assert_array_equal(ys, [-0.05, -0.04, -0.03])
     # anchored at the lower ends: the unanchored grid; an anchor outside the range shifts the same way
     for anchor in ((-0.40, -0.30), (-0.90, 0.70)):
         for a, b in zip(grid_axes(0.1, anchor=anchor), grid_axes(0.1)):
