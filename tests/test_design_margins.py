@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import types
 
 import numpy as np
 import pytest
@@ -200,6 +201,10 @@ def test_plots(tmp_path, mgrid):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     with pytest.raises(InputError, match="field 'grid' "):
         plot_margin_maps(object(), tmp_path / "bad.png")
+    bad = types.SimpleNamespace(xs=mgrid.xs, ys=mgrid.ys, loops=mgrid.loops, status=mgrid.status,
+                                alpha=mgrid.alpha[:, :1])
+    with pytest.raises(InputError, match="field 'grid' "):
+        plot_margin_maps(bad, tmp_path / "bad.png")
     with pytest.raises(InputError, match="field 'field' "):
         plot_margin_maps(mgrid, tmp_path / "bad.png", field="nope")
     with pytest.raises(InputError, match="field 'correlations' "):
