@@ -69,6 +69,11 @@ def test_grid_axes_anchor_refused():
 def test_grid_equals_loop_margins_point_by_point(hgrid, mgrid):
     assert mgrid.loops == LOOPS and mgrid.shape == (2, 2)
     assert hgrid.exists.sum() == 3, "the window must hold three hovers and one point without"
+    np.testing.assert_array_equal(mgrid.thrust_fraction, hgrid.thrust_fraction)  # NaN where no hover
+    assert np.array_equal(mgrid.feasible, hgrid.feasible & mgrid.ok)
+    frac = mgrid.thrust_fraction.copy()
+    frac[1, 1] = 1.2  # f_bar > f_max: margins computed, not feasible
+    assert np.array_equal(dataclasses.replace(mgrid, thrust_fraction=frac).feasible, mgrid.ok & (np.arange(4) != 3).reshape(2, 2))
     for i, y in enumerate(YS):
         for j, x in enumerate(XS):
             if (x, y) == NO_HOVER:
@@ -101,7 +106,7 @@ def test_no_hover_point_is_nan_and_none(hgrid, mgrid):
 
 
 def _assert_same(a: MarginsGrid, b: MarginsGrid):
-    for f in ("xs", "ys", "stable") + MARGIN_FIELDS:
+    for f in ("xs", "ys", "stable", "thrust_fraction") + MARGIN_FIELDS:
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     assert np.array_equal(a.status, b.status) and np.array_equal(a.error, b.error)
     assert (a.loops, a.dt, a.noise, a.process_noise, a.skew, a.n_freq) == (b.loops, b.dt, b.noise, b.process_noise,
@@ -193,6 +198,9 @@ def test_plots(tmp_path, mgrid):
     from spinlin.report.plotting_margins import plot_failures_vs_margin, plot_margin_maps
 
     out = plot_margin_maps(mgrid, tmp_path / "maps.png", chosen=(-0.265, 0.205), labels={"lqg": "LQR + Kalman"})
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    above = dataclasses.replace(mgrid, thrust_fraction=np.where(mgrid.ok, 1.5, np.nan))  # outlined cells
+    out = plot_margin_maps(above, tmp_path / "above.png", markers={"battery": (-0.265, 0.2)})
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
     fails = {n: np.array([[np.nan, 1.0], [3.0, 2.0]]) for n in mgrid.loops}
     corr = failures_vs_margins(mgrid, fails)

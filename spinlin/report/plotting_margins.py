@@ -96,7 +96,7 @@ def _edges(a: np.ndarray) -> np.ndarray:
     return np.concatenate([[a[0] - step / 2], a[:-1] + d / 2, [a[-1] + step / 2]])
 
 
-def _map_panel(fig, ax, xs, ys, Z, status, norm, cmap, chosen, markers, annotate):
+def _map_panel(fig, ax, xs, ys, Z, status, norm, cmap, chosen, markers, annotate, above):
     """One map in the style of the Fig. 6-7 design maps: no hover hatched, other failures grey, chosen starred."""
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Rectangle
@@ -109,6 +109,10 @@ def _map_panel(fig, ax, xs, ys, Z, status, norm, cmap, chosen, markers, annotate
     grey = (status != "ok") & (status != "no_hover")
     if grey.any():
         ax.pcolormesh(xe, ye, np.ma.masked_where(~grey, np.ones_like(Z)), cmap=ListedColormap(["0.55"]), zorder=1.5)
+    for i, j in np.argwhere(above & ok):  # hover above f_max: the margin of a loop the propeller cannot fly
+        w, h = xe[j + 1] - xe[j], ye[i + 1] - ye[i]
+        ax.add_patch(Rectangle((xe[j] + 0.06 * w, ye[i] + 0.06 * h), 0.88 * w, 0.88 * h, fill=False, edgecolor="red",
+                               linestyle="--", linewidth=1.4, zorder=1.6))
     if annotate:
         for i, j in np.argwhere(ok & np.isfinite(Z)):
             light = norm(Z[i, j]) < 0.5
@@ -129,7 +133,7 @@ def _map_panel(fig, ax, xs, ys, Z, status, norm, cmap, chosen, markers, annotate
     ax.set_ylim(ye[0], ye[-1])
     ax.set_aspect("equal")
     ax.set_xlabel("electronics position x [m]")
-    return pc, grey.any()
+    return pc, grey.any(), bool((above & ok).any())
 
 
 def plot_margin_maps(grid: Any, path, *, field: str = "alpha", labels: Mapping[str, str] | None = None,
@@ -154,6 +158,9 @@ def plot_margin_maps(grid: Any, path, *, field: str = "alpha", labels: Mapping[s
         Further points marked with a square [m] (e.g. the battery).
     annotate : bool, optional
         Write the value in each cell (default: when the grid has at most 200 cells).
+
+    Cells whose hover needs more than ``f_max`` (``grid.thrust_fraction > 1``, when the grid has it)
+    are outlined (dashed red).
     title : str, optional
 
     Returns
@@ -185,12 +192,18 @@ def plot_margin_maps(grid: Any, path, *, field: str = "alpha", labels: Mapping[s
     lo, hi = math.floor(lo * 20) / 20, math.ceil(hi * 20) / 20
     norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 0.05)
     annotate = status.size <= 200 if annotate is None else bool(annotate)
-    fig = Figure(figsize=(4.6 * len(loops) + 1.2, 5.4))
+    fig = Figure(figsize=(4.6 * len(loops) + 1.2, 5.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(loops), sharey=True))
-    any_grey = False
+    frac = getattr(grid, "thrust_fraction", None)
+    above = np.zeros(status.shape, dtype=bool) if frac is None else np.nan_to_num(
+        np.asarray(frac, dtype=float), nan=0.0) > 1.0
+    if above.shape != status.shape:
+        raise InputError("grid", type(grid).__name__, f"thrust_fraction must be (ny, nx) = {status.shape}")
+    any_grey = any_above = False
     for k, (ax, name) in enumerate(zip(axes, loops)):
-        pc, grey = _map_panel(fig, ax, xs, ys, Z[k], status, norm, "viridis", chosen, markers, annotate)
+        pc, grey, ab = _map_panel(fig, ax, xs, ys, Z[k], status, norm, "viridis", chosen, markers, annotate, above)
         any_grey |= grey
+        any_above |= ab
         ax.set_title((labels or {}).get(name, name), fontsize=10)
     axes[0].set_ylabel("electronics position y [m]")
     cb = fig.colorbar(pc, ax=list(axes), shrink=0.8, pad=0.02)
@@ -201,7 +214,10 @@ def plot_margin_maps(grid: Any, path, *, field: str = "alpha", labels: Mapping[s
     handles = [Patch(facecolor="white", edgecolor="0.45", hatch="///", label="no hover solution")]
     if any_grey:
         handles.append(Patch(facecolor="0.55", label="hover, no margin (not stabilisable / failed)"))
-    axes[0].legend(handles=handles, loc="lower left", fontsize=7.5, framealpha=0.9)
+    if any_above:
+        handles.append(Patch(facecolor="none", edgecolor="red", linestyle="--", linewidth=1.4,
+                             label="hover above f_max (margin of a loop the propeller cannot fly)"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
     if title:
         fig.suptitle(title, fontsize=11)
     return _save(fig, path)

@@ -186,6 +186,9 @@ class MarginsGrid:
         Frequency of the smallest margin [rad/s].
     stable : ndarray of bool (n_loops, ny, nx)
         Nominal closed loop stable (False where no value).
+    thrust_fraction : ndarray (ny, nx)
+        ``f_bar / f_max`` of the grid's hover (NaN where none): above 1 the margins are those of a
+        loop the propeller cannot fly (Fig. 7 counts every vehicle there as failing).
     dt : float
         Sample time [s].
     noise : NoiseModel
@@ -207,6 +210,7 @@ class MarginsGrid:
     peak_sensitivity: np.ndarray
     omega: np.ndarray
     stable: np.ndarray
+    thrust_fraction: np.ndarray
     dt: float
     noise: NoiseModel
     process_noise: Any
@@ -221,6 +225,11 @@ class MarginsGrid:
     def ok(self) -> np.ndarray:
         """Boolean map: margins computed."""
         return self.status == "ok"
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """Boolean map: margins computed at a hover with ``f_bar <= f_max``."""
+        return self.ok & (np.nan_to_num(self.thrust_fraction, nan=np.inf) <= 1.0)
 
     def loop(self, name: str, field: str = "alpha") -> np.ndarray:
         """The map ``(ny, nx)`` of ``field`` (one of :data:`MARGIN_FIELDS` or 'stable') for loop ``name``."""
@@ -251,7 +260,8 @@ class MarginsGrid:
             margins[name] = d
         return {"xs": self.xs.tolist(), "ys": self.ys.tolist(), "loops": list(self.loops), "dt": self.dt,
                 "noise": self.noise.as_dict(), "process_noise": pn, "skew": self.skew, "n_freq": self.n_freq,
-                "status": self.status.tolist(), "error": self.error.tolist(), "margins": margins}
+                "status": self.status.tolist(), "error": self.error.tolist(),
+                "thrust_fraction": _none_for_nan(self.thrust_fraction), "margins": margins}
 
     @classmethod
     def from_dict(cls, d: Mapping) -> "MarginsGrid":
@@ -268,7 +278,8 @@ class MarginsGrid:
         stable = np.stack([np.array([[bool(x) for x in row] for row in d["margins"][n]["stable"]]) for n in loops])
         pn = d["process_noise"]
         return cls(xs=np.asarray(d["xs"], dtype=float), ys=np.asarray(d["ys"], dtype=float), loops=loops,
-                   status=status, error=np.array(d["error"], dtype=object), stable=stable, dt=float(d["dt"]),
+                   status=status, error=np.array(d["error"], dtype=object), stable=stable,
+                   thrust_fraction=arr(d["thrust_fraction"]), dt=float(d["dt"]),
                    noise=NoiseModel(**d["noise"]), process_noise=pn if pn is None or np.ndim(pn) == 0 else np.asarray(pn),
                    skew=float(d["skew"]), n_freq=int(d["n_freq"]), **fields)
 
@@ -361,6 +372,7 @@ def margins_grid(hgrid: HoverGrid, *, dt: float = DT, noise: NoiseModel = NoiseM
                 stable[li, i, j] = bool(r["margins"][name]["stable"][k])
     return MarginsGrid(xs=np.asarray(hgrid.xs, dtype=float), ys=np.asarray(hgrid.ys, dtype=float), loops=loops,
                        status=status, error=error, stable=stable, dt=float(dt), noise=noise,
+                       thrust_fraction=np.array(hgrid.thrust_fraction, dtype=float),
                        process_noise=process_noise, skew=float(skew), n_freq=int(n_freq), **vals)
 
 
