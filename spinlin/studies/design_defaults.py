@@ -4,7 +4,8 @@ Shared by :mod:`spinlin.studies.design_maps` (which also exports them) and
 :mod:`spinlin.studies.design_mismatch`.  Units in brackets.
 """
 
-__all__ = ["DEFAULT_PERTURBATION", "N_VEHICLES", "DURATION", "FAIL_RADIUS", "EXIT_RADIUS", "DT"]
+__all__ = ["DEFAULT_PERTURBATION", "N_VEHICLES", "DURATION", "FAIL_RADIUS", "EXIT_RADIUS", "DT", "CALIBRATION_SEED",
+           "PROCESS_NOISE_GRID", "DEFAULT_PROCESS_NOISE"]
 
 #: Relative half-width of the uniform parameter perturbation (Zhang2019 Sec. 5.2.2 gives no value).
 DEFAULT_PERTURBATION = 0.10
@@ -18,3 +19,12 @@ FAIL_RADIUS = 5.0
 EXIT_RADIUS = 50.0
 #: Controller sample time and plant step [s] (Zhang2019 (46): 1 kHz).
 DT = 1e-3
+#: Seed of :func:`spinlin.studies.design_loops.calibrate_process_noise`: not the map's seed (2019, the
+#: default of ``analyses/zhang2019_design_maps.py``), so the calibrated filter is judged on other draws.
+CALIBRATION_SEED = 7
+#: Decade grid of per-step process-noise sigmas ``q`` of the calibration (``Q_w = q^2 I``, SI unit of
+#: each state per step).
+PROCESS_NOISE_GRID = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
+#: Per-step process-noise sigma ``q`` of the ``"process_noise"`` loop, ``Q_w = q^2 I`` (SI unit of each
+#: state per step).  PLACEHOLDER until calibrated.
+DEFAULT_PROCESS_NOISE = 1e-4

@@ -25,7 +25,10 @@ Three maps over a grid of electronics positions ``(x_e, y_e)`` of :func:`spinlin
    hover with measurement noise (47) and actuator noise (50); a vehicle fails when it ends farther
    than ``fail_radius`` (5 m) from the reference position or diverges (non-finite state, or beyond
    ``exit_radius`` = 50 m at any time, where the simulation stops the member).  The count of failures
-   is the map value.
+   is the map value.  Option ``loop`` (:mod:`spinlin.studies.design_loops`) flies instead the LQR on
+   the measured states (``"measured"``), the filter with a process noise on every state
+   (``"process_noise"``) or the experiment's multi-rate filter (``"multirate"``); the default
+   ``"kalman"`` is the loop above.
 
 Robustness diagnostics (why Fig. 7 counts are high with 10 % errors): :func:`montecarlo_levels`
 (one point at several perturbation sizes) and :func:`mismatch_spectral_radius` /
@@ -47,7 +50,8 @@ Sweeps and seeds.  Every grid study runs through :mod:`spinlin.studies.sweep` (o
 chunk of grid points, usually one grid row), so executors (serial / process / dask), resume and
 progress bars are the sweep runner's.  The chunks are evaluated in batches (one
 ``solve_hover_batch`` / ``saturation_batch`` call per chunk; one :func:`spinlin.sim.simulation.simulate`
-call per Monte Carlo chunk with :class:`spinlin.sim.controllers.GroupedDiscreteLQRKalman` flying one
+call per Monte Carlo chunk with :class:`spinlin.sim.controllers.GroupedDiscreteLQRKalman` (or the
+loop's grouped controller, :func:`spinlin.sim.controllers.factory.grouped_loop`) flying one
 design per grid point).  Monte Carlo grid point ``i`` draws its perturbations and all its noise
 from ``spinlin.studies.sweep_records.point_rng(seed, i)`` -- the generator a one-point-per-grid-point sweep would
 give it -- and in a grouped simulation from its own block stream (:class:`spinlin.sim.simulation.BlockRNG`),
@@ -72,7 +76,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..model.design import DesignPoint, design_vehicle
-from .design_defaults import DEFAULT_PERTURBATION, DT, DURATION, EXIT_RADIUS, FAIL_RADIUS, N_VEHICLES
+from .design_defaults import (CALIBRATION_SEED, DEFAULT_PERTURBATION, DEFAULT_PROCESS_NOISE, DT, DURATION, EXIT_RADIUS,
+                              FAIL_RADIUS, N_VEHICLES)
+from .design_loops import (LOOP_DEFAULT, ProcessNoiseCalibration, calibrate_process_noise, choose_process_noise,
+                           loop_options)
 from .design_hover import (SOURCE_CONTINUATION, SOURCE_DIRECT, SOURCE_NONE, HoverGrid, _hover_fields, continue_hover,
                            grid_axes)
 from .design_mismatch import _MISMATCH_PARAMS, mismatch_spectral_radius, perturb_design_one, perturb_one
@@ -86,6 +93,13 @@ __all__ = [
     "FAIL_RADIUS",
     "EXIT_RADIUS",
     "DT",
+    "DEFAULT_PROCESS_NOISE",
+    "CALIBRATION_SEED",
+    "LOOP_DEFAULT",
+    "loop_options",
+    "ProcessNoiseCalibration",
+    "choose_process_noise",
+    "calibrate_process_noise",
     "SOURCE_NONE",
     "SOURCE_DIRECT",
     "SOURCE_CONTINUATION",
@@ -323,10 +337,40 @@ def saturation_at(x: float, y: float, omega_guess=None, noise: NoiseModel = Nois
 
 
 # --------------------------------------------------------------------------- Fig. 7: Monte Carlo
+def _mc_design(x: float, y: float, omega, noise: NoiseModel, dt: float, loop: dict):
+    """Nominal hover, discrete LQR design and ``loop`` filter of one Monte Carlo point, or its status.
+
+    Returns ``(status, hover, design, filter)`` (status None when the point can fly).  A point
+    without a filter ('no_filter': e.g. the DARE solver failing, the periodic recursion not
+    converging) cannot sink its chunk; an invalid ``process_noise`` (shape, values) raises.
+    """
+    from ..analysis.estimation import process_covariance
+    from ..analysis.hover import solve_hover
+    from ..errors import NoHoverSolution, SpinlinError
+    from ..sim.controllers.factory import loop_filter, position_lqr_design
+
+    v = design_vehicle(float(x), float(y))
+    try:
+        h = solve_hover(v, guess=np.asarray(omega, dtype=float), check_limits=False)
+        d = position_lqr_design(v, h, dt=dt)
+    except NoHoverSolution:
+        return "no_hover", None, None, None
+    except SpinlinError:
+        return "not_stabilizable", None, None, None
+    process_covariance(loop.get("process_noise"), d.model)  # InputError naming 'process_noise'
+    try:  # the grouped controller takes this filter (computed once)
+        filt = loop_filter(loop["loop"], d, noise, process_noise=loop.get("process_noise"),
+                           **({"pose_every": loop["pose_every"]} if "pose_every" in loop else {}))
+    except Exception:  # noqa: BLE001 - recorded as 'no_filter'
+        return "no_filter", None, None, None
+    return None, h, d, filt
+
+
 def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence[int], omegas: Sequence, seed: int,
                      *, n_vehicles: int = N_VEHICLES, perturbation: float = DEFAULT_PERTURBATION,
                      duration: float = DURATION, fail_radius: float = FAIL_RADIUS, exit_radius: float = EXIT_RADIUS,
-                     noise: NoiseModel = NoiseModel(), dt: float = DT) -> dict:
+                     noise: NoiseModel = NoiseModel(), dt: float = DT, loop: str = LOOP_DEFAULT, process_noise=None,
+                     pose_every: int | None = None) -> dict:
     """Fig. 7 Monte Carlo of a chunk of design points in one grouped simulation.
 
     Parameters
@@ -341,6 +385,15 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
         Monte Carlo seed.
     n_vehicles, perturbation, duration, fail_radius, exit_radius, noise, dt
         See the module docstring (defaults 200, 10 %, 10 s, 5 m, 50 m, SPEC §5 noise, 1 ms).
+    loop : str
+        The loop flown (:mod:`spinlin.studies.design_loops`): ``"measured"`` (LQR on the measured states;
+        the simulated sensor measures the velocity exactly, an idealisation), ``"kalman"`` (default,
+        Zhang2019 (46)-(50)), ``"process_noise"`` or ``"multirate"``.
+    process_noise : float, array_like (n,) or (n, n), optional
+        ``Q_w`` of the ``"process_noise"`` / ``"multirate"`` filter (per-step sigma(s) in the SI unit
+        of each state, or covariance; :func:`~spinlin.studies.design_loops.loop_options`).
+    pose_every : int, optional
+        Control steps per pose measurement of ``"multirate"`` (default 20).
 
     Returns
     -------
@@ -349,16 +402,19 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
         (None unless 'ok'), ``n_diverged`` (NaN / Inf state), ``n_left`` (beyond ``exit_radius``),
         ``n_far`` (completed but ``> fail_radius`` at the end), ``median_final_distance`` [m]
         (completed members); and ``n_vehicles``, ``vehicle_steps`` (simulated member-steps).
+
+    Raises
+    ------
+    InputError
+        Naming ``loop``, ``process_noise`` or ``pose_every`` (checked before any simulation).
     """
-    from ..sim.controllers.factory import grouped_lqr_kalman, position_lqr_design
-    from ..errors import NoHoverSolution, SpinlinError
-    from ..analysis.estimation import kalman_gain, measured_states
     from ..analysis.frames import hover_state
-    from ..analysis.hover import solve_hover
     from ..model.state import POSITION
+    from ..sim.controllers.factory import grouped_loop
     from ..sim.simulation import ExitStatus, SimOptions, simulate
     from .sweep import point_rng
 
+    lo = loop_options(loop, process_noise, pose_every)
     K = len(xs)
     if not (len(ys) == len(indices) == len(omegas) == K):
         raise ValueError("montecarlo_chunk: xs, ys, indices and omegas must have the same length")
@@ -371,34 +427,26 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
     n_left: list = [None] * K
     n_far: list = [None] * K
     med: list = [None] * K
-    designs, plants, x0s, gens, active = [], [], [], [], []
+    designs, filters, plants, x0s, gens, active = [], [], [], [], [], []
     for k in range(K):
         if omegas[k] is None:
             continue
-        v = design_vehicle(float(xs[k]), float(ys[k]))
-        try:
-            h = solve_hover(v, guess=np.asarray(omegas[k], dtype=float), check_limits=False)
-            d = position_lqr_design(v, h, dt=dt)
-        except NoHoverSolution:
-            continue
-        except SpinlinError:
-            status[k] = "not_stabilizable"
-            continue
-        try:  # the grouped controller computes the same gain; checked here so one point cannot sink the chunk
-            meas = measured_states(d.model)
-            kalman_gain(d.model, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas)
-        except Exception:  # noqa: BLE001 - e.g. the DARE solver failing: recorded as 'no_filter'
-            status[k] = "no_filter"
+        st, h, d, filt = _mc_design(xs[k], ys[k], omegas[k], noise, dt, lo)
+        if st is not None:
+            status[k] = st
             continue
         rng = point_rng(seed, int(indices[k]))
         plants.extend(perturb_vehicles(DesignPoint(float(xs[k]), float(ys[k])), n, perturbation, rng))
         designs.append(d)
+        filters.append(filt)
         x0s.append(np.tile(hover_state(h, 0.0), (n, 1)))  # nominal hover (Zhang2019 Sec. 5.2.2)
         gens.append(rng)
         active.append(k)
     steps = 0
     if active:
-        ctrl = grouped_lqr_kalman(designs, n, noise)
+        ctrl = grouped_loop(lo["loop"], designs, n, noise, process_noise=lo.get("process_noise"),
+                            filters=None if lo["loop"] == "measured" else filters,
+                            **({"pose_every": lo["pose_every"]} if "pose_every" in lo else {}))
         n_steps = int(round(duration / dt))
         opts = SimOptions(dt=dt, record_every=n_steps, record_measured=False, exit_radius=exit_radius)
         r = simulate(plants, ctrl, np.vstack(x0s), duration, rng=gens, sensor=noise.sensor(),
@@ -419,7 +467,8 @@ def montecarlo_chunk(xs: Sequence[float], ys: Sequence[float], indices: Sequence
             "median_final_distance": med, "n_vehicles": n, "vehicle_steps": steps}
 
 
-_MC_OPTIONS = ("n_vehicles", "perturbation", "duration", "fail_radius", "exit_radius", "dt")
+_MC_OPTIONS = ("n_vehicles", "perturbation", "duration", "fail_radius", "exit_radius", "dt", "loop", "process_noise",
+               "pose_every")
 
 
 def montecarlo_chunk_point(point: dict, rng: np.random.Generator | None = None) -> dict:
@@ -430,7 +479,7 @@ def montecarlo_chunk_point(point: dict, rng: np.random.Generator | None = None) 
     point : dict
         ``x``, ``y``, ``index`` (global grid indices), ``omega`` (hover rates or None), ``seed``,
         optional ``n_vehicles``, ``perturbation``, ``duration``, ``fail_radius``, ``exit_radius``,
-        ``dt`` and noise sigmas; ``ij`` (echoed).
+        ``dt``, ``loop``, ``process_noise``, ``pose_every`` and noise sigmas; ``ij`` (echoed).
     rng : numpy.random.Generator
         Unused: the grid points draw from ``point_rng(point['seed'], index)``, independent of the chunking.
     """
@@ -473,10 +522,11 @@ class MonteCarloGrid:
 
 
 def _mc_point_extra(point: dict, noise: NoiseModel, seed: int, n_vehicles, perturbation, duration, fail_radius,
-                    exit_radius, dt) -> dict:
+                    exit_radius, dt, loop: dict) -> dict:
+    """``point`` with the Monte Carlo options (``loop``: :func:`~spinlin.studies.design_loops.loop_options`)."""
     point.update({"seed": int(seed), "n_vehicles": int(n_vehicles), "perturbation": float(perturbation),
                   "duration": float(duration), "fail_radius": float(fail_radius), "exit_radius": float(exit_radius),
-                  "dt": float(dt), **noise.as_dict()})
+                  "dt": float(dt), **noise.as_dict(), **loop})
     return point
 
 
@@ -485,11 +535,14 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
                     fail_radius: float = FAIL_RADIUS, exit_radius: float = EXIT_RADIUS,
                     noise: NoiseModel = NoiseModel(), dt: float = DT, executor=None, out_dir=None,
                     resume: bool = False, quiet: bool = True, extra_points: Sequence[tuple[float, float, Any]] = (),
-                    chunk: int | None = None):
+                    chunk: int | None = None, loop: str = LOOP_DEFAULT, process_noise=None,
+                    pose_every: int | None = None):
     """Fig. 7 over ``hgrid`` (one grouped simulation per grid row, or per ``chunk`` points of a row).
 
     Grid point ``(iy, ix)`` has the global index ``iy * nx + ix``; ``extra_points`` (``(x, y, omega)``,
-    e.g. the chosen design) get the indices ``nx * ny``, ``nx * ny + 1``, ...
+    e.g. the chosen design) get the indices ``nx * ny``, ``nx * ny + 1``, ...  ``loop``,
+    ``process_noise``, ``pose_every``: the loop flown (:func:`montecarlo_chunk`), part of every sweep
+    point (so the sweep fingerprint and resume tell the loops apart).
 
     Returns
     -------
@@ -498,7 +551,8 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
     """
     xs, ys = hgrid.xs, hgrid.ys
     ny, nx = hgrid.shape
-    extra = (noise, seed, n_vehicles, perturbation, duration, fail_radius, exit_radius, dt)
+    lo = loop_options(loop, process_noise, pose_every)
+    extra = (noise, seed, n_vehicles, perturbation, duration, fail_radius, exit_radius, dt, lo)
     chunks = []
     for c in _rows_as_chunks(xs, ys, hgrid.exists):
         ij = c["ij"]
@@ -533,7 +587,7 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
                 arr[i, j] = np.nan if vals[key] is None else vals[key]
     opts = {"n_vehicles": int(n_vehicles), "perturbation": float(perturbation), "duration": float(duration),
             "fail_radius": float(fail_radius), "exit_radius": float(exit_radius), "dt": float(dt),
-            "noise": noise.as_dict(), "seed": int(seed)}
+            "noise": noise.as_dict(), "seed": int(seed), **lo}
     mc = MonteCarloGrid(xs=xs, ys=ys, failures=fail, status=status, n_diverged=ndiv, n_left=nleft, n_far=nfar,
                         median_final_distance=med, n_vehicles=int(n_vehicles), perturbation=float(perturbation),
                         seed=int(seed), vehicle_steps=steps, options=opts)
@@ -544,17 +598,21 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
 def montecarlo_levels(x: float, y: float, omega, levels: Sequence[float], *, seed: int = 0,
                       n_vehicles: int = N_VEHICLES, duration: float = DURATION, fail_radius: float = FAIL_RADIUS,
                       exit_radius: float = EXIT_RADIUS, noise: NoiseModel = NoiseModel(), dt: float = DT,
-                      executor=None, out_dir=None, resume: bool = False, quiet: bool = True) -> list[dict]:
+                      executor=None, out_dir=None, resume: bool = False, quiet: bool = True,
+                      loop: str = LOOP_DEFAULT, process_noise=None, pose_every: int | None = None) -> list[dict]:
     """Monte Carlo of one design point at several perturbation levels (one sweep point per level).
 
     Every level uses the grid index 0, i.e. the same uniform draws scaled by the level (common random
-    numbers) and the same noise stream, so the levels differ only by the perturbation size.
+    numbers) and the same noise stream, so the levels differ only by the perturbation size (and, with
+    the same ``seed``, the loops ``loop`` only by the loop).  ``loop``, ``process_noise``,
+    ``pose_every``: as :func:`montecarlo_chunk`.
     """
+    lo = loop_options(loop, process_noise, pose_every)
     pts = []
     for lev in levels:
         p = {"x": [float(x)], "y": [float(y)], "ij": [[0, 0]], "index": [0],
              "omega": [None if omega is None else [float(v) for v in omega]]}
-        pts.append(_mc_point_extra(p, noise, seed, n_vehicles, lev, duration, fail_radius, exit_radius, dt))
+        pts.append(_mc_point_extra(p, noise, seed, n_vehicles, lev, duration, fail_radius, exit_radius, dt, lo))
     res = _run_sweep("design-montecarlo-levels", montecarlo_chunk_point, pts, seed, out_dir, executor, resume, quiet)
     out = []
     for lev, rec in zip(levels, res.records):

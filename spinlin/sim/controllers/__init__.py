@@ -9,8 +9,11 @@ rotor speed [rad/s])`` (shape (n, 3)); the actuator model applies the limits.
 """
 
 from .base import Controller, clamp_flags, thrust_vector_to_actuator
-from .lqr_control import DiscreteLQRKalman, GroupedDiscreteLQRKalman, GroupedLQR, LQRController, attitude_only_model
+from .lqr_control import (DiscreteLQRKalman, GroupedDiscreteLQR, GroupedDiscreteLQRKalman, GroupedLQR, LQRController,
+                          attitude_only_model)
+from .estimators import GroupedDiscreteLQRMeasured, GroupedMultirateLQRKalman
 from .mnv import GroupedMNV, MNVController
 
-__all__ = ["Controller", "clamp_flags", "thrust_vector_to_actuator", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman", "GroupedLQR", "attitude_only_model",
-           "MNVController", "GroupedMNV"]
+__all__ = ["Controller", "clamp_flags", "thrust_vector_to_actuator", "LQRController", "DiscreteLQRKalman",
+           "GroupedDiscreteLQR", "GroupedDiscreteLQRKalman", "GroupedDiscreteLQRMeasured", "GroupedMultirateLQRKalman",
+           "GroupedLQR", "attitude_only_model", "MNVController", "GroupedMNV"]

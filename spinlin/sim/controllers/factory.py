@@ -15,6 +15,12 @@
 * ``"mnv"``: the MNV law of Bernardes2023 Sec. 6 with the Table 2 gains :data:`MNV_GAINS`, or the
   public reference code (SPEC §7 item 4) (:func:`mnv_controller`).
 
+The Fig. 7 Monte Carlo flies one of the loops :data:`MONTE_CARLO_LOOPS` around the discrete LQR
+gain of :func:`position_lqr_design` (:func:`grouped_loop`): ``"measured"`` (no filter),
+``"kalman"`` (the steady-state filter (47)-(50), :func:`grouped_lqr_kalman`), ``"process_noise"``
+(that filter designed with a process noise ``Q_w`` on every state) and ``"multirate"`` (pose at
+1/``pose_every`` of the control rate, periodic gains; :mod:`spinlin.sim.controllers.estimators`).
+
 Callers that differ keep their behaviour through the arguments (weights, ``dt``, noise).
 """
 
@@ -24,20 +30,25 @@ from typing import Sequence
 
 import numpy as np
 
-from ...analysis.estimation import measured_states
+from ...analysis.estimation import kalman_gain, measured_states, periodic_kalman_gains, process_covariance
 from ...analysis.hover import HoverSolution, solve_hover
 from ...analysis.linearize import discretize
 from ...analysis.lqr import LQRDesign, design_lqr, design_model, zhang_costs
 from ...analysis.saturation import NoiseModel
 from ...model.vehicle import Vehicle
+from ...errors import InputError
+from .estimators import POSE_EVERY, GroupedDiscreteLQRMeasured, GroupedMultirateLQRKalman, multirate_pattern
 from .lqr_control import DiscreteLQRKalman, GroupedDiscreteLQRKalman, LQRController, attitude_only_model
 from .mnv import MNVController
 
-__all__ = ["CONTROLLERS", "CONTROL_PERIOD", "ATTITUDE_STATES", "MNV_GAINS", "position_lqr_design",
-           "attitude_lqr_design", "discrete_lqr_kalman", "grouped_lqr_kalman", "mnv_controller", "make_controller"]
+__all__ = ["CONTROLLERS", "CONTROL_PERIOD", "ATTITUDE_STATES", "MNV_GAINS", "MONTE_CARLO_LOOPS", "POSE_EVERY",
+           "position_lqr_design", "attitude_lqr_design", "discrete_lqr_kalman", "grouped_lqr_kalman", "check_loop",
+           "loop_filter", "grouped_loop", "mnv_controller", "make_controller"]
 
 #: Controller names of :func:`make_controller` (and ``spinlin simulate --controller``).
 CONTROLLERS = ("lqr", "lqr-discrete", "lqr-attitude", "mnv")
+#: Loops of the Fig. 7 Monte Carlo (:func:`grouped_loop`); ``"kalman"`` is Zhang2019 (46)-(50).
+MONTE_CARLO_LOOPS = ("measured", "kalman", "process_noise", "multirate")
 #: Control period [s]: 1 kHz (Zhang2019 (46), Bernardes2023).
 CONTROL_PERIOD = 1e-3
 #: States of the attitude-only LQR (plus ``f_P`` when the design model has the motor state).
@@ -140,6 +151,119 @@ def grouped_lqr_kalman(designs: Sequence[LQRDesign], per: int,
     designs = list(designs)
     meas = measured_states(designs[0].model) if designs else ()
     return GroupedDiscreteLQRKalman(designs, per, noise.meas_sigma(meas), noise.sigma_actuator)
+
+
+def check_loop(loop: str, process_noise=None, pose_every: int = POSE_EVERY) -> None:
+    """Raise :class:`~spinlin.errors.InputError` unless ``loop`` and its options go together.
+
+    Parameters
+    ----------
+    loop : str
+        One of :data:`MONTE_CARLO_LOOPS`.
+    process_noise : optional
+        ``Q_w`` (per-step sigmas in state units, or covariance): required by ``"process_noise"``,
+        optional for ``"multirate"``, refused (not None) by ``"measured"`` and ``"kalman"``.  Its
+        values are checked against a model by :func:`~spinlin.analysis.estimation.process_covariance`.
+    pose_every : int
+        Control steps per pose measurement of ``"multirate"`` (integer >= 1).
+
+    Raises
+    ------
+    InputError
+        Naming ``loop``, ``process_noise`` or ``pose_every``.
+    """
+    if not isinstance(loop, str) or loop not in MONTE_CARLO_LOOPS:
+        raise InputError("loop", loop, f"must be one of {', '.join(map(repr, MONTE_CARLO_LOOPS))}")
+    if loop == "process_noise" and process_noise is None:
+        raise InputError("process_noise", None, "loop 'process_noise' needs a process noise Q_w")
+    if loop in ("measured", "kalman") and process_noise is not None:
+        raise InputError("process_noise", process_noise, f"loop {loop!r} has no process noise Q_w (must be None; "
+                                                         "used by the loops 'process_noise' and 'multirate')")
+    if isinstance(pose_every, (bool, np.bool_)) or not isinstance(pose_every, (int, np.integer)) or pose_every < 1:
+        raise InputError("pose_every", pose_every, "must be an integer >= 1 (control steps per pose measurement)")
+
+
+def loop_filter(loop: str, design: LQRDesign, noise: NoiseModel = NoiseModel(), *, process_noise=None,
+                pose_every: int = POSE_EVERY):
+    """The filter of ``loop`` for one discrete design (computed once, passed to :func:`grouped_loop`).
+
+    Parameters
+    ----------
+    loop : str
+        One of :data:`MONTE_CARLO_LOOPS` (options checked by :func:`check_loop`).
+    design : LQRDesign
+        Discrete design.
+    noise : NoiseModel
+        Measurement sigmas and actuator noise [N] of the filter.
+    process_noise, pose_every
+        As :func:`check_loop`.
+
+    Returns
+    -------
+    None, tuple or PeriodicKalman
+        None for ``"measured"``; ``(K_f, C, P)`` of :func:`~spinlin.analysis.estimation.kalman_gain`
+        for ``"kalman"`` / ``"process_noise"``; the
+        :func:`~spinlin.analysis.estimation.periodic_kalman_gains` of :func:`multirate_pattern`
+        for ``"multirate"``.
+
+    Raises
+    ------
+    InputError
+        From :func:`check_loop`, ``process_covariance`` or the filter computations; and whatever the
+        Riccati solvers raise when no filter exists.
+    """
+    check_loop(loop, process_noise, pose_every)
+    model = design.model
+    if loop == "measured":
+        return None
+    qw = process_covariance(process_noise, model)
+    if loop == "multirate":
+        pattern = multirate_pattern(model, pose_every)
+        return periodic_kalman_gains(model, noise.meas_sigma(measured_states(model)), noise.sigma_actuator, pattern,
+                                     process_cov=qw)
+    meas = measured_states(model)
+    return kalman_gain(model, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas,
+                       process_cov=qw)
+
+
+def grouped_loop(loop: str, designs: Sequence[LQRDesign], per: int, noise: NoiseModel = NoiseModel(), *,
+                 process_noise=None, pose_every: int = POSE_EVERY, filters: Sequence | None = None):
+    """The Monte Carlo loop ``loop`` of several discrete designs flown at once, ``per`` vehicles each.
+
+    Parameters
+    ----------
+    loop : str
+        ``"measured"`` (:class:`~spinlin.sim.controllers.estimators.GroupedDiscreteLQRMeasured`),
+        ``"kalman"`` (:func:`grouped_lqr_kalman`, Zhang2019 (46)-(50)), ``"process_noise"``
+        (:class:`~spinlin.sim.controllers.GroupedDiscreteLQRKalman` with ``process_noise``) or
+        ``"multirate"`` (:class:`~spinlin.sim.controllers.estimators.GroupedMultirateLQRKalman`).
+    designs : sequence of LQRDesign
+        Discrete designs with the same states and sample time [s].
+    per : int
+        Vehicles per design.
+    noise : NoiseModel
+        The filters' measurement sigmas and actuator noise [N].
+    process_noise, pose_every
+        As :func:`check_loop`.
+    filters : sequence, optional
+        :func:`loop_filter` of each design with the same arguments (else computed).
+
+    Returns
+    -------
+    Controller
+    """
+    check_loop(loop, process_noise, pose_every)
+    designs = list(designs)
+    if loop == "measured":
+        return GroupedDiscreteLQRMeasured(designs, per)
+    meas = measured_states(designs[0].model) if designs else ()
+    if loop == "kalman" and filters is None:
+        return grouped_lqr_kalman(designs, per, noise)
+    if loop == "multirate":
+        return GroupedMultirateLQRKalman(designs, per, noise.meas_sigma(meas), noise.sigma_actuator,
+                                         pose_every=int(pose_every), process_noise=process_noise, filters=filters)
+    return GroupedDiscreteLQRKalman(designs, per, noise.meas_sigma(meas), noise.sigma_actuator,
+                                    process_noise=process_noise, gains=filters)
 
 
 def mnv_controller(vehicle: Vehicle, *, kappa: int = 1, P: float = MNV_GAINS["P"], K_p: float = MNV_GAINS["K_p"],

@@ -15,14 +15,14 @@ import numpy as np
 
 from ...analysis.hover import HoverSolution
 from ...analysis.linearize import LinearModel
-from ...analysis.estimation import kalman_gain, measured_states
+from ...analysis.estimation import kalman_gain, measured_states, process_covariance
 from ...analysis.lqr import LQRDesign
 from ...model.rotations import quat_to_rotmat
 from ...model.state import MOTOR, POSITION, QUATERNION, RATES, VELOCITY
 from .base import Controller, thrust_vector_to_actuator
 
-__all__ = ["measured_deviation", "grouped_deviation", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQRKalman",
-           "attitude_only_model", "kalman_gain", "GroupedLQR"]
+__all__ = ["measured_deviation", "grouped_deviation", "LQRController", "DiscreteLQRKalman", "GroupedDiscreteLQR",
+           "GroupedDiscreteLQRKalman", "attitude_only_model", "kalman_gain", "GroupedLQR"]
 
 #: Order of the measured deviation (Zhang2019 (58): the 12-state system without yaw, plus f_P).
 _ALL = ("s_x", "s_y", "s_z", "v_x", "v_y", "v_z", "phi", "theta", "p", "q", "r", "f_P")
@@ -206,12 +206,84 @@ class LQRController(Controller):
         return _to_command(self.design.model, self.hover, u), state
 
 
-class GroupedDiscreteLQRKalman(Controller):
-    """``G`` discrete LQR + steady-state Kalman designs (Zhang2019 (46)-(50)) flown at once.
+class GroupedDiscreteLQR(Controller):
+    """Base of the grouped discrete LQR loops: ``G`` designs, ``per`` vehicles each, flown at once.
 
     Design ``g`` drives the rows ``g per ... (g + 1) per - 1`` of the batch (a design sweep:
     Zhang2019 Sec. 5.2.2 flies 200 perturbed vehicles with each position's nominal
-    controller), so that every design point advances in one simulation.
+    controller), so that every design point advances in one simulation.  Holds the designs'
+    ``A``, ``B``, ``K`` (stacked ``(G, ...)``), the hovers, the measured deviation of each group
+    (:func:`grouped_deviation`) and the map of the input ``u`` to the actuator command (45); the
+    subclasses say how ``u`` is computed.
+
+    Parameters
+    ----------
+    designs : sequence of LQRDesign
+        Discrete designs with the same states, inputs and sample time.
+    per : int or None
+        Vehicles per design; None (one design only) accepts any batch size.
+    s_ref : array_like (3,), optional
+        Reference position in E [m].
+    """
+
+    #: Name used in the error messages.
+    _name = "GroupedDiscreteLQR"
+
+    def __init__(self, designs, per: int | None, s_ref=None):
+        designs = list(designs)
+        if not designs:
+            raise ValueError(f"{self._name}: need at least one design")
+        m0 = designs[0].model
+        if m0.dt is None:
+            raise ValueError(f"{self._name.removeprefix('Grouped')} needs a discrete design (model.dt set)")
+        for d in designs:
+            if d.model.dt != m0.dt or d.model.states != m0.states or d.model.vehicle.kind != m0.vehicle.kind:
+                raise ValueError(f"{self._name}: designs differ in dt, states or vehicle kind")
+        if per is None and len(designs) != 1:
+            raise ValueError(f"{self._name}: per=None needs exactly one design")
+        if per is not None and not (isinstance(per, (int, np.integer)) and per >= 1):
+            raise ValueError(f"{self._name}: per = {per!r} must be an integer >= 1")
+        self.designs = designs
+        self.per = per
+        self.s_ref = np.zeros(3) if s_ref is None else np.asarray(s_ref, dtype=float)
+        self.period = m0.dt
+        self.kind = m0.vehicle.kind
+        self._idx = _select(m0)
+        self.A = np.array([d.model.A for d in designs])
+        self.B = np.array([d.model.B for d in designs])
+        self.K = np.array([d.K for d in designs])
+        hs = [d.model.hover for d in designs]
+        self._hover = tuple(np.array([getattr(h, k) for h in hs], dtype=float)
+                            for k in ("R_CB", "s_C", "v_C", "omega_bar", "thrust", "n_P_C"))
+        self._k_f = m0.vehicle.k_f
+
+    def _groups(self, n: int) -> tuple[int, int]:
+        G = len(self.designs)
+        per = n if self.per is None else self.per
+        if G * per != n:
+            raise ValueError(f"{self._name}: batch of {n} vehicles, expected {G} x {per}")
+        return G, per
+
+    def _deviation(self, y: np.ndarray, per: int) -> np.ndarray:
+        """Design-state deviation (N, n) of the measurement ``y`` (N, 14), each group about its own hover."""
+        R_CB, s_C, v_C, wbar, fbar, _ = self._hover
+        return grouped_deviation(R_CB, s_C, v_C, wbar, fbar, per, y, self.s_ref)[:, self._idx]
+
+    def _command(self, u: np.ndarray) -> np.ndarray:
+        """Actuator command of the inputs ``u`` (G, per, m) about each group's hover (45)."""
+        R_CB, fbar, nPC = self._hover[0], self._hover[4], self._hover[5]
+        if self.kind == "fixed-axis":
+            return (fbar[:, None, None] + u).reshape(-1, 1)  # (45)
+        F_C = fbar[:, None, None] * nPC[:, None, :] + u
+        F_B = np.einsum("gji,gnj->gni", R_CB, F_C)
+        return thrust_vector_to_actuator(F_B.reshape(-1, 3), self._k_f)
+
+
+class GroupedDiscreteLQRKalman(GroupedDiscreteLQR):
+    """``G`` discrete LQR + steady-state Kalman designs (Zhang2019 (46)-(50)) flown at once.
+
+    Design ``g`` drives the rows ``g per ... (g + 1) per - 1`` of the batch (see
+    :class:`GroupedDiscreteLQR`).
 
     Parameters
     ----------
@@ -226,54 +298,38 @@ class GroupedDiscreteLQRKalman(Controller):
         Actuator noise standard deviation [N] (50), the filter's process noise.
     s_ref : array_like (3,), optional
         Reference position in E [m].
+    process_noise : float, array_like (n,) or (n, n), optional
+        Further process noise ``Q_w`` of the filter on every state
+        (:func:`~spinlin.analysis.estimation.process_covariance`: per-step sigmas in state units, or
+        the covariance); None: the actuator noise only, (51).
+    gains : sequence of (K_f, C, P), optional
+        :func:`~spinlin.analysis.estimation.kalman_gain` of each design with these noises, when the
+        caller has them already (not recomputed; not checked).
     """
 
-    def __init__(self, designs, per: int | None, meas_sigma: dict, act_sigma: float, s_ref=None):
-        designs = list(designs)
-        if not designs:
-            raise ValueError("GroupedDiscreteLQRKalman: need at least one design")
-        m0 = designs[0].model
-        if m0.dt is None:
-            raise ValueError("DiscreteLQRKalman needs a discrete design (model.dt set)")
-        for d in designs:
-            if d.model.dt != m0.dt or d.model.states != m0.states or d.model.vehicle.kind != m0.vehicle.kind:
-                raise ValueError("GroupedDiscreteLQRKalman: designs differ in dt, states or vehicle kind")
-        if per is None and len(designs) != 1:
-            raise ValueError("GroupedDiscreteLQRKalman: per=None needs exactly one design")
-        if per is not None and not (isinstance(per, (int, np.integer)) and per >= 1):
-            raise ValueError(f"GroupedDiscreteLQRKalman: per = {per!r} must be an integer >= 1")
-        self.designs = designs
-        self.per = per
+    _name = "GroupedDiscreteLQRKalman"
+
+    def __init__(self, designs, per: int | None, meas_sigma: dict, act_sigma: float, s_ref=None, *,
+                 process_noise=None, gains=None):
+        super().__init__(designs, per, s_ref)
+        m0 = self.designs[0].model
         self.meas_sigma = dict(meas_sigma)
         self.act_sigma = float(act_sigma)
-        self.s_ref = np.zeros(3) if s_ref is None else np.asarray(s_ref, dtype=float)
-        self.period = m0.dt
-        self.kind = m0.vehicle.kind
-        self._idx = _select(m0)
         self.meas_states = measured_states(m0)
         missing = [s for s in self.meas_states if s not in self.meas_sigma]
         if missing:
             raise ValueError(f"DiscreteLQRKalman: meas_sigma lacks {missing}")
-        sig = np.array([self.meas_sigma[s] for s in self.meas_states], dtype=float)
-        gains = [kalman_gain(d.model, sig, self.act_sigma, self.meas_states) for d in designs]
+        self.process_noise = process_covariance(process_noise, m0)
+        if gains is None:
+            sig = np.array([self.meas_sigma[s] for s in self.meas_states], dtype=float)
+            gains = [kalman_gain(d.model, sig, self.act_sigma, self.meas_states, process_cov=self.process_noise)
+                     for d in self.designs]
+        elif len(gains) != len(self.designs):
+            raise ValueError(f"{self._name}: {len(gains)} gains for {len(self.designs)} designs")
         self.K_fs = np.array([g[0] for g in gains])  # (G, n, p)
         self.C = gains[0][1]
         self.Ps = np.array([g[2] for g in gains])
-        self.A = np.array([d.model.A for d in designs])
-        self.B = np.array([d.model.B for d in designs])
-        self.K = np.array([d.K for d in designs])
         self._meas_idx = [m0.index(s) for s in self.meas_states]
-        hs = [d.model.hover for d in designs]
-        self._hover = tuple(np.array([getattr(h, k) for h in hs], dtype=float)
-                            for k in ("R_CB", "s_C", "v_C", "omega_bar", "thrust", "n_P_C"))
-        self._k_f = m0.vehicle.k_f
-
-    def _groups(self, n: int) -> tuple[int, int]:
-        G = len(self.designs)
-        per = n if self.per is None else self.per
-        if G * per != n:
-            raise ValueError(f"GroupedDiscreteLQRKalman: batch of {n} vehicles, expected {G} x {per}")
-        return G, per
 
     def initial_state(self, n: int):
         self._groups(n)
@@ -281,8 +337,7 @@ class GroupedDiscreteLQRKalman(Controller):
 
     def command(self, t: float, y: np.ndarray, state):
         G, per = self._groups(y.shape[0])
-        R_CB, s_C, v_C, wbar, fbar, nPC = self._hover
-        dev = grouped_deviation(R_CB, s_C, v_C, wbar, fbar, per, y, self.s_ref)[:, self._idx]
+        dev = self._deviation(y, per)
         z = dev[:, self._meas_idx].reshape(G, per, -1)
         n, m = self.A.shape[1], self.B.shape[2]
         xh0 = np.asarray(state["xhat"]).reshape(G, per, n)
@@ -290,13 +345,7 @@ class GroupedDiscreteLQRKalman(Controller):
         pred = xh0 @ np.swapaxes(self.A, 1, 2) + u0 @ np.swapaxes(self.B, 1, 2)
         xhat = pred + (z - pred @ self.C.T) @ np.swapaxes(self.K_fs, 1, 2)  # (49)
         u = -xhat @ np.swapaxes(self.K, 1, 2)  # (50) without w_act (added by the actuator model)
-        if self.kind == "fixed-axis":
-            cmd = (fbar[:, None, None] + u).reshape(-1, 1)  # (45)
-        else:
-            F_C = fbar[:, None, None] * nPC[:, None, :] + u
-            F_B = np.einsum("gji,gnj->gni", R_CB, F_C)
-            cmd = thrust_vector_to_actuator(F_B.reshape(-1, 3), self._k_f)
-        return cmd, {"xhat": xhat.reshape(-1, n), "u": u.reshape(-1, m)}
+        return self._command(u), {"xhat": xhat.reshape(-1, n), "u": u.reshape(-1, m)}
 
 
 class DiscreteLQRKalman(GroupedDiscreteLQRKalman):
