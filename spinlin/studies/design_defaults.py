@@ -26,5 +26,10 @@ CALIBRATION_SEED = 7
 #: each state per step).
 PROCESS_NOISE_GRID = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
 #: Per-step process-noise sigma ``q`` of the ``"process_noise"`` loop, ``Q_w = q^2 I`` (SI unit of each
-#: state per step).  PLACEHOLDER until calibrated.
+#: state per step: [m], [m/s], [rad], [rad/s], [N]).  Calibrated by
+#: ``calibrate_process_noise(-0.32, -0.03, perturbation=0.10, n_vehicles=50, seed=CALIBRATION_SEED = 7)``
+#: over :data:`PROCESS_NOISE_GRID` (Zhang2019 Sec. 5.2.3 chosen design, 10 s, 1 kHz, SPEC §5 noise);
+#: failures of 50: q = 1e-7: 26, 1e-6: 26, 1e-5: 18, 1e-4: 0, 1e-3: 0, 1e-2: 0, 1e-1: 0 (median final
+#: distance 4.86, 5.00, 1.69, 0.389, 0.224, 0.313, 0.310 m); the 'kalman' loop (no Q_w) on the same draws:
+#: 26 failures, median 4.87 m.  Rule: fewest failures, ties -> smallest q: q = 1e-4.
 DEFAULT_PROCESS_NOISE = 1e-4

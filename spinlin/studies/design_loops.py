@@ -16,9 +16,11 @@ Zhang2019 (46) (Sec. 4 weights, ZOH at 1 kHz):
     (``process_noise``: per-step sigma(s) in the SI unit of each state, or the covariance); default
     :data:`~spinlin.studies.design_defaults.DEFAULT_PROCESS_NOISE` (:func:`calibrate_process_noise`).
 ``"multirate"``
-    The experiment's sensors (Sec. 7): pose (position, ``phi``, ``theta``) every ``pose_every``-th
-    control step (50 Hz at 1 kHz), body rates and motor force every step; periodic steady-state
-    Kalman gains (:func:`~spinlin.analysis.estimation.periodic_kalman_gains`); optional ``Q_w``.
+    The experiment's sensors (Sec. 7): pose (position, ``phi``, ``theta``, motion capture) every
+    ``pose_every``-th control step (50 Hz at 1 kHz), motor force (ESC motor speed) and body rates
+    (assumed a gyroscope: the paper does not name the rate sensor) every step; periodic
+    steady-state Kalman gains (:func:`~spinlin.analysis.estimation.periodic_kalman_gains`); optional
+    ``Q_w``.  Measurement sigmas those of SPEC §5 at both rates; no latency modelled.
 
 :func:`loop_options` checks these options and gives them as the sweep-point keys, so the sweep
 fingerprint (and resume) tells the loops apart.

@@ -10,9 +10,11 @@ Both fly ``G`` designs with ``per`` vehicles each in one batch, as
   (``sigma_velocity = 0``): an idealisation, since the platform of Zhang2019 (48) does not measure
   the velocity at all; the other states carry the sensor's noise.
 * :class:`GroupedMultirateLQRKalman` -- the LQR gain on the estimate of a multi-rate Kalman filter
-  (the experiment of Zhang2019 Sec. 7: motion-capture pose at 50 Hz, control at 1 kHz, motor speed
-  from the ESC and body rates from a gyroscope every step).  Predict every control step; correct
-  every step with the fast measurements (``p, q, r`` and ``f_P``), and on every ``pose_every``-th
+  (the experiment of Zhang2019 Sec. 7: motion-capture position and attitude at 50 Hz, control at
+  1 kHz, motor speed from the ESC giving ``f_P`` through (5); the paper does not say where the
+  body rates come from: *assumed* here an onboard gyroscope at the control rate).  Predict every
+  control step; correct every step with the fast measurements (``p, q, r`` and ``f_P``), and on
+  every ``pose_every``-th
   step additionally with the pose (:data:`~spinlin.analysis.estimation.POSE_STATES`: position and
   ``phi, theta``), with the periodic steady-state gains of
   :func:`~spinlin.analysis.estimation.periodic_kalman_gains`.  The pose update happens on the
