@@ -346,3 +346,22 @@ def test_mismatch_point_with_a_component_parameter():
     v = design_vehicle(*CHOSEN)
     r0 = dm.mismatch_point({"x": CHOSEN[0], "y": CHOSEN[1], "param": "m_battery", "rel": 0.0})
     assert r0["spectral_radius"] == dm.mismatch_spectral_radius(v, v)
+
+
+def test_mismatch_with_process_noise_filter():
+    """Loop (c) of the Fig. 7 study in the linear mismatch check: Q_w -> 0 gives the filter (49) back
+    (Zhang2019 (49), same spectral radius to 1e-12); with the calibrated Q_w = (1e-4)^2 I a 2 % mass error,
+    which destabilises the nominal LQR + Kalman loop (radius > 1), leaves it stable (< 1)."""
+    from spinlin.studies import design_maps as dm
+
+    v = design_vehicle(*CHOSEN)
+    vp = perturb_design_one(*CHOSEN, "mass", 0.02)
+    lqg = dm.mismatch_spectral_radius(v, vp, loop="lqg")
+    tiny = dm.mismatch_spectral_radius(v, vp, loop="lqg_process_noise", process_noise=1e-12)
+    assert tiny == pytest.approx(lqg, rel=1e-12)
+    assert lqg > 1.0 > dm.mismatch_spectral_radius(v, vp, loop="lqg_process_noise", process_noise=1e-4)
+    r = dm.mismatch_point({"x": CHOSEN[0], "y": CHOSEN[1], "param": "mass", "rel": 0.02,
+                           "loop": "lqg_process_noise", "process_noise": 1e-12})
+    assert r["spectral_radius"] == pytest.approx(lqg, rel=1e-12)
+    with pytest.raises(ValueError, match="lqg_process_noise"):
+        dm.mismatch_spectral_radius(v, vp, loop="lqr")

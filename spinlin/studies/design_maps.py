@@ -628,17 +628,21 @@ def mismatch_point(point: dict, rng: np.random.Generator | None = None) -> dict:
     scaled by ``1 + rel`` (keys ``x``, ``y``, ``param``, ``rel``, optional ``loop``, ``dt`` and noise sigmas)."""
     v = design_vehicle(float(point["x"]), float(point["y"]))
     vp = perturb_design_one(float(point["x"]), float(point["y"]), point["param"], float(point["rel"]))
-    rho = mismatch_spectral_radius(v, vp, _noise_from(point),
-                                   float(point.get("dt", DT)), loop=point.get("loop", "lqg"))
+    rho = mismatch_spectral_radius(v, vp, _noise_from(point), float(point.get("dt", DT)),
+                                   loop=point.get("loop", "lqg"), process_noise=point.get("process_noise"))
     return {"spectral_radius": rho, "growth_rate": float(np.log(rho) / float(point.get("dt", DT)))}
 
 
 def mismatch_table(x: float, y: float, rels: Sequence[float], params: Sequence[str] = _MISMATCH_PARAMS, *,
                    loops: Sequence[str] = ("lqg", "state"), noise: NoiseModel = NoiseModel(), dt: float = DT,
-                   executor=None, out_dir=None, resume: bool = False, quiet: bool = True) -> dict:
+                   executor=None, out_dir=None, resume: bool = False, quiet: bool = True,
+                   process_noise: float | None = None) -> dict:
     """:func:`mismatch_point` for every ``loop`` x ``param`` x ``rel`` (one sweep);
-    ``{loop: {param: [spectral radius per rel]}}``."""
-    pts = [{"x": float(x), "y": float(y), "param": p, "rel": float(r), "loop": lp, "dt": float(dt), **noise.as_dict()}
+    ``{loop: {param: [spectral radius per rel]}}``.  ``process_noise`` (a per-step sigma [SI units])
+    is the ``Q_w`` of loop ``'lqg_process_noise'`` (default ``DEFAULT_PROCESS_NOISE``)."""
+    pn = {} if process_noise is None else {"process_noise": float(process_noise)}
+    pts = [{"x": float(x), "y": float(y), "param": p, "rel": float(r), "loop": lp, "dt": float(dt), **noise.as_dict(),
+            **(pn if lp == "lqg_process_noise" else {})}
            for lp in loops for p in params for r in rels]
     res = _run_sweep("design-mismatch", mismatch_point, pts, 0, out_dir, executor, resume, quiet)
     out: dict = {lp: {p: [] for p in params} for lp in loops}

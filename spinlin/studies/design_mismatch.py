@@ -20,7 +20,7 @@ __all__ = ["mismatch_spectral_radius", "perturb_design_one", "perturb_one"]
 
 
 def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(), dt: float = DT,
-                             hover=None, loop: str = "lqg") -> float:
+                             hover=None, loop: str = "lqg", process_noise=None) -> float:
     """Spectral radius of the nominal discrete LQR + Kalman loop (46)-(50) closed around a perturbed plant.
 
     The plant is the ZOH model of ``perturbed`` linearised about its own hover; the controller is the
@@ -29,10 +29,13 @@ def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(
     of the hover axis, neglected).  ``> 1``: the Monte Carlo vehicle diverges (linearly).
 
     Loop ``'lqg'``: ``x+ = A' x - B' K xh``, ``xh+ = (I - K_f C)(A xh - B K xh) + K_f C x+``;
-    ``'state'``: the same gain on the true state, ``x+ = (A' - B' K) x`` (no filter), for comparison.
+    ``'state'``: the same gain on the true state, ``x+ = (A' - B' K) x`` (no filter), for comparison;
+    ``'lqg_process_noise'``: as ``'lqg'`` with the filter designed with ``Q_w`` = ``process_noise``
+    (per-step sigma(s) in state units or the covariance, :func:`spinlin.analysis.estimation.kalman_gain`;
+    default :data:`~spinlin.studies.design_defaults.DEFAULT_PROCESS_NOISE`), the loop (c) of the Fig. 7 study.
     """
-    if loop not in ("lqg", "state"):
-        raise ValueError(f"loop = {loop!r} must be 'lqg' or 'state'")
+    if loop not in ("lqg", "state", "lqg_process_noise"):
+        raise ValueError(f"loop = {loop!r} must be 'lqg', 'state' or 'lqg_process_noise'")
     from ..analysis.estimation import kalman_gain, measured_states
     from ..analysis.hover import solve_hover
     from ..analysis.linearize import discretize
@@ -43,7 +46,13 @@ def mismatch_spectral_radius(nominal, perturbed, noise: NoiseModel = NoiseModel(
     design = position_lqr_design(nominal, h, dt=dt)  # the Monte Carlo's controller (montecarlo_chunk)
     md, K = design.model, design.K
     meas = measured_states(md)
-    K_f, C, _ = kalman_gain(md, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas)
+    qw = None
+    if loop == "lqg_process_noise":
+        from .design_defaults import DEFAULT_PROCESS_NOISE
+
+        qw = DEFAULT_PROCESS_NOISE if process_noise is None else process_noise
+    K_f, C, _ = kalman_gain(md, np.array(list(noise.meas_sigma(meas).values())), noise.sigma_actuator, meas,
+                            process_cov=qw)
     mp = discretize(design_model(perturbed, solve_hover(perturbed, guess=h.omega_B, check_limits=False)), dt)
     A, B, Ap, Bp = md.A, md.B, mp.A, mp.B
     if loop == "state":
