@@ -1,6 +1,6 @@
 """Reports: markdown tables, deterministic JSON, the report writer (:mod:`.tables`) and figures
-(:mod:`.plotting`, :mod:`.plotting_benchmark`, :mod:`.plotting_roa`; the only modules of spinlin
-that import matplotlib, and only when imported themselves)."""
+(:mod:`.plotting`, :mod:`.plotting_benchmark`, :mod:`.plotting_roa`, :mod:`.plotting_saturation`; the only
+modules of spinlin that import matplotlib, and only when imported themselves)."""
 
 from .tables import (ReportWriter, add_size_modes, dumps_json, fmt_complex, fmt_num, md_matrix, md_table,
                      size_mode, to_jsonable, write_json)
