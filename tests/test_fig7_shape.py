@@ -49,7 +49,7 @@ def test_shape_metrics_of_a_map_ranked_like_fig6():
     assert m["n_simulated"] == 11 and m["n_good"] == 5 and m["good_threshold"] == 3.0
     assert m["good_x"] == [-0.4, -0.2] and m["good_y"] == [-0.1, 0.0]
     assert m["good_centroid"] == pytest.approx([(-0.4 - 0.3 - 0.2 - 0.4 - 0.3) / 5, (-0.1 * 3 + 0) / 5])
-    assert m["flat"] is True
+    assert m["flat"] is True and m["small"] is True  # threshold 3 <= 0.25 * 20
     assert m["spearman_rho"] > 0.95 and m["spearman_p"] < 1e-4  # same ranking up to two ties
     assert m["fig6_overlap"] == 1.0  # the 5 lowest log10 P (-20 ... -16) are the 5 good cells
     assert m["chosen_in_good"] is True and m["chosen_percentile"] == pytest.approx(3 / 11)
@@ -84,3 +84,31 @@ def test_shape_metrics_checks_shapes():
         shape_metrics(f, lp, 20, xs[:3], ys)
     m = shape_metrics(f, lp, 20, xs, ys)
     assert m["chosen_in_good"] is None and m["chosen_failures"] is None
+
+
+def test_a_flat_region_of_half_failing_cells_is_not_small():
+    """Best cell 10/20 -> threshold 14 > 0.25 * 20: flat, but not the paper's "small number of failure cases"."""
+    xs, ys, lp, f = _map()
+    m = shape_metrics(f + 10 * (f < 10), lp, 20, xs, ys, chosen_failures=10)
+    assert m["good_threshold"] == 14.0 and m["flat"] and m["small"] is False and m["chosen_in_good"]
+    assert not reproduces_shape(m)
+    # best 1/20 -> Wilson upper 0.236 -> threshold 4: small at 25 % (5) and, at the boundary, at 20 % (4)
+    f1 = np.where(np.isnan(f), np.nan, np.maximum(f, 1))
+    m = shape_metrics(f1, lp, 20, xs, ys, chosen_failures=1)
+    assert m["good_threshold"] == 4.0 and m["small"] is True
+    assert shape_metrics(f1, lp, 20, xs, ys, small_fraction=0.2)["small"] is True
+    assert shape_metrics(f1, lp, 20, xs, ys, small_fraction=0.19)["small"] is False
+
+
+def test_correlation_over_the_feasible_cells_only():
+    """Cells with f_bar > f_max fail everywhere: leaving them out may change the rank correlation."""
+    xs, ys, lp, f = _map()
+    feas = np.ones(f.shape, dtype=bool)
+    feas[2, :] = False  # the high-log10 P row: the rest is still ranked like Fig. 6
+    m = shape_metrics(f, lp, 20, xs, ys, feasible=feas)
+    assert m["n_compared_feasible"] == 8 and m["spearman_rho_feasible"] > 0.9
+    m2 = shape_metrics(f, np.where(feas, -lp, lp), 20, xs, ys, feasible=feas)
+    assert m2["spearman_rho_feasible"] < -0.9 and m2["spearman_rho"] == m2["spearman_rho"]
+    with pytest.raises(InputError, match="feasible"):
+        shape_metrics(f, lp, 20, xs, ys, feasible=feas[:2])
+    assert shape_metrics(f, lp, 20, xs, ys)["spearman_rho_feasible"] is None

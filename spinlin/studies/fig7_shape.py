@@ -14,17 +14,22 @@ compared with Fig. 7 cell by cell or by level; what the paper does state is a *s
   best cell's -- not above the upper bound of the best cell's 95 % Wilson interval of the failure
   fraction (a cell the Monte Carlo cannot tell from the best one).  "Flat" = the region holds at
   least ``min_good_fraction`` (default 10 %) of the simulated cells and is not all of them (a map
-  where everything fails, or nothing does, has no shape to compare);
+  where everything fails, or nothing does, has no shape to compare); "small" = no cell of the region
+  loses more than ``small_fraction`` (default 25 %) of its vehicles (a region of cells that all lose
+  half their vehicles is flat but not good);
 * **agreement with Fig. 6**: Spearman's rank correlation between the failure counts and Fig. 6's
   ``log10 P`` over the cells where both exist (``scipy.stats.spearmanr``; > 0: positions that
   saturate more often also fail more often), and the overlap of the good region with the same
   number of lowest-``log10 P`` cells (threshold-free: the fraction of the good region among the
-  ``k`` best Fig. 6 cells, ``k`` = size of the good region);
+  ``k`` best Fig. 6 cells, ``k`` = size of the good region).  Cells whose hover thrust exceeds
+  ``f_max`` fail in both maps for a trivial reason (log10 P ~ 0, every vehicle saturates), so the
+  correlation is also given over the cells with ``f_bar <= f_max`` only (``feasible``), a harder
+  test that a coarse grid may not decide;
 * **chosen design inside**: the chosen position's own Monte Carlo count is within the good-region
   threshold.
 
-:func:`reproduces_shape` combines the three: a flat good region exists, the rank correlation with
-Fig. 6 is positive at the 5 % level, and the chosen design lies in the good region.  The level
+:func:`reproduces_shape` combines them: a flat and small good region exists, the rank correlation with
+Fig. 6 (all hover cells) is positive at the 5 % level, and the chosen design lies in the good region.  The level
 (how many of the good cells' vehicles fail) is reported, never used: it depends on the unpublished
 perturbation range.
 
@@ -40,10 +45,12 @@ import numpy as np
 from ..errors import InputError
 from .stats import proportion
 
-__all__ = ["good_region", "shape_metrics", "reproduces_shape", "MIN_GOOD_FRACTION", "ALPHA"]
+__all__ = ["good_region", "shape_metrics", "reproduces_shape", "MIN_GOOD_FRACTION", "SMALL_FRACTION", "ALPHA"]
 
 #: A good region must hold at least this fraction of the simulated cells to count as a region [-].
 MIN_GOOD_FRACTION = 0.10
+#: No cell of a good region may lose more than this fraction of its vehicles ("a small number") [-].
+SMALL_FRACTION = 0.25
 #: Significance level of the rank correlation with Fig. 6 [-].
 ALPHA = 0.05
 
@@ -88,8 +95,17 @@ def good_region(failures, n_vehicles: int, confidence: float = 0.95) -> tuple[np
     return ok & (np.nan_to_num(f, nan=np.inf) <= threshold), threshold
 
 
-def shape_metrics(failures, log10_p, n_vehicles: int, xs, ys, chosen_failures=None, *,
-                  min_good_fraction: float = MIN_GOOD_FRACTION) -> dict:
+def _spearman(a, b, mask):
+    from scipy.stats import spearmanr
+
+    if mask.sum() >= 3 and np.ptp(a[mask]) > 0 and np.ptp(b[mask]) > 0:
+        r = spearmanr(a[mask], b[mask])
+        return float(r.statistic), float(r.pvalue)
+    return None, None
+
+
+def shape_metrics(failures, log10_p, n_vehicles: int, xs, ys, chosen_failures=None, *, feasible=None,
+                  min_good_fraction: float = MIN_GOOD_FRACTION, small_fraction: float = SMALL_FRACTION) -> dict:
     """Numbers that describe a Fig. 7 map's shape (see the module docstring).
 
     Parameters
@@ -104,21 +120,22 @@ def shape_metrics(failures, log10_p, n_vehicles: int, xs, ys, chosen_failures=No
         Cell positions [m] (``failures[iy, ix]`` is at ``(xs[ix], ys[iy])``).
     chosen_failures : int, optional
         The chosen design's own Monte Carlo count [-] (None: not evaluated).
-    min_good_fraction : float
-        See :data:`MIN_GOOD_FRACTION`.
+    feasible : array_like of bool (ny, nx), optional
+        Cells with ``f_bar <= f_max`` (for ``spearman_rho_feasible``; None: not computed).
+    min_good_fraction, small_fraction : float
+        See :data:`MIN_GOOD_FRACTION`, :data:`SMALL_FRACTION`.
 
     Returns
     -------
     dict
         ``n_simulated``, ``n_good``, ``good_fraction``, ``good_threshold`` (count), ``best_failures``,
         ``median_failures``, ``good_x`` / ``good_y`` ([min, max] m), ``good_centroid`` ([x, y] m),
-        ``flat`` (bool), ``spearman_rho``, ``spearman_p``, ``n_compared``, ``fig6_overlap`` (fraction of
+        ``flat``, ``small`` (bool), ``spearman_rho``, ``spearman_p``, ``n_compared``,
+        ``spearman_rho_feasible``, ``spearman_p_feasible``, ``n_compared_feasible``, ``fig6_overlap`` (fraction of
         the good region among as many lowest-``log10 P`` cells), ``chosen_failures``, ``chosen_in_good``
         (None when not evaluated), ``chosen_percentile`` (fraction of simulated cells with fewer
         failures than the chosen design).  None replaces NaN.
     """
-    from scipy.stats import spearmanr
-
     f, n = _counts(failures, n_vehicles)
     lp = np.asarray(log10_p, dtype=float)
     if lp.shape != f.shape:
@@ -138,13 +155,18 @@ def shape_metrics(failures, log10_p, n_vehicles: int, xs, ys, chosen_failures=No
     out["good_y"] = [float(ys[iy].min()), float(ys[iy].max())] if n_good else None
     out["good_centroid"] = [float(xs[ix].mean()), float(ys[iy].mean())] if n_good else None
     out["flat"] = bool(n_sim and n_good < n_sim and n_good >= max(2, math.ceil(min_good_fraction * n_sim)))
+    out["small"] = bool(n_good and thr <= small_fraction * n)
     both = sim & np.isfinite(lp)
     out["n_compared"] = int(both.sum())
-    rho = p = None
-    if both.sum() >= 3 and np.ptp(f[both]) > 0 and np.ptp(lp[both]) > 0:
-        r = spearmanr(f[both], lp[both])
-        rho, p = float(r.statistic), float(r.pvalue)
-    out["spearman_rho"], out["spearman_p"] = rho, p
+    out["spearman_rho"], out["spearman_p"] = _spearman(f, lp, both)
+    if feasible is None:
+        out.update(spearman_rho_feasible=None, spearman_p_feasible=None, n_compared_feasible=None)
+    else:
+        fe = np.asarray(feasible, dtype=bool)
+        if fe.shape != f.shape:
+            raise InputError("feasible", fe.shape, f"must have the shape of failures {f.shape}")
+        out["n_compared_feasible"] = int((both & fe).sum())
+        out["spearman_rho_feasible"], out["spearman_p_feasible"] = _spearman(f, lp, both & fe)
     overlap = None
     if n_good and both.any():
         k = min(n_good, int(both.sum()))
@@ -164,8 +186,8 @@ def shape_metrics(failures, log10_p, n_vehicles: int, xs, ys, chosen_failures=No
 
 
 def reproduces_shape(metrics: dict, alpha: float = ALPHA) -> bool:
-    """True when a map has the paper's Fig. 7 shape: flat good region, rank-correlated with Fig. 6
-    (Spearman ρ > 0 with p < ``alpha``) and the chosen design inside the good region."""
+    """True when a map has the paper's Fig. 7 shape: a flat and small good region, rank-correlated with
+    Fig. 6 (Spearman ρ > 0 with p < ``alpha``, all hover cells) and the chosen design inside the good region."""
     rho, p = metrics.get("spearman_rho"), metrics.get("spearman_p")
-    return bool(metrics.get("flat") and rho is not None and rho > 0 and p is not None and p < alpha
+    return bool(metrics.get("flat") and metrics.get("small") and rho is not None and rho > 0 and p is not None and p < alpha
                 and metrics.get("chosen_in_good"))
