@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ZHANG2019_A_C", "ZHANG2019_EIG", "ZHANG2019_EIG_TEXT", "ZHANG2019_HOVER", "BERNARDES2023_TABLE3",
-           "BERNARDES2023_SIM2"]
+__all__ = ["ZHANG2019_A_C", "ZHANG2019_EIG", "ZHANG2019_EIG_TEXT", "ZHANG2019_HOVER", "ZHANG2019_MEASURED_HOVER",
+           "BERNARDES2023_TABLE3", "BERNARDES2023_SIM2"]
 
 #: Zhang2019 (56), typed exactly as printed (row 3 starts with "-0"); states (58):
 #: s_x, s_y, s_z, v_x, v_y, v_z, phi, theta, p, q, r, f_P.
@@ -34,6 +34,12 @@ ZHANG2019_EIG = np.array([25.6j, -25.6j, 0.0, -0.9 + 20.0j, -0.9 - 20.0j, -1.6, 
 
 #: Zhang2019 (59)-(61).  (59) prints "v_x^C = 0.11"; by (25) v_x^C = 0, the value is v_y^C.
 ZHANG2019_HOVER = {"omega_B": [6.62, -2.04, 24.69], "thrust": 2.12, "s_x_C": 0.0043, "v_y_C": 0.11}
+
+#: Zhang2019 (62)-(63): the hover measured in flight (Sec. 7.1, take-off of Fig. 8), printed to
+#: 0.1 rad/s and 0.01 N (``resolution``: half a unit of the last printed digit).  (62) names no frame;
+#: it is compared with (60), i.e. read as body rates in B.
+ZHANG2019_MEASURED_HOVER = {"omega_B": [6.9, -1.2, 24.8], "thrust": 2.12,
+                            "resolution": {"omega_B": 0.05, "thrust": 0.005}}
 
 #: Bernardes2023 Table 3 (= thesis Table 9.3): goal (theta_1, theta_2) [deg] in sequence (theta_2 polar angle).
 BERNARDES2023_TABLE3 = ((45.0, 0.0), (45.0, 90.0), (45.0, 180.0), (45.0, -90.0), (45.0, 0.0))

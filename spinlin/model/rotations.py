@@ -20,6 +20,7 @@ __all__ = [
     "Rz",
     "euler_xyz_passive",
     "rotmat_from_euler_xyz_passive",
+    "euler123_from_quat",
 ]
 
 
@@ -160,3 +161,21 @@ def euler_xyz_passive(R: np.ndarray) -> np.ndarray:
     phi = np.arctan2(R[..., 1, 2], R[..., 2, 2])
     psi = np.arctan2(R[..., 0, 1], R[..., 0, 0])
     return np.stack([phi, theta, psi], axis=-1)
+
+
+def euler123_from_quat(q: np.ndarray) -> np.ndarray:
+    """Euler angles ``(phi, theta, psi)`` of the (1,2,3) sequence from E to B [rad], shape (..., 3).
+
+    The "standard Euler sequence (1,2,3) angles from the E-frame to the B-frame" of the captions of
+    Zhang2019 Figs. 8-9: ``R^BE = R_x(phi) R_y(theta) R_z(psi)`` with the passive rotations (18)-(20),
+    the form of (17) with E in place of L and B in place of C.  Equivalently the body is turned from
+    E actively by ``psi`` about z, then by ``theta`` about the turned y axis, then by ``phi`` about the
+    twice-turned x axis (``q = q_z(psi) (x) q_y(theta) (x) q_x(phi)``).  ``phi`` (roll) and ``theta`` (pitch, in
+    ``[-pi/2, pi/2]``) come from the third column of ``R^BE``, gravity seen in B.
+
+    Parameters
+    ----------
+    q : ndarray (..., 4)
+        ``q_B^E`` (scalar first; need not be normalised).
+    """
+    return euler_xyz_passive(np.swapaxes(quat_to_rotmat(np.asarray(q, dtype=float)), -1, -2))

@@ -17,7 +17,8 @@ from ...model.rotations import quat_from_axis_angle, quat_mul, quat_to_rotmat
 from ...model.state import POSITION, QUATERNION, VELOCITY
 from .base import Controller, clamp_flags
 
-__all__ = ["StackedController", "SpinErrorController", "GoalFrameController", "goal_frame_quaternion", "EffortMeter"]
+__all__ = ["StackedController", "SpinErrorController", "GoalFrameController", "goal_frame_quaternion", "EffortMeter",
+           "ReferenceController", "step_reference"]
 
 
 class StackedController(Controller):
@@ -240,3 +241,69 @@ class EffortMeter(Controller):
     def saturation_flags(self, state) -> np.ndarray | None:
         """The inner controller's own clamp flags (n,), or None when it reports none."""
         return clamp_flags(self.inner, state["inner"])
+
+
+def step_reference(start, steps=()) -> Callable[[float], np.ndarray]:
+    """Piecewise-constant reference position ``t -> s_ref(t)`` [m] in E.
+
+    Parameters
+    ----------
+    start : array_like (3,)
+        Reference before the first step [m].
+    steps : sequence of (t [s], array_like (3,) [m])
+        From time ``t`` on, the reference is the given position (times in increasing order).
+
+    Returns
+    -------
+    callable
+        ``s_ref(t)`` (3,) [m].
+    """
+    start = np.asarray(start, dtype=float).reshape(3)
+    times = [float(t) for t, _ in steps]
+    refs = [np.asarray(r, dtype=float).reshape(3) for _, r in steps]
+    if any(b <= a for a, b in zip(times, times[1:])):
+        raise ValueError(f"step_reference: step times {times} must increase")
+
+    def ref(t: float) -> np.ndarray:
+        out = start
+        for tk, rk in zip(times, refs):
+            if t >= tk - 1e-12:
+                out = rk
+        return out
+
+    return ref
+
+
+class ReferenceController(Controller):
+    """Track a time-varying reference position with a regulator about ``s_ref = 0``.
+
+    The measured positions are shifted by the reference, ``y_s <- y_s - s_ref(t)``, which is exactly
+    the deviation a regulator with reference ``s_ref(t)`` forms (``s - s_ref``, Zhang2019 (58));
+    every other measured state is passed unchanged.
+
+    Parameters
+    ----------
+    inner : Controller
+        A position-holding regulator with reference 0 (e.g. the discrete LQR + Kalman of (46)-(50)).
+    reference : ndarray (3,) or callable t -> ndarray (3,)
+        Reference position in E [m] (:func:`step_reference` for steps).
+    """
+
+    def __init__(self, inner, reference: np.ndarray | Callable[[float], np.ndarray]):
+        self.inner = inner
+        self.reference = reference
+        self.period = inner.period
+        self.kind = inner.kind
+
+    def initial_state(self, n):
+        return self.inner.initial_state(n)
+
+    def command(self, t, y, state):
+        r = self.reference(t) if callable(self.reference) else self.reference
+        y = y.copy()
+        y[:, POSITION] = y[:, POSITION] - np.asarray(r, dtype=float)
+        return self.inner.command(t, y, state)
+
+    def saturation_flags(self, state) -> np.ndarray | None:
+        """The inner controller's own clamp flags (n,), or None when it reports none."""
+        return clamp_flags(self.inner, state)
