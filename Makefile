@@ -22,6 +22,7 @@ report: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps
 	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --out reports/benchmark_lqr_vs_mnv
 	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --out reports/region_of_attraction
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_experiments.py --out reports/zhang2019_experiments
 
 report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
@@ -31,6 +32,7 @@ report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --full --out reports/zhang2019_design_maps
 	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --full --out reports/benchmark_lqr_vs_mnv
 	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --full --out reports/region_of_attraction
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_experiments.py --full --out reports/zhang2019_experiments
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -m "not slow" -q

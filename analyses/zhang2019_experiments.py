@@ -27,7 +27,7 @@ import numpy as np
 
 import spinlin
 from spinlin.analysis.hover import solve_hover
-from spinlin.data.published import ZHANG2019_HOVER, ZHANG2019_MEASURED_HOVER
+from spinlin.data.published import ZHANG2019_EIG, ZHANG2019_HOVER, ZHANG2019_MEASURED_HOVER
 from spinlin.model.attitude import spin_axis_tilt
 from spinlin.model.catalogue import monospinner
 from spinlin.model.noise import NoiseModel
@@ -166,6 +166,11 @@ def launch_part(hv: dict, sizes: dict, seed: int) -> dict:
 
 
 # --------------------------------------------------------------------------- rendering
+def _num(x):
+    """``x`` as a float, None (shown as —) when not finite (a run that stopped before the window)."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
 def _fmt_delta(names, params, d, top: int = 4) -> str:
     order = np.argsort(-np.abs(d))[:top]
     return ", ".join(f"{params[names[i]].label} {d[i]:+.2f}" for i in order)
@@ -256,6 +261,7 @@ def _section_hover(rw: ReportWriter, hv: dict) -> None:
     spread = (max(offs) - min(offs)) if offs else 0.0
     nut = [hv["nutation"][g] for g in ok]
     n0 = hv["nutation"]["spinlin"]
+    z56 = complex(ZHANG2019_EIG[3])
     rw.para(f"**What this can and cannot decide.** (62) gives three equations (12); {len(ok)} of the "
             f"{len(fits)} parameter groups reproduce it exactly within the bounds ({'; '.join(ok)}), so the "
             "measurement does not identify the parameters: the difference is explained by changes of "
@@ -269,8 +275,8 @@ def _section_hover(rw: ReportWriter, hv: dict) -> None:
             f"(spread {100 * spread:.1e} cm), because the static offset depends only on the plant's hover (rates, "
             "thrust, and with them the attitude and the hover circle), which (62) fixes. Their dynamics differ: the "
             "nutation pair of A_c (43) is " + ", ".join(f"{z.real:.3f} ± {z.imag:.3f}i" for z in nut)
-            + f" 1/s (spinlin's vehicle {n0.real:.3f} ± {n0.imag:.3f}i; the paper prints −0.9 ± 20.0i from its own "
-            "model), so a nutation frequency and damping measured in flight would discriminate; the paper gives none.")
+            + f" 1/s (spinlin's vehicle {n0.real:.3f} ± {n0.imag:.3f}i; the paper prints {z56.real:.1f} ± "
+            f"{z56.imag:.1f}i after (58), from its own model), so a nutation frequency and damping measured in flight would discriminate; the paper gives none.")
     p = plot_fit_changes(rw.figure_path("hover_fit.png"), [params[n].label for n in ex.FIT_PARAMETERS],
                          {g: np.array([f.delta[f.names.index(n)] if n in f.names else np.nan
                                        for n in ex.FIT_PARAMETERS]) for g, f in fits.items() if f.success},
@@ -305,11 +311,11 @@ def _section_takeoff(rw: ReportWriter, tk: dict, hv: dict) -> None:
     for key, r in rows.items():
         o = r["offsets"]
         st = r["step"]
-        table.append([r["label"], ExitStatus(r["status"]).name.lower().replace("_", " ")
-                      + ("" if r["status"] == 0 else f" at {r['t_end']:.1f} s"),
-                      100 * o["before step"]["mean"], 100 * o["before step"]["std"], 100 * o["end"]["mean"],
-                      100 * o["end"]["std"], st["rise_time"], 100 * st["overshoot"], st["settling_time"],
-                      100 * r["saturated_fraction"]])
+        table.append([r["label"], "completed" if r["status"] == 0 else
+                      f"{ExitStatus(r['status']).name.lower().replace('_', ' ')} {r['t_end']:.1f} s after take-off",
+                      *(_num(x) for x in (100 * o["before step"]["mean"], 100 * o["before step"]["std"],
+                                          100 * o["end"]["mean"], 100 * o["end"]["std"], st["rise_time"],
+                                          100 * st["overshoot"], st["settling_time"], 100 * r["saturated_fraction"]))])
     table.append(["closed form of the linear loop (a)", "", None, None, 100 * tk["terms"]["offset"], None, None, None,
                   None, None])
     rw.table(["loop", "run", f"z − z_ref [cm], {w['before step'][0] + t0:g}–{w['before step'][1] + t0:g} s",
@@ -409,9 +415,10 @@ def _section_launch(rw: ReportWriter, ln: dict, hv: dict) -> None:
             f"a-priori standard deviation of δφ is {kf['sigma_phi_deg']:.2g}° against the measurement's "
             f"{kf['meas_phi_deg']:.2g}°, so one attitude measurement moves the estimate by {kf['gain_phi']:.1e} of its "
             "innovation: it trusts its linear model, which in a launch (30 % spin-rate error, 20° tilts) is far off. "
-            "The paper's flights recovered, so its estimator must have trusted the measurements more (its noise levels "
-            "were measured and not published): the launch of Fig. 9 is reproduced with state feedback, not with the "
-            "SPEC §5 filter.")
+            "The paper's launch recovered. Either its estimator trusted the measurements more (its noise levels were "
+            "measured and not published) or its launch was gentler than the caption's \"about 30 %\" and \"about "
+            "20°\"; this study cannot tell which. The launch of Fig. 9 is reproduced with state feedback, not with "
+            "the SPEC §5 filter.")
     res = cr["result"]
     L = len(cr["launches"])
     for loop, name in (("state_feedback", "fig9_state_feedback.png"), ("lqr_kalman", "fig9_lqr_kalman.png")):

@@ -437,9 +437,22 @@ def fit_hover(vehicle: Vehicle, names: Sequence[str] = FIT_PARAMETERS, omega=MEA
     d_free, free_residual, rank = _min_norm_solution(resid, len(names))
     lo = np.where([n.startswith("K_d_") for n in names], -p0 / s, -np.inf)
     bounds = [(max(l, -bound) if bound is not None else l, bound) for l in lo]
+    limit = FIT_BOUND if bound is None else bound
+    common = dict(names=tuple(names), unconstrained_delta=d_free, unconstrained_residual=free_residual, rank=rank,
+                  bound=bound)
+    phys = lambda d: _physical(_apply(fields0, names, p0 + s * d)["inertia"]) / 1e-5  # noqa: E731 (>= 0)
+    outside = lambda d: bool(np.any(d < np.array([b[0] for b in bounds]) - 1e-12)  # noqa: E731
+                             or (bound is not None and np.any(d > bound + 1e-12)) or np.any(phys(d) < 0))
+    if free_residual > 1e-9 or (rank == len(names) and outside(d_free)):
+        # no exact solution at all, or the only one (square, full rank: unique) breaks a bound or is unphysical
+        why = (f"no change of these parameters balances (12): Jacobian rank {rank}, least-squares residual "
+               f"{free_residual:.3g}" if free_residual > 1e-9 else
+               "the unique solution breaks a bound or is unphysical")
+        return HoverFit(delta=d_free, values=p0 + s * d_free, distance=float(np.linalg.norm(d_free)), success=False,
+                        within_bounds=bool(np.all(np.abs(d_free) <= limit + 1e-9)), vehicle=None, hover=None,
+                        default_branch=False, residual=free_residual, message=why, **common)
     d0 = np.clip(d_free, [b[0] for b in bounds], [np.inf if b[1] is None else b[1] for b in bounds])
-    cons = [{"type": "eq", "fun": lambda d: resid(d).real},
-            {"type": "ineq", "fun": lambda d: _physical(_apply(fields0, names, p0 + s * d)["inertia"]) / 1e-5}]
+    cons = [{"type": "eq", "fun": lambda d: resid(d).real}, {"type": "ineq", "fun": phys}]
     res = minimize(lambda d: d @ d, d0, jac=lambda d: 2 * d, method="SLSQP", bounds=bounds, constraints=cons,
                    options={"ftol": 1e-14, "maxiter": 200})
     d = np.asarray(res.x, dtype=float)
@@ -455,12 +468,9 @@ def fit_hover(vehicle: Vehicle, names: Sequence[str] = FIT_PARAMETERS, omega=MEA
     except ValueError:
         fitted = hover = None
     ok = bool(fitted is not None and r < 1e-9 and np.allclose(hover.omega_B, w, atol=1e-6))
-    limit = FIT_BOUND if bound is None else bound
-    return HoverFit(names=tuple(names), delta=d, values=values, distance=float(np.linalg.norm(d)), success=ok,
-                    unconstrained_delta=d_free, unconstrained_residual=free_residual, rank=rank,
-                    within_bounds=bool(np.all(np.abs(d) <= limit + 1e-9)),
-                    vehicle=fitted, hover=hover, default_branch=default_branch, residual=r, bound=bound,
-                    message=str(res.message))
+    return HoverFit(delta=d, values=values, distance=float(np.linalg.norm(d)), success=ok,
+                    within_bounds=bool(np.all(np.abs(d) <= limit + 1e-9)), vehicle=fitted, hover=hover,
+                    default_branch=default_branch, residual=r, message=str(res.message), **common)
 
 
 def nutation_pair(vehicle: Vehicle, hover: HoverSolution | None = None) -> complex:
