@@ -44,8 +44,8 @@ DEFAULT_SEED = 2019
 SIZES = {
     "smoke": {"takeoff": {"duration": 3.0, "t_step": 1.5, "window": 0.5}, "launch_duration": 1.0, "corners": False,
               "scales": [0.5, 1.0]},
-    "quick": {"takeoff": {}, "launch_duration": 8.0, "corners": True, "scales": [0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]},
-    "full": {"takeoff": {"duration": 30.0}, "launch_duration": 12.0, "corners": True,
+    "quick": {"takeoff": {}, "launch_duration": 12.0, "corners": True, "scales": [round(0.1 * i, 1) for i in range(1, 11)]},
+    "full": {"takeoff": {"duration": 30.0}, "launch_duration": 20.0, "corners": True,
              "scales": [round(0.05 * i, 2) for i in range(1, 21)]},
 }
 #: Parameter groups fitted to (62): name -> parameters (the first is the as-flown vehicle).
@@ -166,6 +166,15 @@ def launch_part(hv: dict, sizes: dict, seed: int) -> dict:
 
 
 # --------------------------------------------------------------------------- rendering
+def _outcome(rc: dict) -> str:
+    """Table cell of one launch: recovered (settle time) or how it failed."""
+    if rc["recovered"]:
+        return f"yes, {rc['settle_time']:.2f} s"
+    if rc["status"] != 0:
+        return f"no: {ExitStatus(rc['status']).name.lower().replace('_', ' ')} at {rc['t_end']:.1f} s"
+    return f"no: tilt {rc['final_tilt_deg']:.0f}° at the end"
+
+
 def _num(x):
     """``x`` as a float, None (shown as —) when not finite (a run that stopped before the window)."""
     return float(x) if x is not None and math.isfinite(x) else None
@@ -218,19 +227,41 @@ def _section_hover(rw: ReportWriter, hv: dict) -> None:
     rw.table(["parameter", "nominal", "scale", "why this scale"] + list(QUANT_LABELS), rows, floatfmt=".3g",
              caption="Sensitivity of the hover to +1 scale of each parameter (central differences of the solved "
                      "hover (11)–(12), ±1 % of a scale); the last row is the change (62) needs")
+    sens, mis = hv["sens"], hv["mismatch"]
+    iq = {k: ex.SENSITIVITY_QUANTITIES.index(k) for k in ("omega_bar", "tilt_deg", "azimuth_deg")}
+    single = [(n, mis[iq["azimuth_deg"]] / row[iq["azimuth_deg"]], row) for n, row in zip(names, sens)
+              if n in ex.FIT_PARAMETERS and abs(row[iq["azimuth_deg"]]) > 1e-9]
+    single.sort(key=lambda t: abs(t[1]))
+    rows = [[params[n].label, k, k * row[iq["omega_bar"]], k * row[iq["tilt_deg"]]] for n, k, row in single[:5]]
+    rows.append(["**needed**", None, mis[iq["omega_bar"]], mis[iq["tilt_deg"]]])
+    rw.table(["parameter alone", "change for the azimuth shift [scales]", "then Δ|ω̄| [rad/s]", "then Δtilt [°]"],
+             rows, floatfmt=".3g", caption=f"One parameter at a time (linearised): the change that turns n_a by the "
+             f"needed {mis[iq['azimuth_deg']]:+.2f}° and what it does to the spin rate and tilt (the five smallest)")
+    side = [abs(k * row[iq["omega_bar"]] - mis[iq["omega_bar"]]) for _, k, row in single]
+    worst = single[int(np.argmin(side))]
+    rw.para(f"Turning n_a by the measured {mis[iq['azimuth_deg']]:+.2f}° with one of the {len(single)} fitted parameters "
+            f"alone misses the measured spin-rate change ({mis[iq['omega_bar']]:+.3f} rad/s) by at least "
+            f"{min(side):.2f} rad/s ({params[worst[0]].label}, which needs {worst[1]:+.1f} scales), "
+            f"{min(side) / res:.0f} times the printed precision of "
+            "(62): the measured hover needs a combination of parameter changes.")
     fits = hv["fits"]
     rows = []
+    failed = {}
     for g, f in fits.items():
         if f.success:
             verdict = "yes" + ("" if f.within_bounds else " (outside ±3 scales)")
         elif f.rank < len(ex.MEASURED_OMEGA) or f.unconstrained_residual > 1e-9:
             verdict = f"no: these parameters move only {f.rank} of the 3 equations (12)"
+            failed[g] = (f"they move only {f.rank} of the 3 equations"
+                         + ("; the inertia exerts no torque along ω̄, ω̄·(ω̄ × I ω̄) = 0, so it cannot change the "
+                            "balance of propeller torque and drag along the spin axis" if g.startswith("inertia") else ""))
         else:
             worst = int(np.argmax(np.abs(f.unconstrained_delta)))
             val = ex.parameter_values(hv["vehicle"], [f.names[worst]])[0] + \
                 params[f.names[worst]].scale * f.unconstrained_delta[worst]
             verdict = (f"no: needs {params[f.names[worst]].label} = {val:.3g} "
                        f"({f.unconstrained_delta[worst]:+.1f} scales)" + (" < 0" if val < 0 else ""))
+            failed[g] = f"the only solution needs {params[f.names[worst]].label} = {val:.3g}"
         nut = hv["nutation"].get(g) if f.success else None
         rows.append([g, len(f.names), verdict, f.distance if f.success else None,
                      float(np.max(np.abs(f.delta))) if f.success else None,
@@ -267,10 +298,10 @@ def _section_hover(rw: ReportWriter, hv: dict) -> None:
             "measurement does not identify the parameters: the difference is explained by changes of "
             f"{min(fits[g].distance for g in ok):.1f} to {max(fits[g].distance for g in ok):.1f} scales (largest "
             f"single change {max(float(np.max(np.abs(fits[g].delta))) for g in ok):.1f} scales), but which parameters "
-            "were off is not decided. It does rule "
-            "some explanations out: the drag alone cannot give (62) (it would need a negative coefficient), nor can "
-            "the inertia alone (it exerts no torque along ω̄, ω̄·(ω̄ × I ω̄) = 0, so it cannot change the balance of "
-            "propeller torque and drag along the spin axis). The steady height offset of the Fig. 8 loop does not "
+            "were off is not decided. "
+            + ("It does rule some explanations out: " + "; ".join(f"{g} alone cannot give (62) ({why})"
+                                                                    for g, why in failed.items()) + ". " if failed else "")
+            + "The steady height offset of the Fig. 8 loop does not "
             f"separate the candidates either: they predict {100 * min(offs):.2f} cm to {100 * max(offs):.2f} cm "
             f"(spread {100 * spread:.1e} cm), because the static offset depends only on the plant's hover (rates, "
             "thrust, and with them the attitude and the hover circle), which (62) fixes. Their dynamics differ: the "
@@ -388,12 +419,11 @@ def _section_launch(rw: ReportWriter, ln: dict, hv: dict) -> None:
     for j, (k, r, p) in enumerate(cr["launches"]):
         row = [f"{k:g} ω̄, φ {r:+g}°, θ {p:+g}°"]
         for loop in cr["loops"]:
-            rc = cr["recovery"][loop][j]
-            row.append(f"yes, {rc['settle_time']:.2f} s" if rc["recovered"] else "no")
+            row.append(_outcome(cr["recovery"][loop][j]))
         rows.append(row)
     rw.table(["launch"] + [fl.LAUNCH_LOOPS[l] for l in cr["loops"]], rows,
              caption="Recovered? (time after the throw from which the hover axis stays within "
-                     f"{sc.tilt_tol:g}° of vertical)")
+                     f"{sc.tilt_tol:g}° of vertical; 'left radius': farther than {fl.EXIT_RADIUS:g} m from the origin)")
     lg = ln["largest"]
     rows = [[fl.LAUNCH_LOOPS[l], ", ".join("✓" if o else "✗" for o in lg[l]["recovered"]),
              lg[l]["largest_below_first_failure"], lg[l]["first_failure"]] for l in lg]

@@ -401,7 +401,9 @@ def recovery(res: SimResult, member: int, plant_hover: HoverSolution, ref: np.nd
     -------
     dict
         ``recovered`` (bool), ``settle_time`` [s after the throw] (first time after which the tilt
-        stays below ``tilt_tol``; NaN if never), ``max_tilt_deg``, ``final_distance`` [m].
+        stays below ``tilt_tol``; NaN if never), ``max_tilt_deg``, ``final_distance`` [m] (NaN when the
+        run stopped), ``status`` (:class:`~spinlin.sim.simulation.ExitStatus` code), ``t_end`` [s] and
+        ``final_tilt_deg`` (last recorded tilt).
     """
     tilt = np.degrees(spin_axis_tilt(plant_hover.n_a_B, res.quaternion[member]))
     ok = np.isfinite(tilt)
@@ -411,4 +413,6 @@ def recovery(res: SimResult, member: int, plant_hover: HoverSolution, ref: np.nd
     dist = float(np.linalg.norm(res.position[member, -1] - ref))
     done = bool(res.completed[member])
     return {"recovered": bool(done and math.isfinite(settle) and dist <= scenario.pos_tol),
-            "settle_time": settle, "max_tilt_deg": float(np.nanmax(tilt)), "final_distance": dist}
+            "settle_time": settle, "max_tilt_deg": float(np.nanmax(tilt)), "final_distance": dist,
+            "status": int(res.status[member]), "t_end": float(res.t_end[member]),
+            "final_tilt_deg": float(tilt[ok][-1]) if ok.any() else math.nan}
