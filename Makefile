@@ -20,6 +20,7 @@ report: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --out reports/bernardes2023_simulations
 	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --out reports/reference_code_defects
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_fig7.py --out reports/zhang2019_fig7
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_saturation.py --out reports/zhang2019_saturation
 	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --out reports/benchmark_lqr_vs_mnv
 	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --out reports/region_of_attraction
@@ -31,6 +32,7 @@ report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --full --out reports/bernardes2023_simulations
 	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --full --out reports/reference_code_defects
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --full --out reports/zhang2019_design_maps
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_fig7.py --out reports/zhang2019_fig7
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_saturation.py --full --out reports/zhang2019_saturation
 	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --full --out reports/benchmark_lqr_vs_mnv
 	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --full --out reports/region_of_attraction
