@@ -381,7 +381,9 @@ def render(res: dict, args) -> ReportWriter:
         f"before (σ_act = {OLD_SIGMA_ACT:g} N, paper's filter) has σ_u ≈ σ_act, where the trivial predictor "
         "σ_u = σ_act does as well. This report splits σ_u by noise source (part 1) and validates (54) against the "
         "nonlinear closed loop where the loop matters (part 2). Library: `spinlin.studies.saturation_check`. Mode "
-        f"'{args.mode}', seed {args.seed}, process noise q = {args.process_noise:g}."
+        f"'{args.mode}', seed {args.seed}, process noise Q_w = q² I with q = {args.process_noise:g}"
+        + (" (the calibrated filter of loop (c) in [zhang2019_fig7](../zhang2019_fig7/report.md))."
+           if args.process_noise == sc.DEFAULT_PROCESS_NOISE else ".")
         + (" Smoke-test sizes: the numbers are not meaningful." if args.mode == "smoke" else ""))
     _section_table(rw, res, args.process_noise)
     _section_map(rw, res)

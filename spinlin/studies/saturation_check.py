@@ -62,6 +62,7 @@ from ..model.design import design_vehicle
 from ..model.noise import NoiseModel
 from ..model.vehicle import Vehicle
 from ..sim.controllers import DiscreteLQRKalman
+from .design_defaults import DEFAULT_PROCESS_NOISE as _FIG7_PROCESS_NOISE
 from .saturation_observed import Observed, observed_frequency, saturated_steps, simulate_case, wilson_interval
 
 __all__ = ["DT", "DEFAULT_PROCESS_NOISE", "SENSOR_SCALES", "TABLE_SIGMA_ACT", "TARGET_LOG10_P", "TOLERANCE",
@@ -72,7 +73,9 @@ __all__ = ["DT", "DEFAULT_PROCESS_NOISE", "SENSOR_SCALES", "TABLE_SIGMA_ACT", "T
            "equivalent_sigma", "Verdict", "judge", "ValidationLevel", "run_level", "validation_levels"]
 
 DT = 1e-3  #: control period [s] (Zhang2019: 1 kHz)
-DEFAULT_PROCESS_NOISE = 1e-3  #: q of ``Q_w = q^2 I`` per step, state units
+#: q of ``Q_w = q^2 I`` per step, state units: the filter of loop (c) of the Fig. 7 study (calibrated in
+#: :func:`spinlin.studies.design_loops.calibrate_process_noise`; see ``design_defaults``).
+DEFAULT_PROCESS_NOISE = _FIG7_PROCESS_NOISE
 SENSOR_SCALES = (1.0, 10.0, 20.0, 40.0)  #: sensor-sigma factors of the sigma_u table
 TABLE_SIGMA_ACT = 0.01  #: actuator sigma of the sigma_u table [N]
 TARGET_LOG10_P = (-4.0, -3.25, -2.5, -1.75, -1.0)  #: predicted log10 P of the validation levels
