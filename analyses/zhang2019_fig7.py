@@ -187,10 +187,19 @@ def compute(args, executor) -> dict:
     t0 = time.perf_counter()
     _log(args, "loop margins per design point ...")
     mg = dmg.margins_grid(hg, noise=noise, process_noise=args.process_noise, out_dir=sweeps / "margins", **run)
+    from spinlin.analysis.hover import solve_hover
+    from spinlin.analysis.margins import loop_margins
+    from spinlin.model.catalogue import monospinner
+    from spinlin.model.design import design_vehicle
+
+    curves = {name: loop_margins(v, solve_hover(v, guess=g), dm.DT, noise, args.process_noise)
+              for name, v, g in (("monospinner", monospinner(), None), ("chosen design", design_vehicle(cx, cy),
+                                                                         np.asarray(omega, dtype=float)))}
     mism = dm.mismatch_table(cx, cy, args.mismatch_rels, loops=("lqg", "lqg_process_noise", "state"), noise=noise,
                              process_noise=args.process_noise, out_dir=sweeps / "mismatch", **run)
     times["margins + linear mismatch"] = time.perf_counter() - t0
     return {"geo": geo, "chosen": (cx, cy), "noise": noise, "hg": hg, "sg": sg, "cal": cal, "maps": maps,
+            "curves": curves,
             "levels": levels, "margins": mg, "mismatch": mism, "times": times}
 
 
@@ -369,6 +378,7 @@ def _sec_margins(rw: ReportWriter, res: dict, args) -> None:
                      mg.loop(name, "phase_margin_deg")[on], mg.loop(name, "peak_sensitivity")[on]])
     rw.table(["loop", "disk margin α", "gain interval", "phase margin [°]", "max |S|"], rows,
              floatfmt=["s", ".3f", "s", ".1f", ".3f"], caption="At the chosen design")
+    _margin_curves(rw, res)
     p = plot_margin_maps(mg, rw.figure_path("margins_maps.png"), chosen=res["chosen"], labels=MARGIN_LABELS,
                          title="Disk margin α at the plant input per design point")
     rw.figure(p, "Disk margin α per design point and loop (hatched: no hover).")
@@ -389,6 +399,27 @@ def _sec_margins(rw: ReportWriter, res: dict, args) -> None:
     parts = [f"{MARGIN_LABELS[k]}: ρ = {c.rho:+.2f} (p {c.pvalue:.2g}, {c.n} cells)" for k, c in corr.items() if np.isfinite(c.rho)]
     rw.para(text + ("Rank correlation of failures with α over the grid: " + "; ".join(parts) + " (a negative ρ: "
                     "cells with more margin fail less)." if parts else "No rank correlation could be computed."))
+
+
+def _margin_curves(rw: ReportWriter, res: dict) -> None:
+    """|S| and alpha(w) of the three LTI loops for the SPEC monospinner and the chosen design."""
+    from spinlin.report.plotting_margins import plot_loop_margins
+
+    rows = []
+    for vname, r in res["curves"].items():
+        for name, ms in r.loops.items():
+            m = ms[0]
+            rows.append([vname, MARGIN_LABELS.get(name, name), m.alpha, f"[{m.gain_margin[0]:.3f}, "
+                         f"{m.gain_margin[1]:.3f}]", m.phase_margin_deg, m.peak_sensitivity, m.omega])
+        p = plot_loop_margins({MARGIN_LABELS.get(k, k): v[0] for k, v in r.loops.items()},
+                              rw.figure_path(f"margins_{vname.replace(' ', '_')}.png"),
+                              title=f"{vname}: sensitivity and disk margin at the plant input (1 kHz)")
+        rw.figure(p, f"{vname}: |S(e^(jωΔt))| and α(ω) of the loop broken at the thrust command; dot: the "
+                     "minimum α.")
+    rw.table(["vehicle", "loop", "disk margin α", "gain interval", "phase margin [°]", "max |S|", "ω at min α [rad/s]"],
+             rows, floatfmt=["s", "s", ".3f", "s", ".1f", ".4f", ".3g"],
+             caption="SPEC monospinner and the chosen design")
+    res["curve_rows"] = rows
 
 
 def _sec_mismatch(rw: ReportWriter, res: dict, args) -> None:
@@ -501,6 +532,10 @@ def _store(rw: ReportWriter, res: dict, sh: dict, hits: list, args) -> None:
         "levels": res["levels"],
         "margins": mg.as_dict(),
         "margin_failure_correlation": {k: c.as_dict() for k, c in res.get("correlations", {}).items()},
+        "margins_vehicles": {v: {k: {"alpha": ms[0].alpha, "gain_margin": list(ms[0].gain_margin),
+                                     "phase_margin_deg": ms[0].phase_margin_deg,
+                                     "peak_sensitivity": ms[0].peak_sensitivity, "omega": ms[0].omega}
+                                 for k, ms in r.loops.items()} for v, r in res["curves"].items()},
         "mismatch": {"rels": list(args.mismatch_rels), "spectral_radius": res["mismatch"]},
     })
 

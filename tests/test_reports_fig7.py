@@ -27,7 +27,7 @@ def smoke(tmp_path_factory):
 def test_smoke_files_and_grid_through_the_chosen_design(smoke, mplcleanup):
     md = (smoke / "report.md").read_text(encoding="utf-8")
     figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
-    assert len(figs) == 4  # loops x sizes, chosen-design levels, margin maps, failures vs margin
+    assert len(figs) == 6  # loops x sizes, levels, margin maps, failures vs margin, 2 margin curves
     for f in figs:
         assert (smoke / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     d = json.loads((smoke / "data.json").read_text(encoding="utf-8"))
