@@ -14,17 +14,19 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The default-size studies, longest first.  `make report` runs two at a time (-j2): most scripts use one
+# core, the two design-map studies use two worker processes each; on 2 cores this halves the wall time.
+REPORTS := benchmark_lqr_vs_mnv zhang2019_fig7 bernardes2023_simulations region_of_attraction \
+           zhang2019_design_maps reference_code_defects zhang2019_saturation zhang2019_experiments \
+           special_cases zhang2019_monospinner
+REPORT_JOBS ?= 2
+.PHONY: $(addprefix report-,$(REPORTS))
+
 report: $(STAMP)
-	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
-	MPLBACKEND=Agg $(PY) analyses/special_cases.py --out reports/special_cases
-	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --out reports/bernardes2023_simulations
-	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --out reports/reference_code_defects
-	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --out reports/zhang2019_design_maps
-	MPLBACKEND=Agg $(PY) analyses/zhang2019_fig7.py --out reports/zhang2019_fig7
-	MPLBACKEND=Agg $(PY) analyses/zhang2019_saturation.py --out reports/zhang2019_saturation
-	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --out reports/benchmark_lqr_vs_mnv
-	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --out reports/region_of_attraction
-	MPLBACKEND=Agg $(PY) analyses/zhang2019_experiments.py --out reports/zhang2019_experiments
+	$(MAKE) --no-print-directory -j$(REPORT_JOBS) --output-sync=target $(addprefix report-,$(REPORTS))
+
+$(addprefix report-,$(REPORTS)): report-%: $(STAMP)
+	MPLBACKEND=Agg $(PY) analyses/$*.py --out reports/$*
 
 report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner

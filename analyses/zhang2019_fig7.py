@@ -7,8 +7,8 @@ Writes ``OUT/report.md``, ``OUT/data.json`` (deterministic), PNG figures and the
     python analyses/zhang2019_fig7.py --out reports/zhang2019_fig7            # minutes (make report)
     python analyses/zhang2019_fig7.py --out reports/zhang2019_fig7/full --full --loops kalman --sizes 0.1
 
-Default (``make report``): grid through the chosen design (-0.32, -0.03) m at 10 cm, 20 vehicles per
-cell, loops measured / kalman / process_noise / multirate at ±1, 2, 5, 10 %.  ``--full``: the paper's
+Default (``make report``): grid through the chosen design (-0.32, -0.03) m at 10 cm, 10 vehicles per
+cell (50 at the chosen design), loops measured / kalman / process_noise / multirate at ±1, 2, 5, 10 %.  ``--full``: the paper's
 2 cm grid and 200 vehicles (about 35 min per loop and size on 2 cores; choose them with ``--loops``
 and ``--sizes``).  Everything numeric comes from :mod:`spinlin.studies` (design_maps, design_loops,
 design_margins, fig7_shape) run through the sweep runner; this script only collects and renders.
@@ -38,7 +38,7 @@ DEFAULT_OUT = "reports/zhang2019_fig7"
 PROG = "zhang2019_fig7"
 LOOPS = ("measured", "kalman", "process_noise", "multirate")
 SIZES = (0.01, 0.02, 0.05, 0.10)
-DEFAULTS = {"step": 0.10, "vehicles": 20, "level_vehicles": 100, "calibration_vehicles": 50}
+DEFAULTS = {"step": 0.10, "vehicles": 10, "level_vehicles": 50, "calibration_vehicles": 50}
 FULL = {"step": 0.02, "vehicles": dm.N_VEHICLES, "level_vehicles": dm.N_VEHICLES, "calibration_vehicles": 50}
 #: Smallest sizes (tests): two loops, one size, 0.2 s flights.
 SMOKE = {"step": 0.20, "vehicles": 2, "level_vehicles": 2, "calibration_vehicles": 2, "duration": 0.2,
@@ -91,9 +91,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     size.add_argument("--full", action="store_true", help="the paper's 2 cm grid and 200 vehicles per cell")
     size.add_argument("--smoke", action="store_true", help="smallest sizes (tests): 3 x 3 grid, 2 vehicles, 0.2 s")
     p.add_argument("--step", type=float, default=None, help="grid spacing through the chosen design [m] (default 0.10)")
-    p.add_argument("--vehicles", type=int, default=None, help="perturbed vehicles per cell (default 20)")
+    p.add_argument("--vehicles", type=int, default=None, help="perturbed vehicles per cell (default 10)")
     p.add_argument("--level-vehicles", type=int, default=None,
-                   help="vehicles per size at the chosen design (default 100)")
+                   help="vehicles per size at the chosen design (default 50)")
     p.add_argument("--calibration-vehicles", type=int, default=None,
                    help="vehicles per q of the Q_w calibration (default 50)")
     p.add_argument("--loops", type=_loops, default=None, help=f"comma-separated loops (default {','.join(LOOPS)})")
@@ -493,10 +493,33 @@ def _teach(res: dict, sh: dict, args) -> list:
     return out
 
 
+def _plainly(sh: dict, args) -> list:
+    """The one-sentence answer to "which loop reproduces Fig. 7", from the shape verdicts."""
+    def sizes(lp):
+        return [s for s in sorted(args.sizes) if (lp, s) in sh and sh[(lp, s)]["reproduces"]]
+
+    if "kalman" not in args.loops:
+        return []
+    b, top = sizes("kalman"), max(args.sizes)
+    robust = [lp for lp in ("process_noise", "measured") if lp in args.loops and top in sizes(lp)]
+    if top in b:
+        return [f"**Plainly:** the loop the paper describes, (b), reproduces the shape of Fig. 7 up to the largest "
+                f"size tried (±{100 * top:g} %)."]
+    if not b:
+        return ["**Plainly:** the loop the paper describes, (b), does not reproduce the shape of Fig. 7 at any size "
+                "tried."]
+    text = (f"**Plainly:** the loop the paper describes, (b), gives a Fig. 7 with the paper's shape only if the "
+            f"perturbations were at most ±{100 * max(b):g} %; at ±{100 * top:g} % it has no good region")
+    if robust:
+        text += (" while " + " and ".join(LABELS[lp] for lp in robust) + " keep one: with perturbations of that "
+                 "size the paper's map is what a filter that does not trust the nominal model gives")
+    return [text + ". The figure alone cannot tell which of the two the paper flew."]
+
+
 def _sec_findings(rw: ReportWriter, res: dict, sh: dict, args) -> list:
     hits, sentence = _verdict(sh, args)
     rw.section("Findings: which loop reproduces Fig. 7")
-    items = [sentence] + _teach(res, sh, args)
+    items = [sentence] + _plainly(sh, args) + _teach(res, sh, args)
     items.append("What this cannot decide: the level of the paper's counts (its perturbation range and geometry "
                  "are unpublished; the sizes here bracket it), nor anything finer than the grid spacing; with "
                  f"{args.vehicles} vehicles per cell a count has a Wilson interval about ±"

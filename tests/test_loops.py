@@ -290,3 +290,20 @@ def test_calibrate_process_noise_small(chosen_omega):
     assert cal.chosen_q == dm.choose_process_noise(cal.qs, cal.failures)
     assert cal.seed == dm.CALIBRATION_SEED and cal.n_vehicles == 2
     assert len(set(cal.median_final_distance.tolist() + [cal.baseline["median_final_distance"]])) == 3
+
+
+def test_memoised_designs_fly_as_fresh_ones(chosen_omega):
+    """The per-process memo of the nominal design and filter (design_maps._mc_design) changes nothing:
+    a multi-rate chunk flown on memoised designs equals the same chunk after the memo is cleared, and a
+    second size reuses the first's filter object (the memo is hit)."""
+    kw = dict(n_vehicles=3, duration=0.3)
+    dm._mc_design_cached.cache_clear()
+    a = dm.montecarlo_chunk([CHOSEN[0]], [CHOSEN[1]], [0], [chosen_omega], 5, loop="multirate", perturbation=0.05, **kw)
+    hits = dm._mc_design_cached.cache_info().hits
+    b = dm.montecarlo_chunk([CHOSEN[0]], [CHOSEN[1]], [0], [chosen_omega], 5, loop="multirate", perturbation=0.10, **kw)
+    assert dm._mc_design_cached.cache_info().hits == hits + 1
+    dm._mc_design_cached.cache_clear()
+    b2 = dm.montecarlo_chunk([CHOSEN[0]], [CHOSEN[1]], [0], [chosen_omega], 5, loop="multirate", perturbation=0.10, **kw)
+    assert b == b2 and a != b
+    a2 = dm.montecarlo_chunk([CHOSEN[0]], [CHOSEN[1]], [0], [chosen_omega], 5, loop="multirate", perturbation=0.05, **kw)
+    assert a == a2

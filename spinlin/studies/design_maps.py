@@ -69,6 +69,8 @@ Units: positions [m], rates [rad/s], thrust [N], times [s].
 from __future__ import annotations
 
 import contextlib
+import functools
+import json
 import tempfile
 from dataclasses import dataclass, field
 from typing import Any, Sequence
@@ -343,7 +345,22 @@ def _mc_design(x: float, y: float, omega, noise: NoiseModel, dt: float, loop: di
     Returns ``(status, hover, design, filter)`` (status None when the point can fly).  A point
     without a filter ('no_filter': e.g. the DARE solver failing, the periodic recursion not
     converging) cannot sink its chunk; an invalid ``process_noise`` (shape, values) raises.
+    Results are memoised per process (:func:`_mc_design_cached`): the maps of one loop at several
+    perturbation sizes fly the same nominal designs, and the multi-rate filter's periodic gains take
+    about 0.7 s per point.
     """
+    key = (float(x), float(y), None if omega is None else tuple(float(w) for w in np.ravel(omega)),
+           tuple(sorted(noise.as_dict().items())), float(dt), json.dumps(loop, sort_keys=True))
+    return _mc_design_cached(key, noise, key[5])
+
+
+@functools.lru_cache(maxsize=256)
+def _mc_design_cached(key: tuple, noise: NoiseModel, loop_json: str):
+    return _mc_design_uncached(key[0], key[1], key[2], noise, key[4], json.loads(loop_json))
+
+
+def _mc_design_uncached(x: float, y: float, omega, noise: NoiseModel, dt: float, loop: dict):
+    """:func:`_mc_design` without the memo."""
     from ..analysis.estimation import process_covariance
     from ..analysis.hover import solve_hover
     from ..errors import NoHoverSolution, SpinlinError
