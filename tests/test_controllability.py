@@ -683,9 +683,18 @@ def _check_flat_plate(p):
     assert min(s for _, s in rt.Us) > 1e-6 and rt.U0_sigma > 1e-6 and rt.Ui_sigma > 1e-6
     rep = pbh(red.A, red.B)
     assert rep.controllable and rep.stabilizable and rep.uncontrollable == ()
+    # pbh lumps eigenvalues closer than cluster_tol |A| (1e-4) into one mode: when beta ~ 1 the nutation pair
+    # +-i beta omega meets the triple +-i omega_bar of the hover circle (e.g. the draw Theta = 10^-2.375,
+    # l = 0.05, K = 10^-4.52, kappa = 0.0234, f = 1: beta omega = 27.7184, omega = 27.7217, |A| = 33.1), and the
+    # mode is then that cluster (multiplicity 1 + 3); it must still be controllable and not stable.
+    sep = abs(be * w - w) / (1e-4 * np.linalg.norm(red.A, 2))  # in units of the cluster tolerance
+    assume(not 0.5 < sep < 2.0)  # too close to the cluster threshold to say whether pbh lumps them
+    lumped = sep <= 0.5
+    sep *= 1e-4 * np.linalg.norm(red.A, 2)
     for sgn in (+1, -1):
-        (m,) = find_mode(rep, sgn * 1j * be * w, red.A)
-        assert m.controllable and not m.stable and m.multiplicity == 1
+        (m,) = find_mode(rep, sgn * 1j * be * w, red.A, rel=max(1e-6, 2 * sep / np.linalg.norm(red.A, 2)) if lumped
+                         else 1e-6)
+        assert m.controllable and not m.stable and m.multiplicity == (4 if lumped else 1)
     r, ok = ctrb_rank(red.A, red.B)
     assert not ok or r == red.n_states  # (rank trusted only with a clear gap)
     return rep
