@@ -259,6 +259,34 @@ def _sec_intro(rw: ReportWriter, res: dict, args) -> None:
             "draws for every loop and size (common random numbers; sizes scale the same uniform draws).")
 
 
+def _sec_full(rw: ReportWriter, args) -> None:
+    """Summary of the paper-size run stored in ``OUT/full`` (if present; not re-run by ``make report``)."""
+    import json
+
+    path = Path(args.out) / "full" / "data.json"
+    if args.full or args.smoke or not path.is_file():
+        return
+    d = json.loads(path.read_text(encoding="utf-8"))
+    st = d["settings"]
+    rw.section("Paper-size map (stored run)")
+    rows = []
+    for key, m in sorted(d["shape"].items()):
+        loop, size = key.split("/")
+        rows.append([LABELS.get(loop, loop), f"±{100 * float(size):g} %", fmt_num(m["best_failures"], "g"),
+                     fmt_num(m["median_failures"], "g"), f"{m['n_good']} / {m['n_simulated']}",
+                     "yes" if m["flat"] else "no", "yes" if m["small"] else "no",
+                     fmt_num(m["spearman_rho"], "+.2f"), fmt_num(m["chosen_failures"], "g"),
+                     "**yes**" if key in d["reproduces"] else "no"])
+    rw.para(f"`--full` run kept in [full/report.md](full/report.md) (produced once, not by `make report`): grid "
+            f"{len(d['grid']['xs'])} × {len(d['grid']['ys'])} at {1000 * st['step']:g} mm, {st['vehicles']} "
+            f"vehicles per cell, seed {st['seed']} (the paper's resolution and count).")
+    rw.table(["loop", "size", f"best cell / {st['vehicles']}", "median", "good cells", "flat", "small", "ρ(Fig. 6)",
+              f"chosen / {st['vehicles']}", "paper's shape"], rows)
+    if (Path(args.out) / "full" / "fig7_loops.png").is_file():
+        rw.figure("full/fig7_loops.png", "Paper-size failure map (stored run; hatched: no hover; red star: chosen design)")
+    rw.data["full_run"] = {"settings": st, "shape": d["shape"], "reproduces": d["reproduces"]}
+
+
 def _sec_calibration(rw: ReportWriter, res: dict, args) -> None:
     cal = res["cal"]
     rw.section("Q_w of loop (c): calibration")
@@ -573,6 +601,7 @@ def render(res: dict, args) -> ReportWriter:
     _sec_levels(rw, res, args)
     _sec_margins(rw, res, args)
     _sec_mismatch(rw, res, args)
+    _sec_full(rw, args)
     _store(rw, res, sh, hits, args)
     rw.write()
     return rw
