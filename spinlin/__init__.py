@@ -34,7 +34,8 @@ _EXPORTS = {
     "pbh": "analysis.controllability", "analyze": "analysis.controllability",
     "reduced_tests": "analysis.controllability",
     "design_lqr": "analysis.lqr", "lqr_for_vehicle": "analysis.lqr", "LQRDesign": "analysis.lqr",
-    "NoiseModel": "model.noise", "saturation_analysis": "analysis.saturation",
+    "NoiseModel": "model.noise", "saturation_analysis": "analysis.saturation", "loop_margins": "analysis.margins",
+    "kalman_gain": "analysis.estimation",
     # simulation
     "simulate": "sim.simulation", "SimOptions": "sim.simulation", "SimResult": "sim.simulation",
     "SensorModel": "model.noise", "ActuatorModel": "model.noise", "ExitStatus": "sim.simulation",
