@@ -658,7 +658,12 @@ def flat_plate_params(draw):
     return p
 
 
-def _check_flat_plate(p):
+def _require(ok: bool) -> None:
+    """Fixed cases: a case in the ambiguous cluster band is a broken test case, not a skip."""
+    assert ok, "flat-plate case too close to pbh's cluster threshold"
+
+
+def _check_flat_plate(p, require=_require):
     v, h, q = _case1_quantities(p)
     assert v.inertia[2, 2] == 2 * v.inertia[0, 0] == 2 * v.inertia[1, 1]  # diag(Theta, Theta, 2 Theta)
     np.testing.assert_allclose(h.omega_B, case1_hover_B7(p), rtol=1e-9, atol=1e-9 * q["w"])
@@ -688,7 +693,7 @@ def _check_flat_plate(p):
     # l = 0.05, K = 10^-4.52, kappa = 0.0234, f = 1: beta omega = 27.7184, omega = 27.7217, |A| = 33.1), and the
     # mode is then that cluster (multiplicity 1 + 3); it must still be controllable and not stable.
     sep = abs(be * w - w) / (1e-4 * np.linalg.norm(red.A, 2))  # in units of the cluster tolerance
-    assume(not 0.5 < sep < 2.0)  # too close to the cluster threshold to say whether pbh lumps them
+    require(not 0.5 < sep < 2.0)  # too close to the cluster threshold to say whether pbh lumps them
     lumped = sep <= 0.5
     sep *= 1e-4 * np.linalg.norm(red.A, 2)
     for sgn in (+1, -1):
@@ -714,7 +719,7 @@ def test_case1_flat_plate_controllable(p):
 @given(p=flat_plate_params())
 def test_theorem_case1_flat_plate(p):
     """The same checks over random flat plates (Theta_x = Theta_y drawn as in case1_params)."""
-    _check_flat_plate(p)
+    _check_flat_plate(p, require=assume)
 
 
 @st.composite
