@@ -382,8 +382,10 @@ def render(res: dict, args) -> ReportWriter:
         "σ_u = σ_act does as well. This report splits σ_u by noise source (part 1) and validates (54) against the "
         "nonlinear closed loop where the loop matters (part 2). Library: `spinlin.studies.saturation_check`. Mode "
         f"'{args.mode}', seed {args.seed}, process noise Q_w = q² I with q = {args.process_noise:g}"
-        + (" (the calibrated filter of loop (c) in [zhang2019_fig7](../zhang2019_fig7/report.md))."
-           if args.process_noise == sc.DEFAULT_PROCESS_NOISE else ".")
+        + (f" (a filter of the kind of loop (c) in [zhang2019_fig7](../zhang2019_fig7/report.md): its calibration "
+           f"loses no vehicle for any q ≥ {sc.FIG7_PROCESS_NOISE:g} and picks q = {sc.FIG7_PROCESS_NOISE:g}, with which "
+           "the actuator noise would still be most of σ_u here; q = 1e-3 makes the sensor noise dominant, as the "
+           "validation needs)." if args.process_noise == sc.DEFAULT_PROCESS_NOISE else ".")
         + (" Smoke-test sizes: the numbers are not meaningful." if args.mode == "smoke" else ""))
     _section_table(rw, res, args.process_noise)
     _section_map(rw, res)

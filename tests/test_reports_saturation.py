@@ -42,8 +42,7 @@ def test_saturation_report_files_and_key_numbers(smoke, mplcleanup):
         p = out / f
         assert p.is_file() and p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     d = _strict_json(out / "data.json")
-    # default q: the calibrated filter of the Fig. 7 study's loop (c) (spinlin.studies.design_defaults)
-    assert d["settings"]["mode"] == "smoke" and d["settings"]["process_noise"] == 1e-4
+    assert d["settings"]["mode"] == "smoke" and d["settings"]["process_noise"] == 1e-3
     rows = d["sigma_u_table"]["paper_filter"]
     assert d["sigma_u_table"]["sensor_scales"] == [1.0, 10.0, 20.0, 40.0]
     assert [round(r["sigma_u"], 4) for r in rows[1:]] == [0.0104, 0.0106, 0.0110]  # the referee's table

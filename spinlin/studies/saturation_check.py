@@ -65,7 +65,7 @@ from ..sim.controllers import DiscreteLQRKalman
 from .design_defaults import DEFAULT_PROCESS_NOISE as _FIG7_PROCESS_NOISE
 from .saturation_observed import Observed, observed_frequency, saturated_steps, simulate_case, wilson_interval
 
-__all__ = ["DT", "DEFAULT_PROCESS_NOISE", "SENSOR_SCALES", "TABLE_SIGMA_ACT", "TARGET_LOG10_P", "TOLERANCE",
+__all__ = ["DT", "DEFAULT_PROCESS_NOISE", "FIG7_PROCESS_NOISE", "SENSOR_SCALES", "TABLE_SIGMA_ACT", "TARGET_LOG10_P", "TOLERANCE",
            "MAP_TOL_DECADES", "margin_only_log10_p", "sensor_noise", "Prediction", "predict", "sensor_scale_table",
            "input_covariance_split", "SigmaUMap", "sigma_u_map", "MapAgreement", "map_agreement",
            "ProcessNoiseLQRKalman", "validation_controller", "solve_scale", "transient_sigma_ratio",
@@ -73,9 +73,13 @@ __all__ = ["DT", "DEFAULT_PROCESS_NOISE", "SENSOR_SCALES", "TABLE_SIGMA_ACT", "T
            "equivalent_sigma", "Verdict", "judge", "ValidationLevel", "run_level", "validation_levels"]
 
 DT = 1e-3  #: control period [s] (Zhang2019: 1 kHz)
-#: q of ``Q_w = q^2 I`` per step, state units: the filter of loop (c) of the Fig. 7 study (calibrated in
-#: :func:`spinlin.studies.design_loops.calibrate_process_noise`; see ``design_defaults``).
-DEFAULT_PROCESS_NOISE = _FIG7_PROCESS_NOISE
+#: q of ``Q_w = q^2 I`` per step, state units: a filter of the kind of loop (c) of the Fig. 7 study.  Its
+#: calibration (``design_defaults``) loses 0 of 50 vehicles for every q >= 1e-4 and picks the smallest,
+#: 1e-4 (:data:`FIG7_PROCESS_NOISE`); with q = 1e-4 the measurement noise is only 30 % of sigma_u^2 here, so
+#: the validation, which needs sensor noise to dominate (issue #11 §4), takes q = 1e-3 (81 %).
+DEFAULT_PROCESS_NOISE = 1e-3
+#: The Fig. 7 study's calibrated q (for the report's comparison).
+FIG7_PROCESS_NOISE = _FIG7_PROCESS_NOISE
 SENSOR_SCALES = (1.0, 10.0, 20.0, 40.0)  #: sensor-sigma factors of the sigma_u table
 TABLE_SIGMA_ACT = 0.01  #: actuator sigma of the sigma_u table [N]
 TARGET_LOG10_P = (-4.0, -3.25, -2.5, -1.75, -1.0)  #: predicted log10 P of the validation levels
