@@ -140,14 +140,14 @@ def _last_finite(a: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- 3. hand launch
 def launch_part(hv: dict, sizes: dict, seed: int) -> dict:
-    """Fig. 9: the corners of the launch with three loops, and the launch scaled down."""
+    """Fig. 9: the corners of the launch with every loop of ``LAUNCH_LOOPS``, and the launch scaled down."""
     sc = fl.HandLaunchScenario(duration=sizes["launch_duration"])
     corners = fl.fly_hand_launches(hv["vehicle"], hv["as_flown"], sc,
                                    launches=None if sizes["corners"] else [(sc.spin_factor, sc.roll_deg, sc.pitch_deg)],
                                    seed=seed)
     k, rd, pd = sc.spin_factor, sc.roll_deg, sc.pitch_deg
     scaled = [(1 + s * (k - 1), s * rd, s * pd) for s in sizes["scales"]]
-    loops = ("lqr_kalman", "state_feedback")
+    loops = ("lqr_kalman", "lqr_kalman_qw", "state_feedback")
     sc_runs = fl.fly_hand_launches(hv["vehicle"], hv["as_flown"], sc, launches=scaled, loops=loops, seed=seed + 1)
     largest = {}
     for loop in loops:
@@ -435,8 +435,11 @@ def _section_launch(rw: ReportWriter, ln: dict, hv: dict) -> None:
     n_kf = sum(rc["recovered"] for rc in cr["recovery"].get("lqr_kalman", []))
     n = len(cr["launches"])
     s_kf = lg["lqr_kalman"]["largest_below_first_failure"]
+    n_qw = (sum(rc["recovered"] for rc in cr["recovery"]["lqr_kalman_qw"]) if "lqr_kalman_qw" in cr["recovery"]
+            else None)
+    s_qw = lg["lqr_kalman_qw"]["largest_below_first_failure"] if "lqr_kalman_qw" in lg else None
     kf = ln["filter"]
-    rw.para(f"**Verdict.** The gain is the same in the three loops; only the estimate differs. With the exact state "
+    rw.para(f"**Verdict.** The gain is the same in every loop; only the estimate differs. With the exact state "
             f"the thrown vehicle recovers in {n_sf} of {n} sign combinations (compare the region-of-attraction study); "
             f"with the paper's filter (46)–(50) in {n_kf} of {n}"
             + (f", and along the launch direction only up to {s_kf:g} of the launch" if s_kf else
@@ -448,7 +451,13 @@ def _section_launch(rw: ReportWriter, ln: dict, hv: dict) -> None:
             "The paper's launch recovered. Either its estimator trusted the measurements more (its noise levels were "
             "measured and not published) or its launch was gentler than the caption's \"about 30 %\" and \"about "
             "20°\"; this study cannot tell which. The launch of Fig. 9 is reproduced with state feedback, not with "
-            "the SPEC §5 filter.")
+            "the SPEC §5 filter."
+            + (f" The filter of loop (c) of [zhang2019_fig7](../zhang2019_fig7/report.md) (the same with a process "
+               f"noise Q_w on every state, calibrated there against parameter errors) recovers in {n_qw} of {n}"
+               + (f" and along the launch direction up to {s_qw:g} of the launch" if s_qw else "")
+               + (": as many as with the exact state — a filter that does not trust its model recovers the launch, as it "
+                  "keeps Fig. 7's good region." if n_qw >= n_sf else
+                  f", fewer than the {n_sf} with the exact state.") if n_qw is not None else ""))
     res = cr["result"]
     L = len(cr["launches"])
     for loop, name in (("state_feedback", "fig9_state_feedback.png"), ("lqr_kalman", "fig9_lqr_kalman.png")):

@@ -60,7 +60,7 @@ def test_key_numbers(smoke_out, mplcleanup):
     terms = d["takeoff"]["closed_form_offset_terms"]
     assert terms["offset"] == pytest.approx(offs[0], abs=1e-9)
     assert set(d["takeoff"]["loops"]) == {"lqr", "integral", "lqr_ref_in_filter"}
-    assert set(d["hand_launch"]["recovery"]) == {"lqr_kalman_zero", "lqr_kalman", "state_feedback"}
+    assert set(d["hand_launch"]["recovery"]) == {"lqr_kalman_zero", "lqr_kalman", "state_feedback", "lqr_kalman_qw"}
 
 
 @pytest.mark.slow

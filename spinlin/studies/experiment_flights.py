@@ -333,15 +333,19 @@ LAUNCH_LOOPS = {
     "lqr_kalman_zero": "LQR + Kalman (46)-(50), estimate started at 0",
     "lqr_kalman": "LQR + Kalman (46)-(50), estimate started at the measurement",
     "state_feedback": "LQR on the exact state (no filter)",
+    "lqr_kalman_qw": "LQR + Kalman with Q_w = q^2 I (loop (c) of the Fig. 7 study), estimate started at the measurement",
 }
 
 
 def _launch_controller(loop: str, design: LQRDesign, ref: np.ndarray):
     if loop == "lqr_kalman_zero":
         return ReferenceController(discrete_lqr_kalman(design), ref)
-    if loop == "lqr_kalman":
+    if loop in ("lqr_kalman", "lqr_kalman_qw"):
+        from .design_defaults import DEFAULT_PROCESS_NOISE
+
         nm = NoiseModel()
-        return IntegralLQRKalman(design, nm.meas_sigma(), nm.sigma_actuator, reference=ref, start_from_measurement=True)
+        return IntegralLQRKalman(design, nm.meas_sigma(), nm.sigma_actuator, reference=ref, start_from_measurement=True,
+                                 process_cov=DEFAULT_PROCESS_NOISE if loop == "lqr_kalman_qw" else None)
     return LQRController(design, period=CONTROL_PERIOD, s_ref=ref)
 
 
