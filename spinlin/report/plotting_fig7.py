@@ -89,7 +89,7 @@ def plot_failure_panels(xs, ys, maps: Mapping[tuple[str, float], np.ndarray], no
         cb.set_label(f"failures out of {n_vehicles}")
     fig.legend(handles=[Patch(facecolor="white", edgecolor="0.45", hatch="///", label="no hover solution"),
                         Patch(facecolor="none", edgecolor="k", label="good region (outlined white)")],
-               loc="lower center", ncol=2, fontsize=8, frameon=False)
+               loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=8, frameon=False)
     if title:
         fig.suptitle(title, fontsize=11)
     return save_figure(fig, path)
