@@ -28,12 +28,15 @@ report: $(STAMP)
 $(addprefix report-,$(REPORTS)): report-%: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/$*.py --out reports/$*
 
+# Paper-size studies.  The design maps run at 2 mm: the paper's 1 mm grid (`zhang2019_design_maps.py --full`,
+# 301k hover solves) takes about an hour on 2 cores; the paper-size Fig. 7 is stored in reports/zhang2019_fig7/full
+# (`zhang2019_fig7.py --full --loops kalman --sizes 0.1 --out reports/zhang2019_fig7/full`, about 18 min).
 report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_monospinner.py --out reports/zhang2019_monospinner
 	MPLBACKEND=Agg $(PY) analyses/special_cases.py --out reports/special_cases
 	MPLBACKEND=Agg $(PY) analyses/bernardes2023_simulations.py --full --out reports/bernardes2023_simulations
 	MPLBACKEND=Agg $(PY) analyses/reference_code_defects.py --full --out reports/reference_code_defects
-	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --full --out reports/zhang2019_design_maps
+	MPLBACKEND=Agg $(PY) analyses/zhang2019_design_maps.py --fig6-step 0.002 --out reports/zhang2019_design_maps
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_fig7.py --out reports/zhang2019_fig7
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_saturation.py --full --out reports/zhang2019_saturation
 	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --full --out reports/benchmark_lqr_vs_mnv
