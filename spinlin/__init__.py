@@ -26,7 +26,7 @@ _EXPORTS = {
     "Vehicle": "model.vehicle", "load_toml": "model.vehicle", "dump_toml": "model.vehicle",
     "get_vehicle": "model.catalogue", "monospinner": "model.catalogue", "bernardes2023": "model.catalogue",
     "case1": "model.catalogue", "case2": "model.catalogue", "case3": "model.catalogue",
-    "quat_from_axis_angle": "model.rotations",
+    "quat_from_axis_angle": "model.rotations", "load_reference_yaml": "model.reference_yaml",
     # analysis
     "solve_hover": "analysis.hover", "HoverSolution": "analysis.hover",
     "hover_state": "analysis.frames", "from_cl": "analysis.frames",
@@ -40,7 +40,7 @@ _EXPORTS = {
     "simulate": "sim.simulation", "SimOptions": "sim.simulation", "SimResult": "sim.simulation",
     "SensorModel": "model.noise", "ActuatorModel": "model.noise", "ExitStatus": "sim.simulation",
     "LQRController": "sim.controllers", "DiscreteLQRKalman": "sim.controllers", "MNVController": "sim.controllers",
-    "make_controller": "sim.controllers.factory",
+    "make_controller": "sim.controllers.factory", "run_reference": "sim.reference_run",
     # errors
     "SpinlinError": "errors", "VehicleValidationError": "errors", "UnknownVehicleError": "errors",
     "NoHoverSolution": "errors", "NotStabilizableError": "errors",

@@ -8,6 +8,7 @@ Subcommands (``VEHICLE`` is a catalogue name or the path of a vehicle TOML file)
     spinlin controllability VEHICLE                       PBH, full and reduced (SPEC §4)
     spinlin lqr VEHICLE [--dt DT]                         LQR gain (SPEC §5)
     spinlin simulate VEHICLE --controller C [...]         closed-loop simulation (SPEC §5-§7)
+    spinlin simulate --reference-yaml FILE [--no-noise]   a parameter file of the reference simulator (SPEC §7)
     spinlin saturation VEHICLE [--sigma-actuator S ...]   saturation probability per step (SPEC §5)
     spinlin sweep --study S --vehicle V --param NAME=a:b:n --seed N --out DIR   resumable grid / Monte Carlo sweep
     spinlin benchmark [--scenario S] [--size smoke|quick|full]                LQR vs MNV benchmark scenarios (issue #5)

@@ -15,7 +15,15 @@ from ..sim.controllers.factory import CONTROLLERS
 from .common import PROG
 from .saturation import NOISE_OPTIONS
 
-__all__ = ["build_parser", "parse_args"]
+__all__ = ["build_parser", "parse_args", "DefaultValue", "DEFAULT_DURATION"]
+
+
+class DefaultValue(float):
+    """A float option default that can be told from the same number typed on the command line."""
+
+
+#: Default of ``simulate --duration`` [s] (with ``--reference-yaml``: the file's whole run).
+DEFAULT_DURATION = DefaultValue(3.0)
 
 _NOISE = NoiseModel()  # SPEC §5 defaults, for the help texts
 _NOISE_WORDS = (f"position {_NOISE.sigma_position * 1e3:g} mm, attitude {math.degrees(_NOISE.sigma_attitude):g} deg, "
@@ -23,7 +31,8 @@ _NOISE_WORDS = (f"position {_NOISE.sigma_position * 1e3:g} mm, attitude {math.de
                 f"actuator {_NOISE.sigma_actuator:g} N")
 
 _SIMULATE_DESCRIPTION = """\
-Closed-loop simulation of VEHICLE from (a perturbation of) its relaxed hover.
+Closed-loop simulation of VEHICLE from (a perturbation of) its relaxed hover, or (--reference-yaml FILE)
+a run of the public Bernardes2023 reference simulator's parameter file FILE.
 
 Plant: RK4 at --dt (default 1e-3 s) with the vehicle's gyro mode; controllers at 1 kHz act on
 measurements (ideal unless --noise).  Prints status, final tilt of the spin axis, maximum
@@ -38,7 +47,9 @@ examples:
   spinlin simulate monospinner --controller lqr --initial roll_deg=10 pitch_deg=-5 --duration 5
   spinlin simulate bernardes2023 --controller mnv --kappa 0 --initial tilt_deg=45 rate_scale=0.3 --json
   spinlin simulate bernardes2023 --controller mnv --reference-code --duration 4 \\
-      --initial tilt_deg=45 omega_z=5.30405206 --out ref.npz      (SPEC §7: the reference CSV)"""
+      --initial tilt_deg=45 omega_z=5.30405206 --out ref.npz      (SPEC §7: the reference CSV)
+  spinlin simulate --reference-yaml default.yaml [--no-noise] [--seed N] [--duration S]
+      (the reference simulator's own parameter file: vehicle, MNV gains, initial state, goals, noise)"""
 
 
 def _common_flags(parser: argparse.ArgumentParser, default: Any) -> None:
@@ -49,9 +60,10 @@ def _common_flags(parser: argparse.ArgumentParser, default: Any) -> None:
                         help="re-raise errors with a traceback instead of a one-line message")
 
 
-def _vehicle_args(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("vehicle", metavar="VEHICLE",
-                        help=f"catalogue name ({', '.join(CATALOGUE)}) or path of a vehicle TOML file")
+def _vehicle_args(parser: argparse.ArgumentParser, optional: bool = False) -> None:
+    parser.add_argument("vehicle", metavar="VEHICLE", **({"nargs": "?", "default": None} if optional else {}),
+                        help=f"catalogue name ({', '.join(CATALOGUE)}) or path of a vehicle TOML file"
+                             + (" (not with --reference-yaml)" if optional else ""))
     parser.add_argument("--gyro", choices=GYRO_MODES, default=None,
                         help="override the vehicle's rotor gyroscopic coupling (SPEC §2)")
     parser.add_argument("--thrust-speed", choices=THRUST_SPEEDS, default=None,
@@ -102,12 +114,13 @@ def _add_simulate_parser(sub) -> None:
     p = sub.add_parser("simulate", help="closed-loop simulation (LQR or MNV controller)",
                        description=_SIMULATE_DESCRIPTION, epilog=_SIMULATE_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    _vehicle_args(p)
-    p.add_argument("--controller", required=True, choices=CONTROLLERS,
+    _vehicle_args(p, optional=True)
+    p.add_argument("--controller", default=None, choices=CONTROLLERS,
                    help="lqr: continuous LQR on the reduced model (Zhang2019 Sec. 4) at 1 kHz; "
                         "lqr-discrete: ZOH design at 1 kHz with steady-state Kalman filter (Zhang2019 (46)-(50)); "
                         "lqr-attitude: LQR on roll/pitch/rates only (no position feedback); "
-                        "mnv: middle-normal-vector controller (Bernardes2023 Sec. 6; swashplateless only)")
+                        "mnv: middle-normal-vector controller (Bernardes2023 Sec. 6; swashplateless only). "
+                        "Required unless --reference-yaml")
     p.add_argument("--kappa", type=int, default=None, metavar="K",
                    help="MNV controller order of BernardesThesis (8.30) (default 1, Bernardes2023 Table 2)")
     p.add_argument("--reference-code", action="store_true",
@@ -115,7 +128,17 @@ def _add_simulate_parser(sub) -> None:
                         "'reference-code' (unless --gyro is given), mirrored gravity, explicit Euler on the body "
                         "velocity, controller every plant step, swashplate direction one step late. "
                         "Cross-validation only, not physics")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="simulated time [s] (default 3)")
+    p.add_argument("--reference-yaml", default=None, metavar="FILE",
+                   help="fly a parameter file of the public reference simulator (its default.yaml, sim1.yaml, "
+                        "sim2.yaml keys: vehicle, MNV as coded, initial state, goal schedule, noise; SPEC §7); "
+                        "its noise is drawn seeded from --seed with the simulator's distributions. Not with "
+                        "VEHICLE, --controller, --kappa, --reference-code, --dt, --initial, --noise, --gyro, "
+                        "--thrust-speed")
+    p.add_argument("--no-noise", action="store_true",
+                   help="with --reference-yaml: turn the file's random noise off (the spin-angle drift stays)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, metavar="S",
+                   help="simulated time [s] (default 3; with --reference-yaml the file's run, and S only "
+                        "shortens it)")
     p.add_argument("--dt", type=float, default=None, metavar="DT",
                    help="plant step [s] (default 1e-3, RK4; with --reference-code 1e-4, Euler); the controller "
                         "period (1e-3 s) must be a multiple of it")

@@ -1,5 +1,8 @@
 """``spinlin simulate``: one closed-loop run from (a perturbation of) the relaxed hover.
 
+With ``--reference-yaml FILE`` the run is a parameter file of the public reference simulator
+instead (:mod:`spinlin.cli.reference_yaml`).
+
 The controllers come from :mod:`spinlin.sim.controllers.factory`, the initial state from
 :func:`spinlin.analysis.frames.initial_state`, the noise from :class:`spinlin.model.noise.NoiseModel`, the
 figure from :func:`spinlin.report.plotting.plot_simulation`; this module parses, checks and prints.
@@ -192,6 +195,16 @@ def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
     Bad input raises ``ValueError`` / ``OSError`` before anything is written; ``--out`` and
     ``--figure`` are written together or not at all (module docstring).
     """
+    if getattr(args, "reference_yaml", None) is not None:
+        from .reference_yaml import run_reference_yaml  # the simulator's own parameter file
+
+        return run_reference_yaml(args)
+    if getattr(args, "no_noise", False):
+        raise ValueError("--no-noise applies to --reference-yaml only (otherwise noise is off unless --noise)")
+    if args.vehicle is None:
+        raise ValueError("simulate needs VEHICLE (a catalogue name or a TOML file) or --reference-yaml FILE")
+    if args.controller is None:
+        raise ValueError("simulate VEHICLE needs --controller (lqr, lqr-discrete, lqr-attitude or mnv)")
     initial = parse_initial(args.initial)
     probe = AtomicFiles()  # an unwritable destination fails now, not after the run; nothing is left behind
     try:

@@ -476,6 +476,14 @@ class Disturbances:
         force = self.force_sigma * rng.standard_normal((n_sub, n, 3)) if self.force_sigma > 0 else None
         return tau, force
 
+    def inertial_forces(self, force: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The forces of :meth:`sample` in E [N], given the states ``x`` (n, 14) at the start of the call.
+
+        They are drawn in E already, so this returns ``force``; a model that draws its forces in
+        body axes (:class:`spinlin.model.reference_noise.ReferenceDisturbances`) rotates them here.
+        """
+        return force
+
 
 def _check_impulse(i: int, item) -> None:
     """Raise :class:`InputError` unless ``item`` is finite ``(t0 [s], torque (3,)/(m, 3) [N m], duration [s] > 0)``."""

@@ -345,6 +345,8 @@ def _closed_loop(run: Run, controller, sensor: SensorModel, actuator: ActuatorMo
                 break
             n_sub = min(run.chunk, n_steps - k)
             tau, force = disturbances.sample(k, n_sub, N, dt, run.rng, run.pulses)
+            if force is not None:
+                force = disturbances.inertial_forces(force, x)
             x, code, steps = step(x, u, tau, force, active, n_sub)
             hit = active & (code != 0)
             if hit.any():

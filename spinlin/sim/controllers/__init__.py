@@ -13,7 +13,9 @@ from .lqr_control import (DiscreteLQRKalman, GroupedDiscreteLQR, GroupedDiscrete
                           attitude_only_model)
 from .estimators import GroupedDiscreteLQRMeasured, GroupedMultirateLQRKalman
 from .mnv import GroupedMNV, MNVController
+from .mnv_reference import ReferenceMNV, SampleSchedule
 
 __all__ = ["Controller", "clamp_flags", "thrust_vector_to_actuator", "LQRController", "DiscreteLQRKalman",
            "GroupedDiscreteLQR", "GroupedDiscreteLQRKalman", "GroupedDiscreteLQRMeasured", "GroupedMultirateLQRKalman",
-           "GroupedLQR", "attitude_only_model", "MNVController", "GroupedMNV"]
+           "GroupedLQR", "attitude_only_model", "MNVController", "GroupedMNV",
+           "ReferenceMNV", "SampleSchedule"]
