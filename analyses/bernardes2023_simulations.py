@@ -4,7 +4,8 @@
 Sim 1: orientation tracking of the Table 3 waypoints (Bernardes2023 Fig. 8/10); Sim 2: random
 and impulsive disturbance torques (Fig. 9, "90 % rejected within about 500 ms"); Sim 3: constant
 spin-angle errors psi from a 90° tilt (thesis Figs. 9.6-9.11, (9.30)); Sim 4: a spin error drifting
-at 25°/s from theta = (0°, 150°) and the spin-drift observer (9.36) (thesis Figs. 9.13-9.14).
+at 25°/s from theta = (0°, 150°) and the spin-drift observer (9.36) (thesis Figs. 9.13-9.14); the spiral
+(9.31) as a prediction of the Sim 3 paths (Fig. 9.12) and the Euler–Poincaré cross-check of (44)-(46).
 Each scenario runs on the complete plant (rotor gyro "full", RK4 at 1 ms, controller at 1 kHz) and
 on the reference-code plant (SPEC §7).  Writes ``OUT/report.md``, ``OUT/data.json`` and figures::
 
@@ -29,6 +30,7 @@ import numpy as np
 import spinlin
 from spinlin.model.attitude import angle_between, body_axis, goal_axis, goal_mnv, spin_drift_estimate
 from spinlin.studies.benchmark import Plant, settling_time
+from spinlin.studies.bernardes_checks import FIG912_PSI_DEG, ep_crosscheck, sim3_prediction, spiral_sweep_metrics
 from spinlin.model.catalogue import bernardes2023
 from spinlin.sim.controllers import MNVController
 from spinlin.sim.controllers.wrappers import SpinErrorController, StackedController
@@ -36,6 +38,7 @@ from spinlin.analysis.hover import solve_hover
 from spinlin.report.plotting import plot_time_panels, plot_top_views
 from spinlin.data.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from spinlin.report import ReportWriter, add_size_modes, size_mode
+from spinlin.report.plotting_bernardes import section_ep_crosscheck, section_spiral_prediction
 from spinlin.studies.scenarios import SIM2_IMPULSE_DURATION
 from spinlin.model.rotations import quat_from_axis_angle
 from spinlin.sim.simulation import Disturbances, ExitStatus, simulate
@@ -69,6 +72,8 @@ SIM3_SHOWN = {"ψ = 0° … 75° (thesis Fig. 9.6)": [0, 15, 30, 45, 60, 75], "�
 SIM4_DRIFT_DEG_S = 25.0
 R_MIN = 1e-5  # thesis Fig. 9.14: below this r the estimate (9.36) is undefined
 SETTLE_DEG = 5.0
+#: Euler–Poincaré cross-check: seed; random states and trajectory length [s] per mode.
+EP_SEED, EP_SIZES = 44, {"smoke": (20, 0.1), "quick": (200, 1.0), "full": (200, 1.0)}
 
 CIRCLES = ((1.0, "k", "θ₂ = π"), (math.sin(math.pi / 4), "0.55", "θ₂ = π/2"))
 
@@ -285,7 +290,7 @@ def sim3(sizes: dict) -> dict:
     step = sizes["sim3_step_deg"]
     psis = np.arange(-180, 180 + 1e-9, step, dtype=float)
     shown = sorted({p for ps in SIM3_SHOWN.values() for p in ps})
-    psis = np.unique(np.concatenate([psis, shown]))
+    psis = np.unique(np.concatenate([psis, shown, [FIG912_PSI_DEG]]))
     v0 = bernardes2023()
     omega_h = v0.hover_rotor_speed
     omega0 = np.array([0.0, 0.0, 0.3 * 0.02 * omega_h])  # reference code's initial rate (SPEC §7 item 5)
@@ -302,43 +307,10 @@ def sim3(sizes: dict) -> dict:
     return out
 
 
-def spiral_fit(t, m, t_min: float = 0.3, r_lo: float = 1e-4, r_hi: float = 0.9) -> dict:
-    """Slopes ``a = -d ln r/dt`` and ``b = d phi/dt`` of the spiral (BernardesThesis (9.26)-(9.30)), goal e_z.
-
-    Least-squares lines over the samples with ``t >= t_min`` and ``r_lo < r < r_hi``.
-    """
-    r = np.hypot(m[:, 0], m[:, 1])
-    phi = np.unwrap(np.arctan2(m[:, 1], m[:, 0]))
-    sel = (t >= t_min) & (r > r_lo) & (r < r_hi) & np.isfinite(r)
-    if sel.sum() < 50:
-        return {"a": float("nan"), "b": float("nan"), "atan2_b_a_deg": float("nan"), "n": int(sel.sum())}
-    a = -float(np.polyfit(t[sel], np.log(r[sel]), 1)[0])
-    b = float(np.polyfit(t[sel], phi[sel], 1)[0])
-    return {"a": a, "b": b, "atan2_b_a_deg": math.degrees(math.atan2(b, a)), "n": int(sel.sum())}
-
-
 def sim3_metrics(out: dict) -> dict:
-    met = {}
-    for key, run in out["runs"].items():
-        t = run["t"]
-        rows = []
-        for i, psi in enumerate(out["psi_deg"]):
-            m = run["m"][i]
-            tilt = run["tilt"][i]
-            fit = spiral_fit(t, m)
-            est = spin_drift_estimate(t, m, np.array([0.0, 0.0, 1.0]), r_min=1e-3)
-            late = t >= 0.5 * t[-1]
-            est_late = est[late]
-            est_late = est_late[np.isfinite(est_late)]
-            rows.append({"psi_deg": float(psi), "tilt_end_deg": float(tilt[-1]), "tilt_min_deg": float(np.nanmin(tilt)),
-                         "settle_5deg": settle_time(t, tilt, 0.0, t[-1] + 1e-9, SETTLE_DEG),
-                         "converges": bool(tilt[-1] < SETTLE_DEG or (math.isfinite(fit["a"]) and fit["a"] > 0
-                                                                     and tilt[-1] < tilt[0])),
-                         "fit": fit,
-                         "observer_median_deg": float(np.degrees(np.median(est_late))) if est_late.size else float("nan"),
-                         "status": run["status"][i]})
-        met[key] = rows
-    return met
+    """Per plant: :func:`spinlin.studies.bernardes_checks.spiral_sweep_metrics` of the Sim 3 batch."""
+    return {key: spiral_sweep_metrics(run["t"], run["m"], run["tilt"], out["psi_deg"], run["status"], SETTLE_DEG)
+            for key, run in out["runs"].items()}
 
 
 def sim4(sizes: dict) -> dict:
@@ -895,7 +867,7 @@ def _section_notes(rw: ReportWriter) -> None:
     ])
 
 
-def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> ReportWriter:
+def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int, epc: dict) -> ReportWriter:
     rw = ReportWriter(out, "Bernardes2023 simulations 1–4 (MNV controller, complete and reference-code plants)")
     figs = figures(rw, s1, s2, s3, s4, sizes)
     v = bernardes2023()
@@ -918,7 +890,9 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int) -> Repo
     _section_sim1(rw, s1, figs, h)
     _section_sim2(rw, s2, s3, figs, seed)
     _section_sim3(rw, s3, sizes, figs)
+    section_spiral_prediction(rw, s3, s3["prediction"], sorted({FIG912_PSI_DEG, 0, 15, 30, 45, 60, 75, 85, -45, -85}))
     _section_sim4(rw, s4, figs)
+    section_ep_crosscheck(rw, epc)
     _section_notes(rw)
     return rw
 
@@ -947,11 +921,15 @@ def main(argv: list[str] | None = None) -> int:
     s3["metrics"] = sim3_metrics(s3)
     s4 = sim4(sizes)
     t_sim = time.perf_counter() - t0
-    rw = render(s1, s2, s3, s4, Path(args.out), args.mode, sizes, args.seed)
+    s3["prediction"] = sim3_prediction(s3["runs"], s3["psi_deg"], s3["metrics"])  # thesis (9.31), Fig. 9.12
+    n_ep, dur_ep = EP_SIZES[args.mode]
+    epc = ep_crosscheck(n_ep, EP_SEED, dur_ep)  # Bernardes2023 (44)-(46) against the CoM model
+    t_checks = time.perf_counter() - t0 - t_sim
+    rw = render(s1, s2, s3, s4, Path(args.out), args.mode, sizes, args.seed, epc)
     rw.write()
     runtimes = {f"sim{i + 1}/{k}": v for i, s in enumerate((s1, s2, s3, s4)) for k, v in s["runtime"].items()}
     print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: simulations {t_sim:.1f} s, total {time.perf_counter() - t0:.1f} s; "
+          f"({args.mode}: simulations {t_sim:.1f} s, checks {t_checks:.1f} s, total {time.perf_counter() - t0:.1f} s; "
           + ", ".join(f"{k} {v:.1f} s" for k, v in runtimes.items()) + ")")
     return 0
 

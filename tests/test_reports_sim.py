@@ -130,9 +130,10 @@ def test_sims_determinism(sims_runs, tmp_path, mplcleanup):
 
 def test_sims_files(sims_runs, mplcleanup):
     a = sims_runs[0]
-    _check_files(a, 10)
+    _check_files(a, 13)
     md = (a / "report.md").read_text(encoding="utf-8")
     assert "Ambiguity of κ, P and Ω" in md and "P_code" in md
+    assert "sim3_spiral_prediction.png" in md and "ep_crosscheck.png" in md
 
 
 def test_sims_structure(sims_runs, mplcleanup):
@@ -145,6 +146,17 @@ def test_sims_structure(sims_runs, mplcleanup):
     psi = d["sim3"]["psi_deg"]
     assert 0.0 in psi and 85.0 in psi and 95.0 in psi
     assert set(d["sim4"]["metrics"]) == {"complete", "ref_gyro"}
+    # thesis Fig. 9.12: (9.31) against the Sim 3 runs, psi = 80 deg in the sweep, both start times
+    assert 80.0 in psi
+    pred = d["sim3_prediction"]
+    assert pred["starts"] == [0.002, 1.25] and set(pred["plants"]) == {"complete", "ref_gyro"}
+    rows = pred["plants"]["ref_gyro"]["rows"]
+    assert {r["psi_deg"] for r in rows} == {p for p in psi if abs(p) < 90.0}
+    # Bernardes2023 (44)-(46) against the CoM model: round-off agreement for every gyro option
+    ep = d["euler_poincare"]
+    assert set(ep["derivative"]) == {"full", "off", "reference-code"}
+    assert all(v["acc_max"] <= ep["tol"] and v["wdot_max"] <= ep["tol"] for v in ep["derivative"].values())
+    assert all(ep["trajectory"]["max_ep"][k] <= ep["trajectory"]["max_solver"][k] for k in "svRw")
 
 
 def test_sims_smoke_key_numbers(sims_runs, mplcleanup):
@@ -260,3 +272,10 @@ def test_sims_quick_key_numbers(tmp_path, mplcleanup):
             assert not rows[p]["converges"]
         assert d["sim3"]["bounds"][key]["all_converge_up_to_abs_psi"] == 85.0
     assert d["sim4"]["metrics"]["ref_gyro"]["median_abs_error_safe_deg"] < 3.0
+    # thesis Fig. 9.12 / (9.31): from t = 1.25 s the reference-code-gyro paths follow the spiral within 5 % of
+    # r_0 up to |psi| = 75 deg (observed), the later start is better for most psi (observed 34 of 35), and
+    # with the fitted angle atan2(b, a) the path is a log spiral within 5 % of the local radius (observed 2.0 %)
+    sm = d["sim3_prediction"]["plants"]["ref_gyro"]["summary"]
+    assert sm["by_start"]["1.25"]["follow_up_to_abs_psi"] >= 60.0
+    assert sm["later_better"] > 0.8 * sm["n_pairs"]
+    assert sm["by_start"]["1.25"]["fitted_worst_rel"][1] <= 0.05
