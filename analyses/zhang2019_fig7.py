@@ -171,6 +171,7 @@ def compute(args, executor) -> dict:
             _log(args, f"Fig. 7 map: {loop}, ±{100 * size:g} %, {args.vehicles} vehicles ...")
             mc, _ = dm.montecarlo_grid(hg, seed=args.seed, n_vehicles=args.vehicles, perturbation=size,
                                        duration=args.duration, noise=noise, out_dir=sweeps / f"mc-{loop}-{size:g}",
+                                       rows_per_chunk=max(1, -(-hg.ys.size // 2)),  # two simulations per map
                                        **_loop_kw(loop, args), **run)
             maps[(loop, size)] = mc
     times["Fig. 7 maps"] = time.perf_counter() - t0

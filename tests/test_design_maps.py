@@ -303,3 +303,15 @@ def test_analysis_end_to_end_deterministic(tmp_path):
     # resume reuses every record
     assert mod.main(["--out", str(outs[0]), "--resume"] + argv) == 0
     assert (outs[0] / "data.json").read_bytes() == a
+
+
+def test_montecarlo_rows_joined_into_one_simulation(tiny_hover_grid, tmp_path):
+    """rows_per_chunk joins grid rows into one grouped simulation (fewer, larger batches); every point draws
+    from its own stream, so the counts equal the row-by-row run; one sweep record for the joined rows."""
+    hg = tiny_hover_grid
+    a, _ = dm.montecarlo_grid(hg, seed=7, executor=SerialExecutor(), **MC_KW)
+    b, _ = dm.montecarlo_grid(hg, seed=7, executor=SerialExecutor(), out_dir=tmp_path / "mc", rows_per_chunk=hg.ys.size,
+                              **MC_KW)
+    for name in ("failures", "n_left", "n_far", "median_final_distance"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert len(list((tmp_path / "mc" / "points").glob("*.json"))) == 1

@@ -553,13 +553,15 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
                     noise: NoiseModel = NoiseModel(), dt: float = DT, executor=None, out_dir=None,
                     resume: bool = False, quiet: bool = True, extra_points: Sequence[tuple[float, float, Any]] = (),
                     chunk: int | None = None, loop: str = LOOP_DEFAULT, process_noise=None,
-                    pose_every: int | None = None):
+                    pose_every: int | None = None, rows_per_chunk: int = 1):
     """Fig. 7 over ``hgrid`` (one grouped simulation per grid row, or per ``chunk`` points of a row).
 
     Grid point ``(iy, ix)`` has the global index ``iy * nx + ix``; ``extra_points`` (``(x, y, omega)``,
     e.g. the chosen design) get the indices ``nx * ny``, ``nx * ny + 1``, ...  ``loop``,
     ``process_noise``, ``pose_every``: the loop flown (:func:`montecarlo_chunk`), part of every sweep
-    point (so the sweep fingerprint and resume tell the loops apart).
+    point (so the sweep fingerprint and resume tell the loops apart).  ``rows_per_chunk`` (default 1)
+    joins that many grid rows into one simulation (the counts do not depend on it: every point draws
+    from its own stream); ``chunk`` then splits the joined rows.
 
     Returns
     -------
@@ -571,7 +573,11 @@ def montecarlo_grid(hgrid: HoverGrid, *, seed: int = 0, n_vehicles: int = N_VEHI
     lo = loop_options(loop, process_noise, pose_every)
     extra = (noise, seed, n_vehicles, perturbation, duration, fail_radius, exit_radius, dt, lo)
     chunks = []
-    for c in _rows_as_chunks(xs, ys, hgrid.exists):
+    rows = _rows_as_chunks(xs, ys, hgrid.exists)
+    if rows_per_chunk > 1:  # fewer, larger simulations (the per-step cost of a small batch dominates)
+        rows = [{"ij": [p for r in rows[a:a + rows_per_chunk] for p in r["ij"]]}
+                for a in range(0, len(rows), rows_per_chunk)]
+    for c in rows:
         ij = c["ij"]
         size = chunk or len(ij)
         for a in range(0, len(ij), size):
