@@ -30,7 +30,7 @@ from spinlin.studies.benchmark import settling_time
 from spinlin.model.catalogue import bernardes2023, monospinner
 from spinlin.analysis.lqr import lqr_for_vehicle
 from spinlin.report.plotting_roa import plot_hand_launch, plot_radius_ratios, plot_roa_planes
-from spinlin.report import ReportWriter, add_size_modes, size_mode
+from spinlin.report import ReportWriter, add_size_modes, size_mode, OneLineParser
 from spinlin.studies.stats import proportion
 from spinlin.studies import roa
 
@@ -673,17 +673,9 @@ def render(results: dict, hl: dict | None, out: Path, mode: str, sizes: dict, se
 
 
 # --------------------------------------------------------------------------- CLI
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line ``region_of_attraction: error: ...`` message (exit status 2)."""
-
-    def error(self, message):  # noqa: D401 - argparse API
-        print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``)."""
-    p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path,
                    help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
     add_size_modes(p, quick_help="default sizes for `make report` (<= ~60 s on 2 cores)", full_help="larger study")

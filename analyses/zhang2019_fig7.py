@@ -27,7 +27,7 @@ import numpy as np
 import spinlin
 from spinlin.analysis.saturation import NoiseModel
 from spinlin.model.design import load_design_geometry
-from spinlin.report import ReportWriter, fmt_num
+from spinlin.report import ReportWriter, fmt_num, OneLineParser
 from spinlin.studies import design_maps as dm
 from spinlin.studies import design_loops
 from spinlin.studies import design_margins as dmg
@@ -70,17 +70,9 @@ def _loops(text: str) -> tuple[str, ...]:
     return vals
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line ``zhang2019_fig7: error: ...`` message (exit status 2)."""
-
-    def error(self, message):  # noqa: D401 - argparse API
-        print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options."""
-    p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path, help=f"output directory (default {DEFAULT_OUT})")
     p.add_argument("--seed", type=int, default=2019, help="Monte Carlo seed (default 2019)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all CPUs; 1 = serial)")

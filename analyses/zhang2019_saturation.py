@@ -32,7 +32,7 @@ from spinlin.analysis.hover import solve_hover
 from spinlin.model.catalogue import monospinner
 from spinlin.model.design import design_vehicle, load_design_geometry
 from spinlin.model.noise import NoiseModel
-from spinlin.report import ReportWriter, add_size_modes, fmt_num, size_mode
+from spinlin.report import ReportWriter, add_size_modes, fmt_num, size_mode, OneLineParser
 from spinlin.report.plotting_saturation import plot_map_comparison, plot_sigma_u_maps, plot_validation
 from spinlin.studies import design_maps as dm
 from spinlin.studies import saturation_check as sc
@@ -374,7 +374,6 @@ def _section_notes(rw: ReportWriter, res: dict) -> None:
 def render(res: dict, args) -> ReportWriter:
     """Report sections and data.json."""
     rw = ReportWriter(args.out, "Zhang2019 saturation probability (54): does the loop matter?")
-    sizes = res["sizes"]
     rw.para(
         "Zhang2019 Sec. 5.2.1 predicts the per-step probability that the true thrust leaves [f_min, f_max] from the "
         "input covariance (54b) of the discrete LQR + steady-state Kalman loop (46)–(54). The only case validated "
@@ -422,17 +421,9 @@ def _store_data(rw: ReportWriter, res: dict, args) -> None:
 
 
 # --------------------------------------------------------------------------- CLI
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line ``zhang2019_saturation: error: ...`` message (exit status 2)."""
-
-    def error(self, message):  # noqa: D401 - argparse API
-        print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``, ``--process-noise``)."""
-    p = _Parser(prog=PROG, description=__doc__.splitlines()[0])
+    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path,
                    help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
     add_size_modes(p, quick_help="default sizes for `make report` (2 cm grid, 100 vehicles x 6 s per level)",

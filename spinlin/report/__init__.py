@@ -2,8 +2,8 @@
 (:mod:`.plotting`, :mod:`.plotting_benchmark`, :mod:`.plotting_roa`, :mod:`.plotting_saturation`; the only
 modules of spinlin that import matplotlib, and only when imported themselves)."""
 
-from .tables import (ReportWriter, add_size_modes, dumps_json, fmt_complex, fmt_num, md_matrix, md_table,
+from .tables import (OneLineParser, ReportWriter, add_size_modes, dumps_json, fmt_complex, fmt_num, md_matrix, md_table,
                      size_mode, to_jsonable, write_json)
 
 __all__ = ["fmt_num", "fmt_complex", "md_table", "md_matrix", "to_jsonable", "dumps_json", "write_json",
-           "ReportWriter", "add_size_modes", "size_mode"]
+           "ReportWriter", "add_size_modes", "size_mode", "OneLineParser"]

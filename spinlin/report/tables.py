@@ -20,10 +20,12 @@ Conventions
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -32,6 +34,7 @@ import numpy as np
 from .._io import AtomicFiles, atomic_write_text
 
 __all__ = [
+    "OneLineParser",
     "fmt_num",
     "fmt_complex",
     "md_table",
@@ -371,6 +374,15 @@ class ReportWriter:
             for path, text in texts.items():
                 out.open(path, "w").write(text)
         return md, js
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """``argparse`` parser whose errors are one line, ``PROG: error: ...`` on stderr, exit status 2
+    (the analysis scripts' convention: no usage block)."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        print(f"{self.prog}: error: {' '.join(str(message).split())}", file=sys.stderr)
+        raise SystemExit(2)
 
 
 def add_size_modes(parser, quick_help: str = "default sizes (`make report`)", full_help: str = "paper-size runs") -> None:
