@@ -17,7 +17,6 @@ from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.saturation import NoiseModel
 from spinlin.errors import InputError
 from spinlin.model.design import design_vehicle
-from spinlin.model.noise import ActuatorModel, SensorModel
 from spinlin.model.state import POSITION, QUATERNION, RATES
 from spinlin.sim.controllers import GroupedDiscreteLQRKalman, GroupedLQR
 from spinlin.sim.controllers.estimators import GroupedDiscreteLQRMeasured, GroupedMultirateLQRKalman, multirate_pattern

@@ -104,7 +104,7 @@ def build_reference_run(config: ReferenceYaml, *, rng: np.random.Generator | Non
     if not isinstance(config, ReferenceYaml):
         raise InputError("config", type(config).__name__, "must be a ReferenceYaml", what="build_reference_run")
     v = config.vehicle()
-    dt, n = config.dt, config.n_samples
+    dt = config.dt
     duration = config.duration
     if stop_after is not None:
         if not (isinstance(stop_after, (int, float)) and math.isfinite(stop_after) and dt <= stop_after + 1e-12
