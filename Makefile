@@ -3,6 +3,9 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.spinlin-installed
+# One BLAS thread (see spinlin/__init__.py): same bytes on every machine and in every sweep executor.
+export OPENBLAS_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
 
 .PHONY: install report report-full test test-all bench mutation mutation-sample clean
 

@@ -17,6 +17,17 @@ cheap, and ``import spinlin.studies.sweep`` in a worker process loads only what 
 from __future__ import annotations
 
 import importlib
+import os as _os
+import sys as _sys
+
+# One BLAS thread unless the user chose otherwise.  spinlin's matrices are at most a few dozen rows, so
+# threads only cost, and OpenBLAS rounds differently with 1 and 2 threads (last digits of, e.g., log10 P):
+# with one thread everywhere a table is the same bytes on every machine and in every sweep executor (dask
+# workers run with one thread by default).  Only effective when spinlin is imported before numpy; the
+# Makefile sets the same for `make report` and `make test`.
+if "numpy" not in _sys.modules:
+    for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        _os.environ.setdefault(_var, "1")
 
 from ._version import __version__
 

@@ -458,3 +458,21 @@ def test_montecarlo_point_uses_rng():
     assert zero["mass"] == 0.208
     with pytest.raises(ValueError, match="analysis"):
         montecarlo_point({"vehicle": "monospinner", "analysis": "nope"}, point_rng(1, 0))
+
+
+
+def test_table_bytes_do_not_depend_on_blas_threads(tmp_path):
+    # issue #10 (nothing mixed): a sweep writes the same bytes whatever the machine's default BLAS thread
+    # count.  OpenBLAS rounds log10 P differently with 1 and 2 threads, and dask workers run with one
+    # thread, so spinlin pins one thread when it is imported before numpy (spinlin/__init__.py).  Fresh
+    # processes: no thread variable set (OpenBLAS would use every core) against OPENBLAS_NUM_THREADS=1.
+    code = ("import sys, spinlin; from spinlin.studies.sweep import Sweep, run_sweep, SerialExecutor;"
+            "from spinlin.studies.sweep_studies import saturation_point;"
+            "pts = [{'vehicle': 'monospinner', 'sigma_actuator': s} for s in (0.1, 0.2)];"
+            "run_sweep(Sweep('sat', saturation_point, pts, seed=3), sys.argv[1], executor=SerialExecutor(),"
+            " quiet=True)")
+    blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    free = {k: v for k, v in os.environ.items() if k not in blas}
+    for tag, env in (("default", free), ("one", {**free, "OPENBLAS_NUM_THREADS": "1"})):
+        subprocess.run([sys.executable, "-c", code, str(tmp_path / tag)], env=env, check=True, timeout=120)
+    assert table_bytes(tmp_path / "default") == table_bytes(tmp_path / "one")
