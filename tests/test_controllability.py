@@ -192,9 +192,15 @@ def test_verdicts_invariant_under_state_rescaling(name, scaling, catalogue_hover
         B2 = T[:, None] * B / S[None, :]
         r1, r2 = pbh(A, B), pbh(A2, B2)
         assert _verdict(r1) == _verdict(r2), (key, _verdict(r1), _verdict(r2))
-        np.testing.assert_allclose(np.sort_complex(np.array(r1.uncontrollable, dtype=complex)),
-                                   np.sort_complex(np.array(r2.uncontrollable, dtype=complex)),
-                                   rtol=0, atol=1e-8 * np.linalg.norm(A, 2))
+        # same multiset of eigenvalues: each has a partner within the tolerance, both ways (sort_complex is
+        # not usable: real parts of 1e-14 and 0 order the pair +-omega i differently)
+        e1 = np.array(r1.uncontrollable, dtype=complex)
+        e2 = np.array(r2.uncontrollable, dtype=complex)
+        assert e1.shape == e2.shape, (key, e1, e2)
+        if e1.size:
+            dist = np.abs(e1[:, None] - e2[None, :])
+            tol = 1e-8 * np.linalg.norm(A, 2)
+            assert dist.min(axis=1).max() <= tol and dist.min(axis=0).max() <= tol, (key, e1, e2)
 
 
 # --------------------------------------------------------------------------- controllability-matrix cross-check

@@ -229,7 +229,9 @@ def test_loops_fly_differently_on_the_same_draws(chosen_omega):
     assert len(set(med.values())) == 4, med
     r = dm.montecarlo_chunk([CHOSEN[0]] * 2, [CHOSEN[1]] * 2, [0, 4], [chosen_omega] * 2, 5, loop="measured", **kw)
     one = dm.montecarlo_chunk([CHOSEN[0]], [CHOSEN[1]], [4], [chosen_omega], 5, loop="measured", **kw)
-    assert r["median_final_distance"] == [med["measured"], one["median_final_distance"][0]]
+    # equal to round-off: the batch's size changes numpy's stacked-matmul kernel (numpy 2.4: last digit)
+    np.testing.assert_allclose(r["median_final_distance"], [med["measured"], one["median_final_distance"][0]],
+                               rtol=1e-12, atol=0)
 
 
 def test_loop_option_changes_the_sweep_fingerprint(chosen_omega, tmp_path):

@@ -413,7 +413,10 @@ def test_nonlinear_closed_loop_saturation_frequency_fast(mono, mono_hover):
 
 # ------------------------------------------------------------------ (f) filter design noise vs true noise (issue #11 §4)
 # Numbers of the monospinner / bernardes2023 at SPEC §5 default noise, dt = 1 ms, computed with
-# saturation_analysis at commit cc0d7789 (before design_noise / process_noise existed).
+# saturation_analysis at commit cc0d7789 (before design_noise / process_noise existed), numpy 2.3.  Compared to
+# 1e-12 relative: a numpy / OpenBLAS upgrade (2.4.6, 0.3.31) moves the last digits (-48.87280926185026 ->
+# -48.872809261850115); a change of the default design would move them by far more.  Byte identity of the
+# default against design_noise=NoiseModel() in the same run is asserted exactly below.
 PINNED = {"monospinner": (-12.011229519717144, [0.1005520690871703]),
           "bernardes2023": (-48.87280926185026, [0.10096621738773097, 0.10094713897586667, 0.10008779218130873])}
 
@@ -422,7 +425,8 @@ PINNED = {"monospinner": (-12.011229519717144, [0.1005520690871703]),
 def test_default_design_noise_is_byte_identical(vehicle, mono, mono_hover, bern, bern_hover):
     v, h = (mono, mono_hover) if vehicle == "monospinner" else (bern, bern_hover)
     r = saturation_analysis(v, NoiseModel(), hover=h)
-    assert r.log10_p == PINNED[vehicle][0] and r.sigma_u.tolist() == PINNED[vehicle][1]
+    assert r.log10_p == pytest.approx(PINNED[vehicle][0], rel=1e-12, abs=0)
+    np.testing.assert_allclose(r.sigma_u, PINNED[vehicle][1], rtol=1e-12, atol=0)
     r2 = saturation_analysis(v, NoiseModel(), hover=h, design_noise=NoiseModel(), process_noise=None)
     assert np.array_equal(r2.P_ext, r.P_ext) and np.array_equal(r2.K_f, r.K_f) and r2.log_p == r.log_p
     assert "design_noise" not in r.as_dict() and "process_noise" not in r.as_dict()
