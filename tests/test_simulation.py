@@ -71,10 +71,12 @@ def mono_lqr(mono, mono_hover):
 # 1. Cross-validation against the reference code (SPEC §7)
 # ----------------------------------------------------------------------------------------------
 
-def test_reference_code_reproduces_csv(ref_csv):
+@pytest.mark.parametrize("T", [0.5, pytest.param(4.0, marks=pytest.mark.slow)])
+def test_reference_code_reproduces_csv(ref_csv, T):
     """SPEC §7 items 1-5: gyro 'reference-code', mirrored gravity, explicit Euler (body-frame velocity,
     Bernardes2023 (86)-(87)) at 1e-4 s, controller every step, direction applied one command late,
-    MNV as coded.  Required: m within 3e-3 and body rates within 2 % of their peak over 0-4 s.
+    MNV as coded.  Required: m within 3e-3 and body rates within 2 % of their peak over 0-4 s (default run:
+    the first 0.5 s; the whole 4 s is marked slow).
     Observed: |dm| = 5.0e-10 and |dw| = 5.0e-8 rad/s, i.e. the CSV's 9-significant-digit rounding;
     asserted 2e-9 / 2e-7 as a regression guard.  Also alpha (4e-10), beta (1.2e-8) and the rotor
     speed (3.7e-6 rad/s; CSV rounding 5e-6) columns.
@@ -83,7 +85,8 @@ def test_reference_code_reproduces_csv(ref_csv):
     initial Omega_h and alpha = beta = 0."""
     b = bernardes2023().replace(gyro="reference-code")
     ctrl = MNVController(b, reference_code=True, period=1e-4)
-    r = simulate(b, ctrl, reference_initial_state(b), 4.0, actuator=ActuatorModel(direction_delay=1),
+    ref_csv = ref_csv[:int(round(T / 1e-3)) + 1]  # 1 ms rows; the default run keeps the first 0.5 s
+    r = simulate(b, ctrl, reference_initial_state(b), T, actuator=ActuatorModel(direction_delay=1),
                  options=SimOptions(dt=1e-4, integrator="euler-body", gravity_mirror=True, record_every=1,
                                     record_measured=False))
     assert r.status[0] == ExitStatus.COMPLETED
