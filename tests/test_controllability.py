@@ -426,10 +426,10 @@ def fixed_axis_vehicles(draw):
     )
 
 
-@HYP
+@settings(HYP, max_examples=60)
 @given(v=fixed_axis_vehicles())
 def test_theorem_full_system_never_stabilisable(v):
-    """Zhang2019 Sec. 3.2.1 (i): for every fixed-axis single-input vehicle with a relaxed hover the
+    """60 draws here, 400 in the slow twin below.  Zhang2019 Sec. 3.2.1 (i): for every fixed-axis single-input vehicle with a relaxed hover the
     full 12-state pair is not stabilisable: the s_z and psi columns of A vanish (<= 1e-13 |A|),
     rank [-A B] <= 11 (rel sigma_min <= 1e-13, computed here) and spinlin reports mode 0 offending.
     Draws without a hover solution (Figs. 6-7 hatched region) are skipped with ``assume``."""
@@ -455,6 +455,14 @@ def test_theorem_full_system_never_stabilisable(v):
         for m in find_mode(rr, lam, red.A, rel=1e-4):
             if (su > 1e-7 or su < 1e-11) and (m.sigma_min > 1e-7 or m.sigma_min < 1e-11):
                 assert m.controllable == (su > TOL)
+
+
+@pytest.mark.slow
+@settings(HYP, max_examples=400)
+@given(v=fixed_axis_vehicles())
+def test_theorem_full_system_never_stabilisable_many(v):
+    test_theorem_full_system_never_stabilisable.hypothesis.inner_test(v)
+
 
 
 @st.composite

@@ -461,6 +461,19 @@ def test_montecarlo_point_uses_rng():
 
 
 
+def test_import_spinlin_pins_one_blas_thread():
+    # the guard of the slow test below, cheap: `import spinlin` before numpy sets one BLAS thread, and
+    # leaves a user's own setting alone
+    code = "import os, spinlin, numpy; print(os.environ.get('OPENBLAS_NUM_THREADS'))"
+    blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    free = {k: v for k, v in os.environ.items() if k not in blas}
+    for env, want in ((free, "1"), ({**free, "OPENBLAS_NUM_THREADS": "2"}, "2")):
+        out = subprocess.run([sys.executable, "-c", code], env=env, check=True, timeout=60, capture_output=True,
+                             text=True).stdout.strip()
+        assert out == want
+
+
+@pytest.mark.slow
 def test_table_bytes_do_not_depend_on_blas_threads(tmp_path):
     # issue #10 (nothing mixed): a sweep writes the same bytes whatever the machine's default BLAS thread
     # count.  OpenBLAS rounds log10 P differently with 1 and 2 threads, and dask workers run with one
