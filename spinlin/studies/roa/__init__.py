@@ -34,9 +34,10 @@ the package's (imported here).  Numeric only (no matplotlib); figures are in
 
 from .empirical import (ConvergenceCriterion, EmpiricalROA, cl_tilt, converges, deviation_to_state, direction_caps,
                         empirical_radii, random_directions, state_to_deviation)
-from .inputs import InputBox, ROAInputError, default_caps, default_scales, input_box
+from .inputs import (DEFAULT_SPEED, DEFAULT_SPIN_FRACTION, DEFAULT_TILT_DEG, InputBox, ROAInputError, StateBox,
+                     default_caps, default_scales, input_box, state_box)
 from .launch import hand_launch_deviation, simulate_saturated_linear
-from .lmi import EllipsoidROA, design_roa, lmi_roa
+from .lmi import DECAY_FRACTION, EllipsoidROA, decay_margin, design_roa, lmi_roa
 
 __all__ = [
     "ROAInputError",
@@ -49,6 +50,13 @@ __all__ = [
     "default_caps",
     "lmi_roa",
     "design_roa",
+    "decay_margin",
+    "DECAY_FRACTION",
+    "StateBox",
+    "state_box",
+    "DEFAULT_TILT_DEG",
+    "DEFAULT_SPIN_FRACTION",
+    "DEFAULT_SPEED",
     "simulate_saturated_linear",
     "deviation_to_state",
     "state_to_deviation",

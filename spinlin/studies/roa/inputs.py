@@ -19,7 +19,8 @@ from ...analysis.hover import HoverSolution
 from ...errors import InputError
 from ...model.vehicle import Vehicle
 
-__all__ = ["ROAInputError", "InputBox", "input_box", "default_scales", "default_caps"]
+__all__ = ["ROAInputError", "InputBox", "input_box", "default_scales", "default_caps", "StateBox", "state_box",
+           "DEFAULT_TILT_DEG", "DEFAULT_SPIN_FRACTION", "DEFAULT_SPEED"]
 
 
 # --------------------------------------------------------------------------- errors
@@ -219,3 +220,139 @@ def default_caps(states: Sequence[str], omega_bar: float, u_max: np.ndarray | No
     return np.array(out)
 
 
+
+
+# --------------------------------------------------------------------------- state box (issue #12 §3)
+#: Default bounds of :func:`state_box` (recorded in the report's data.json).
+DEFAULT_TILT_DEG = 35.0
+DEFAULT_SPIN_FRACTION = 0.4
+DEFAULT_SPEED = 2.0
+
+
+@dataclass(frozen=True, eq=False)
+class StateBox:
+    """Linear state constraints ``|c_k^T x| <= b_k`` that the LMI ellipsoid must satisfy.
+
+    ``E(P) = {x^T P x <= 1}`` lies inside the slab ``|c^T x| <= b`` iff ``c^T Q c <= b^2``
+    (``Q = P^{-1}``: ``max_{x in E} c^T x = sqrt(c^T Q c)``), an LMI (linear) in ``Q``.
+
+    Attributes
+    ----------
+    C : ndarray, shape (k, n)
+        Rows ``c_k`` [1/state unit] (here unit vectors picking one state).
+    bounds : ndarray, shape (k,)
+        ``b_k`` in the unit of ``c_k^T x`` (rad, m/s, rad/s, N).
+    names : tuple of str
+        One label per row (e.g. ``"phi"``).
+    rule : str
+        How the bounds were chosen (for reports).
+    """
+
+    C: np.ndarray
+    bounds: np.ndarray
+    names: tuple
+    rule: str = ""
+
+    def __post_init__(self):
+        C = np.atleast_2d(np.asarray(self.C, dtype=float))
+        b = np.atleast_1d(np.asarray(self.bounds, dtype=float))
+        if C.shape[0] != b.shape[0] or len(self.names) != b.shape[0]:
+            raise ROAInputError("state_box", (C.shape, b.shape, len(self.names)),
+                                "C (k, n), bounds (k,) and names (k) must agree in k")
+        if not (np.all(np.isfinite(C)) and np.all(np.isfinite(b)) and np.all(b > 0)):
+            raise ROAInputError("state_box.bounds", b.tolist(), "must be finite and > 0 (C finite)")
+        object.__setattr__(self, "C", C)
+        object.__setattr__(self, "bounds", b)
+
+    def reach(self, Q: np.ndarray) -> np.ndarray:
+        """``sqrt(c_k^T Q c_k) / b_k``: the extent of ``{x^T Q^{-1} x <= 1}`` along each row over its bound [-]."""
+        return np.sqrt(np.einsum("ki,ij,kj->k", self.C, Q, self.C)) / self.bounds
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {"C": self.C.tolist(), "bounds": self.bounds.tolist(), "names": list(self.names), "rule": self.rule}
+
+
+def state_box(states: Sequence[str], omega_bar: float, *, tilt_deg: float = DEFAULT_TILT_DEG,
+              spin_fraction: float = DEFAULT_SPIN_FRACTION, speed: float = DEFAULT_SPEED,
+              rate_fraction: float | None = None, motor_band: tuple[float, float] | None = None,
+              motor_bound: float | None = None) -> StateBox:
+    """State box of the LMI (issue #12 §3): tilt, spin-rate error, speed and the motor's thrust band.
+
+    ``|delta phi|, |delta theta| <= tilt_deg``; ``|delta r| <= spin_fraction omega_bar``; ``|delta v_x|,
+    |delta v_y|, |delta v_z| <= speed``; optionally ``|delta p|, |delta q| <= rate_fraction omega_bar``; with a
+    motor state ``f_P`` (Zhang2019 (43)):
+    ``|delta f_P| <= min(f_bar - f_min, f_max - f_bar)`` (``motor_band = (f_bar - f_min, f_max - f_bar)``,
+    the motor force cannot leave its band; a symmetric bound inside it), or ``motor_bound`` when given.
+
+    Parameters
+    ----------
+    states : sequence of str
+        Model state names (:attr:`LinearModel.states`).
+    omega_bar : float
+        Hover spin rate [rad/s].
+    tilt_deg : float
+        Bound on roll and pitch [deg], in (0, 90): beyond 90 deg the angles of (17) lose their meaning.
+    spin_fraction : float
+        Bound on the spin-rate error [fraction of omega_bar], in (0, 1): at 1 the spin stops.
+    speed : float
+        Bound on each velocity component [m/s], > 0.
+    rate_fraction : float, optional
+        Bound on the transverse rates ``|delta p|, |delta q|`` [fraction of omega_bar], > 0 (default: none).
+    motor_band : (float, float), optional
+        ``(f_bar - f_min, f_max - f_bar)`` [N] (required when ``f_P`` is a state).
+    motor_bound : float, optional
+        Bound on ``delta f_P`` [N], in ``(0, min(motor_band)]`` (default ``min(motor_band)``).
+
+    Returns
+    -------
+    StateBox
+
+    Raises
+    ------
+    ROAInputError
+        A bound outside its range (e.g. ``tilt_deg >= 90``, ``spin_fraction >= 1``, ``motor_bound`` beyond the
+        band), or a motor state without ``motor_band``.
+    """
+    if not (np.isfinite(tilt_deg) and 0 < tilt_deg < 90):
+        raise ROAInputError("tilt_deg", tilt_deg, "must be in (0, 90) deg (the angles (17) are meaningless beyond)")
+    if not (np.isfinite(spin_fraction) and 0 < spin_fraction < 1):
+        raise ROAInputError("spin_fraction", spin_fraction, "must be in (0, 1) (at 1 the spin stops)")
+    if not (np.isfinite(speed) and speed > 0):
+        raise ROAInputError("speed", speed, "must be finite and > 0 m/s")
+    if rate_fraction is not None and not (np.isfinite(rate_fraction) and rate_fraction > 0):
+        raise ROAInputError("rate_fraction", rate_fraction, "must be None or finite and > 0")
+    states = tuple(states)
+    rows, bounds, names = [], [], []
+
+    def add(name, b):
+        if name in states:
+            c = np.zeros(len(states))
+            c[states.index(name)] = 1.0
+            rows.append(c)
+            bounds.append(float(b))
+            names.append(name)
+
+    add("phi", math.radians(tilt_deg))
+    add("theta", math.radians(tilt_deg))
+    add("r", spin_fraction * float(omega_bar))
+    for v in ("v_x", "v_y", "v_z"):
+        add(v, speed)
+    rule = (f"|dphi|, |dtheta| <= {tilt_deg:g} deg, |dr| <= {spin_fraction:g} omega_bar, "
+            f"|dv_x|, |dv_y|, |dv_z| <= {speed:g} m/s")
+    if rate_fraction is not None:
+        add("p", rate_fraction * float(omega_bar))
+        add("q", rate_fraction * float(omega_bar))
+        rule += f", |dp|, |dq| <= {rate_fraction:g} omega_bar"
+    if "f_P" in states:
+        if motor_band is None:
+            raise ROAInputError("motor_band", None, "required for a model with the motor state f_P")
+        band = min(float(motor_band[0]), float(motor_band[1]))
+        if not band > 0:
+            raise ROAInputError("motor_band", motor_band, "hover thrust must lie strictly inside the band")
+        mb = band if motor_bound is None else float(motor_bound)
+        if not (np.isfinite(mb) and 0 < mb <= band * (1 + 1e-12)):
+            raise ROAInputError("motor_bound", motor_bound, f"must be in (0, {band:.6g}] N (inside the thrust band)")
+        add("f_P", mb)
+        rule += f", |df_P| <= {mb:.4g} N (thrust band [f_min, f_max] - f_bar)"
+    return StateBox(np.array(rows), np.array(bounds), tuple(names), rule)

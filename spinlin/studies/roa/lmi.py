@@ -19,9 +19,12 @@ from typing import Sequence
 import numpy as np
 
 from ...analysis.lqr import LQRDesign
-from .inputs import InputBox, ROAInputError, default_scales, input_box
+from .inputs import InputBox, ROAInputError, StateBox, default_scales, input_box
 
-__all__ = ["EllipsoidROA", "lmi_roa", "design_roa"]
+__all__ = ["EllipsoidROA", "lmi_roa", "design_roa", "decay_margin", "DECAY_FRACTION"]
+
+#: Default decay margin of the LMI as a fraction of the slowest closed-loop decay (issue #12 §3).
+DECAY_FRACTION = 0.2
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,7 +61,10 @@ class EllipsoidROA:
         ``Q_z^{-1/2} (sym(...) + 2 eps Q_z) Q_z^{-1/2}`` over the vertices, ~0 or below),
         ``certified_decay`` (``eps - max_vertex_eig / 2`` [1/s]: ``V`` decays at least like
         ``exp(-2 certified_decay t)``; > 0 or the solve is rejected) and ``max_linear_region``
-        (``max_j h_j Q h_j^T / u_max_j^2``, <= 1 by construction).
+        (``max_j h_j Q h_j^T / u_max_j^2``, <= 1 by construction); with a state box also
+        ``max_state_box`` (``max_k sqrt(c_k^T Q c_k) / b_k``, <= 1 by construction).
+    state_box : StateBox or None
+        The state constraints ``|c_k^T x| <= b_k`` imposed on ``E`` (None: none).
     """
 
     P: np.ndarray
@@ -73,6 +79,7 @@ class EllipsoidROA:
     status: str
     solver: str
     checks: dict = field(default_factory=dict)
+    state_box: StateBox | None = None
 
     @property
     def n(self) -> int:
@@ -199,7 +206,9 @@ class EllipsoidROA:
                 "scales": self.scales.tolist(), "states": list(self.states), "objective": self.objective,
                 "objective_value": self.objective_value, "eps": self.eps, "status": self.status,
                 "solver": self.solver, "alpha": self.alpha, "volume_radius": self.volume_radius,
-                "checks": dict(self.checks)}
+                "checks": dict(self.checks),
+                "state_box": None if self.state_box is None else {
+                    **self.state_box.as_dict(), "reach": self.state_box.reach(np.linalg.inv(self.P)).tolist()}}
 
 
 def _check_inputs(A, B, K, u_max, scales):
@@ -240,6 +249,7 @@ def _check_inputs(A, B, K, u_max, scales):
 
 def lmi_roa(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max: np.ndarray, *, scales: np.ndarray | None = None,
             states: Sequence[str] = (), objective: str = "shape", eps: float = 1e-3,
+            state_box: StateBox | None = None, reference: np.ndarray | None = None,
             solver: str | None = None) -> EllipsoidROA:
     """Invariant ellipsoid of ``x' = A x + B sat(-K x)``, ``|u_i| <= u_max_i`` (Hu & Lin (2001) Thm 7.1.2).
 
@@ -258,12 +268,20 @@ def lmi_roa(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max: np.ndarray, *, s
         ``w = u / u_max`` (conditioning) and ``'shape'`` refers to the unit ball in ``z``.
     states : sequence of str, optional
         State names (stored).
-    objective : {'shape', 'logdet'}
+    objective : {'shape', 'logdet', 'reference'}
         ``'shape'``: maximise ``beta = alpha^2`` s.t. ``Q_z >= beta I`` (the ball of radius
         ``alpha`` in scaled coordinates is inside ``E``; Hu & Lin (2001) Sec. 7.1.2 with the
         shape reference set a ball).  ``'logdet'``: maximise ``log det Q_z`` (volume).
+        ``'reference'``: maximise ``beta`` with ``beta X_R`` inside ``E``, ``X_R`` the convex hull of
+        ``+-reference`` (Hu & Lin (2001) Sec. 7.1.2, polytopic shape reference set):
+        ``[[1/beta^2, x_i^T], [x_i, Q]] >= 0``; ``objective_value = 1/beta^2``.
     eps : float
         Decay margin [1/s] >= 0: ``sym(A_i Q) <= -2 eps Q`` at every vertex.
+    state_box : StateBox, optional
+        State constraints ``|c_k^T x| <= b_k`` on ``E`` (issue #12 §3): ``c_k^T Q c_k <= b_k^2``
+        (:func:`~spinlin.studies.roa.inputs.state_box`).
+    reference : ndarray, shape (k, n), optional
+        Vertices of the shape reference set (SI units), objective ``'reference'`` only.
     solver : str, optional
         cvxpy solver (default CLARABEL, then SCS if CLARABEL fails).
 
@@ -283,13 +301,22 @@ def lmi_roa(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max: np.ndarray, *, s
     (no library states this LMI); the semidefinite program itself is cvxpy's.  After the solve,
     ``(Q, Y)`` is divided by ``max_j y_j Q^{-1} y_j^T / u_max_j^2`` when that exceeds 1 (solver
     tolerance), which keeps the vertex inequalities (homogeneous in ``(Q, Y)``) and makes the
-    linear-region condition hold exactly.
+    linear-region condition hold exactly; likewise for the state box.
     """
     import cvxpy as cp
 
     A, B, K, u_max, scales = _check_inputs(A, B, K, u_max, scales)
-    if objective not in ("shape", "logdet"):
-        raise ROAInputError("objective", objective, "must be 'shape' or 'logdet'")
+    if objective not in ("shape", "logdet", "reference"):
+        raise ROAInputError("objective", objective, "must be 'shape', 'logdet' or 'reference'")
+    Rz = None
+    if objective == "reference":
+        R = np.atleast_2d(np.asarray(reference if reference is not None else np.zeros((0, A.shape[0])), dtype=float))
+        if R.ndim != 2 or R.shape[1] != A.shape[0] or R.shape[0] == 0 or not np.all(np.isfinite(R)) \
+                or np.any(np.all(R == 0, axis=1)):
+            raise ROAInputError("reference", R.shape, f"objective 'reference' needs finite non-zero points (k, {A.shape[0]})")
+        Rz = R / scales[None, :]
+    elif reference is not None:
+        raise ROAInputError("reference", "given", "only with objective='reference'")
     if not (np.isfinite(eps) and eps >= 0):
         raise ROAInputError("eps", eps, "must be finite and >= 0 (1/s)")
     S = np.diag(scales)
@@ -297,9 +324,16 @@ def lmi_roa(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max: np.ndarray, *, s
     Az = Si @ A @ S
     Bz = Si @ B @ np.diag(u_max)
     Kz = np.diag(1.0 / u_max) @ K @ S
-    prob, Q, Y = _lmi_problem(cp, Az, Bz, Kz, eps, objective)
+    Cz = None
+    if state_box is not None:
+        if not isinstance(state_box, StateBox) or state_box.C.shape[1] != A.shape[0]:
+            raise ROAInputError("state_box", getattr(state_box, "C", state_box),
+                                f"must be a StateBox with rows of length n = {A.shape[0]}")
+        Cz = (state_box.C * scales[None, :]) / state_box.bounds[:, None]  # c^T x / b = (S c / b)^T z
+    prob, Q, Y = _lmi_problem(cp, Az, Bz, Kz, eps, objective, Cz, Rz)
     status, used = _solve(cp, prob, Q, solver)
-    Qz, Yz, lin, c, worst, decay = _certify(Az, Bz, Kz, np.asarray(Q.value, float), np.asarray(Y.value, float), eps)
+    Qz, Yz, lin, c, worst, decay, box = _certify(Az, Bz, Kz, np.asarray(Q.value, float), np.asarray(Y.value, float),
+                                                 eps, Cz)
     if decay < eps * (1 - 1e-6) and not _vertices_feasible(cp, Az, Bz, Kz, eps, used):
         # a (near-)degenerate Q satisfies the vertex inequalities trivially: ask the homogeneous
         # problem (Q >= I, no size bound) whether the requested margin is attainable at all
@@ -315,8 +349,10 @@ def lmi_roa(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max: np.ndarray, *, s
     H = np.diag(u_max) @ Hz @ Si
     return EllipsoidROA(P=0.5 * (P + P.T), H=H, K=K, u_max=u_max, scales=scales, states=tuple(states),
                         objective=objective, objective_value=float(prob.value), eps=float(eps), status=status,
-                        solver=used, checks={"max_vertex_eig": worst, "certified_decay": decay,
-                                             "max_linear_region": float(np.max(lin)), "rescaled_by": max(c, 1.0)})
+                        solver=used, state_box=state_box,
+                        checks={"max_vertex_eig": worst, "certified_decay": decay,
+                                "max_linear_region": float(np.max(lin)), "rescaled_by": max(c, 1.0),
+                                **({} if box is None else {"max_state_box": float(np.max(box))})})
 
 
 def _vertex_lmis(cp, Az, Bz, Kz, Q, Y, eps) -> list:
@@ -330,12 +366,14 @@ def _vertex_lmis(cp, Az, Bz, Kz, Q, Y, eps) -> list:
     return cons
 
 
-def _lmi_problem(cp, Az, Bz, Kz, eps, objective: str):
+def _lmi_problem(cp, Az, Bz, Kz, eps, objective: str, Cz=None, Rz=None):
     """The semidefinite program of :func:`lmi_roa` in scaled coordinates: ``(problem, Q, Y)``.
 
     Vertex inequalities, the linear region of ``H`` (``[[1, y_j], [y_j^T, Q]] >= 0``, ``u`` scaled
-    to ``w = u / u_max``) and the objective (``'shape'``: ``max beta`` with ``Q >= beta I``;
-    ``'logdet'``: ``max log det Q``).
+    to ``w = u / u_max``), the state box (rows ``Cz`` already divided by their bounds:
+    ``c^T Q c <= 1``) and the objective (``'shape'``: ``max beta`` with ``Q >= beta I``;
+    ``'logdet'``: ``max log det Q``; ``'reference'``: ``min g`` with ``[[g, z_i^T], [z_i, Q]] >= 0`` for the
+    scaled reference points ``Rz``, i.e. ``z_i^T P z_i <= g = 1/beta^2``).
     """
     n, m = Bz.shape
     Q = cp.Variable((n, n), symmetric=True)
@@ -344,10 +382,18 @@ def _lmi_problem(cp, Az, Bz, Kz, eps, objective: str):
     for j in range(m):
         blk = cp.bmat([[np.ones((1, 1)), Y[j:j + 1, :]], [Y[j:j + 1, :].T, Q]])
         cons.append(0.5 * (blk + blk.T) >> 0)
+    for c in ([] if Cz is None else Cz):
+        cons.append(c @ Q @ c <= 1.0)
     if objective == "shape":
         beta = cp.Variable()
         cons.append(Q - beta * np.eye(n) >> 0)
         prob = cp.Problem(cp.Maximize(beta), cons)
+    elif objective == "reference":
+        g = cp.Variable()
+        for z in Rz:
+            blk = cp.bmat([[cp.reshape(g, (1, 1), order="C"), z[None, :]], [z[:, None], Q]])
+            cons.append(0.5 * (blk + blk.T) >> 0)
+        prob = cp.Problem(cp.Minimize(g), cons)
     else:
         prob = cp.Problem(cp.Maximize(cp.log_det(Q)), cons)
     return prob, Q, Y
@@ -375,12 +421,13 @@ def _solve(cp, prob, Q, solver: str | None) -> tuple[str, str]:
     return status, used
 
 
-def _certify(Az, Bz, Kz, Qz, Yz, eps):
+def _certify(Az, Bz, Kz, Qz, Yz, eps, Cz=None):
     """A-posteriori checks of the solver's scaled ``(Q, Y)`` (see the Notes of :func:`lmi_roa`).
 
-    Symmetrises ``Q``, rescales ``(Q, Y)`` so that the linear-region condition holds exactly and
-    evaluates the vertex inequalities normalised by ``Q``.  Returns ``(Q, Y, linear-region values,
-    rescale factor c, largest vertex eigenvalue, certified decay rate of sqrt(V) [1/s])``.
+    Symmetrises ``Q``, rescales ``(Q, Y)`` so that the linear-region and state-box conditions hold
+    exactly and evaluates the vertex inequalities normalised by ``Q``.  Returns ``(Q, Y,
+    linear-region values, rescale factor c, largest vertex eigenvalue, certified decay rate of
+    sqrt(V) [1/s], state-box reach sqrt(c^T Q c) / b or None)``.
     """
     m = Bz.shape[1]
     Qz = 0.5 * (Qz + Qz.T)
@@ -389,10 +436,12 @@ def _certify(Az, Bz, Kz, Qz, Yz, eps):
         raise ROAInputError("lmi", f"lambda_min(Q) = {w[0]:.3g}", "solver returned a Q that is not positive definite")
     # exact linear-region containment (homogeneous rescale of (Q, Y), see Notes)
     lin = np.array([Yz[j] @ np.linalg.solve(Qz, Yz[j]) for j in range(m)])
-    c = float(np.max(lin))
+    box2 = None if Cz is None else np.einsum("ki,ij,kj->k", Cz, Qz, Cz)
+    c = max(float(np.max(lin)), float(np.max(box2)) if box2 is not None else 0.0)
     if c > 1.0:
         Qz, Yz = Qz / c, Yz / c
         lin = lin / c
+        box2 = None if box2 is None else box2 / c
     # a-posteriori vertex check, normalised by Q_z
     w2, V2 = np.linalg.eigh(Qz)
     Qih = V2 @ np.diag(1.0 / np.sqrt(w2)) @ V2.T
@@ -403,7 +452,7 @@ def _certify(Az, Bz, Kz, Qz, Yz, eps):
         L = Qih @ (M + M.T + 2 * eps * Qz) @ Qih
         worst = max(worst, float(np.linalg.eigvalsh(0.5 * (L + L.T))[-1]))
     decay = float(eps - 0.5 * worst)  # certified decay rate of sqrt(V) [1/s]
-    return Qz, Yz, lin, c, worst, decay
+    return Qz, Yz, lin, c, worst, decay, None if box2 is None else np.sqrt(box2)
 
 
 def _vertices_feasible(cp, Az, Bz, Kz, eps, solver) -> bool:
@@ -423,8 +472,36 @@ def _vertices_feasible(cp, Az, Bz, Kz, eps, solver) -> bool:
     return prob.status in ("optimal", "optimal_inaccurate")
 
 
+def decay_margin(A: np.ndarray, B: np.ndarray, K: np.ndarray, fraction: float = DECAY_FRACTION) -> float:
+    """Decay margin ``eps = fraction * min_i |Re lambda_i(A - B K)|`` [1/s] of the LMI.
+
+    The slowest closed-loop mode of the linear loop decays like ``exp(-min|Re lambda| t)``; asking
+    ``V = x^T P x`` to decay at least like ``exp(-2 eps t)`` with ``eps`` a stated fraction of it
+    makes the certificate non-trivial (issue #12 §3: "a decay rate that is not negligible").
+
+    Parameters
+    ----------
+    A, B, K : ndarray
+        As :func:`lmi_roa`.
+    fraction : float
+        In (0, 1).
+
+    Returns
+    -------
+    float
+        [1/s].
+    """
+    if not (np.isfinite(fraction) and 0 < fraction < 1):
+        raise ROAInputError("fraction", fraction, "must be in (0, 1)")
+    ev = np.linalg.eigvals(np.asarray(A, float) - np.asarray(B, float).reshape(len(A), -1) @ np.atleast_2d(K))
+    if np.max(ev.real) >= 0:
+        raise ROAInputError("K", f"max Re eig(A - B K) = {np.max(ev.real):.4g}", "must stabilise the linear loop")
+    return float(fraction * np.min(np.abs(ev.real)))
+
+
 def design_roa(design: LQRDesign, *, box: InputBox | None = None, scales: np.ndarray | None = None,
-               objective: str = "shape", eps: float = 1e-3, solver: str | None = None) -> EllipsoidROA:
+               objective: str = "shape", eps: float = 1e-3, state_box: StateBox | None = None,
+               reference: np.ndarray | None = None, solver: str | None = None) -> EllipsoidROA:
     """:func:`lmi_roa` for a continuous :class:`spinlin.analysis.lqr.LQRDesign`.
 
     Parameters
@@ -435,7 +512,7 @@ def design_roa(design: LQRDesign, *, box: InputBox | None = None, scales: np.nda
         Default :func:`input_box` of the design's vehicle and hover.
     scales : ndarray, optional
         Default :func:`default_scales`.
-    objective, eps, solver
+    objective, eps, state_box, reference, solver
         As :func:`lmi_roa`.
 
     Returns
@@ -448,4 +525,5 @@ def design_roa(design: LQRDesign, *, box: InputBox | None = None, scales: np.nda
     box = input_box(model.vehicle, model.hover, model.inputs) if box is None else box
     scales = default_scales(model.states, model.hover.omega_bar, box.u_max) if scales is None else scales
     return lmi_roa(model.A, model.B, design.K, box.u_max, scales=scales, states=model.states,
-                   objective=objective, eps=eps, solver=solver)
+                   objective=objective, eps=eps, state_box=state_box, reference=reference,
+                   solver=solver)
