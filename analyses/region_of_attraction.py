@@ -1,24 +1,21 @@
 #!/usr/bin/env python
-"""Region of attraction of the saturated LQR closed loop: LMI certificate vs nonlinear simulations, and the hand launch.
+"""Region of attraction of the saturated LQR loop, certified for the NONLINEAR loop (issue #12 §3), and the hand launch.
 
-For the monospinner (Zhang2019, motor-augmented 12-state LQR), bernardes2023 (position-holding
-11-state LQR) and bernardes2023 with the reference code's rotor-gyro term (LQR on its own
-linearisation): an invariant ellipsoid of the linearised loop with a symmetric input box
-(Hu & Lin (2001) Thm 7.1.2, :func:`spinlin.studies.roa.lmi_roa`), the largest converging radius of the
-nonlinear loop along seeded random and named directions (:func:`spinlin.studies.roa.empirical_radii`),
-and the hand-launch claim of Zhang2019 Sec. 7.2 (30 % angular-velocity and 20° roll/pitch
-deviations) in numbers.  Writes ``OUT/report.md``, ``OUT/data.json`` and figures::
+For the monospinner (Zhang2019, motor-augmented 12-state LQR), bernardes2023 (11-state LQR) and bernardes2023
+with the reference code's rotor-gyro term: the LMI ellipsoid of the saturated linear loop (Hu & Lin (2001)
+Thm 7.1.2) with a state box and a decay margin, a sampled level certificate ``dV/dt <= -gamma V`` along the
+nonlinear saturated loop (:mod:`spinlin.studies.roa.certificate`), its validation by seeded nonlinear simulations,
+the old linear-only ellipsoid beside it, nonlinear radii along directions, and the hand launch of Zhang2019
+Sec. 7.2 with state feedback and with the filter loops.  Writes ``OUT/report.md``, ``OUT/data.json`` and figures::
 
     python analyses/region_of_attraction.py --out reports/region_of_attraction [--quick|--full|--smoke] [--seed N]
 
-Every number comes from the library (:mod:`spinlin.studies.roa`, :mod:`spinlin.sim.simulation`); this script
-picks the directions and sizes and renders.
+Every number comes from the library (:mod:`spinlin.studies.roa`); this script picks sizes and renders.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import math
 import sys
 import time
@@ -26,30 +23,33 @@ from pathlib import Path
 
 import numpy as np
 
-from spinlin.studies.benchmark import settling_time
-from spinlin.model.catalogue import bernardes2023, monospinner
 from spinlin.analysis.lqr import lqr_for_vehicle
-from spinlin.report.plotting_roa import plot_hand_launch, plot_radius_ratios, plot_roa_planes
-from spinlin.report import ReportWriter, add_size_modes, size_mode, OneLineParser
-from spinlin.studies.stats import proportion
+from spinlin.model.catalogue import bernardes2023, monospinner
+from spinlin.report import OneLineParser, ReportWriter, add_size_modes, size_mode
+from spinlin.report.plotting_roa import plot_certificate, plot_hand_launch, plot_radius_ratios, plot_roa_planes
 from spinlin.studies import roa
+from spinlin.studies.experiment_flights import LAUNCH_LOOPS as LOOP_LABELS
+from spinlin.studies.roa import certificate as cert
+from spinlin.studies.roa import launch as rl
+from spinlin.studies.roa import nonlinear as nl
 
 PROG = "region_of_attraction"
 DEFAULT_OUT = "reports/region_of_attraction"
 DEFAULT_SEED = 72  # Zhang2019 Sec. 7.2
 
-#: Sizes per mode. "quick" is what ``make report`` runs (<= ~60 s on 2 cores), "full" the larger
-#: study, "smoke" the test-suite size (numbers not meaningful).
+#: Sizes per mode ("quick" is what ``make report`` runs; "smoke" the test-suite size, numbers not meaningful).
 SIZES = {
-    "smoke": {"variants": ("monospinner", "bernardes2023"), "n_random": 4, "n_plane": 4, "n_grid": 4, "refine": 1,
-              "duration": 6.0, "n_boundary": 6, "linear_duration": 4.0, "n_mc": 8, "launch_refine": 1,
-              "objectives": ("shape",)},
-    "quick": {"variants": ("monospinner", "bernardes2023", "bernardes2023_refgyro"), "n_random": 24, "n_plane": 12,
-              "n_grid": 8, "refine": 3, "duration": 10.0, "n_boundary": 32, "linear_duration": 10.0, "n_mc": 200,
-              "launch_refine": 4, "objectives": ("shape", "logdet")},
-    "full": {"variants": ("monospinner", "bernardes2023", "bernardes2023_refgyro"), "n_random": 96, "n_plane": 24,
-             "n_grid": 10, "refine": 4, "duration": 15.0, "n_boundary": 128, "linear_duration": 15.0, "n_mc": 1000,
-             "launch_refine": 5, "objectives": ("shape", "logdet")},
+    "smoke": {"variants": ("monospinner", "bernardes2023"), "n_shells": 5, "n_per_shell": 60, "refine": 1,
+              "n_inside": 5, "n_boundary_valid": 3, "n_random": 2, "n_plane": 4, "n_old_boundary": 3, "n_grid": 3,
+              "emp_refine": 0, "duration": 5.0, "n_mc": 3, "launch_duration": 3.0},
+    "quick": {"variants": ("monospinner", "bernardes2023", "bernardes2023_refgyro"), "n_shells": 30,
+              "n_per_shell": 1000, "refine": 4, "n_inside": 150, "n_boundary_valid": 50, "n_random": 12,
+              "n_plane": 8, "n_old_boundary": 16, "n_grid": 6, "emp_refine": 2, "duration": 10.0, "n_mc": 100,
+              "launch_duration": 10.0},
+    "full": {"variants": ("monospinner", "bernardes2023", "bernardes2023_refgyro"), "n_shells": 60,
+             "n_per_shell": 4000, "refine": 6, "n_inside": 800, "n_boundary_valid": 400, "n_random": 48,
+             "n_plane": 24, "n_old_boundary": 64, "n_grid": 8, "emp_refine": 4, "duration": 15.0, "n_mc": 400,
+             "launch_duration": 12.0},
 }
 
 VARIANTS = {
@@ -58,616 +58,399 @@ VARIANTS = {
     "bernardes2023_refgyro": ("bernardes2023, gyro 'reference-code', own LQR",
                               lambda: bernardes2023().replace(gyro="reference-code")),
 }
-
-#: Zhang2019 Sec. 7.2 / Fig. 9: "about 30 % deviation of the equilibrium angular velocity and about
-#: 20° deviation in roll and pitch" at the hand launch.
-LAUNCH_SPIN = 0.30
-LAUNCH_TILT_DEG = 20.0
-LAUNCH_SPEED_MAX = 1.0  # m/s, set C of the Monte Carlo (assumption: not in the paper)
-EPS = 1e-3  # LMI decay margin [1/s]
+EPS_OLD = 1e-3  # decay margin of the old linear-only ellipsoid [1/s]
 TILT_SETTLE_DEG = 2.0
 
 
-# --------------------------------------------------------------------------- helpers
+# --------------------------------------------------------------------------- per vehicle
 def _unit(n: int, i: int) -> np.ndarray:
     e = np.zeros(n)
     e[i] = 1.0
     return e
 
 
-def _plane_dirs(u1: np.ndarray, u2: np.ndarray, n: int) -> np.ndarray:
-    a = 2 * np.pi * np.arange(n) / n
-    return np.cos(a)[:, None] * u1[None, :] + np.sin(a)[:, None] * u2[None, :]
+def _planes(model):
+    """Display planes: scaled unit vectors (u1, u2) and the physical vectors per display unit."""
+    n, ix = model.n_states, model.index
+    diag = (_unit(n, ix("phi")) + _unit(n, ix("theta"))) / math.sqrt(2.0)
+    return {"phi_theta": {"u": (_unit(n, ix("phi")), _unit(n, ix("theta"))),
+                          "U": np.stack([_unit(n, ix("phi")) * math.pi / 180, _unit(n, ix("theta")) * math.pi / 180], 1),
+                          "xlabel": "roll δφ  [deg]", "ylabel": "pitch δθ  [deg]"},
+            "tilt_spin": {"u": (diag, _unit(n, ix("r"))),
+                          "U": np.stack([diag * math.pi / 180, _unit(n, ix("r")) * model.hover.omega_bar], 1),
+                          "xlabel": "tilt along δφ = δθ  [deg]", "ylabel": "spin-rate error δr / ω̄  [-]"}}
 
 
-def _planes(model, scales):
-    """The two display planes: scaled unit vectors (u1, u2) and the physical vectors per display unit."""
-    n = model.n_states
-    i_phi, i_th, i_r = model.index("phi"), model.index("theta"), model.index("r")
-    wbar = model.hover.omega_bar
-    diag = (_unit(n, i_phi) + _unit(n, i_th)) / math.sqrt(2.0)
-    return {
-        "phi_theta": {"u": (_unit(n, i_phi), _unit(n, i_th)),
-                      "U": np.stack([_unit(n, i_phi) * math.pi / 180, _unit(n, i_th) * math.pi / 180], axis=1),
-                      "xlabel": "roll δφ  [deg]", "ylabel": "pitch δθ  [deg]"},
-        "tilt_spin": {"u": (diag, _unit(n, i_r)),  # scales: angles 1 rad, r omega_bar -> already unit in z
-                      "U": np.stack([diag * math.pi / 180, _unit(n, i_r) * wbar], axis=1),
-                      "xlabel": "tilt along δφ = δθ  [deg]", "ylabel": "spin-rate error δr / ω̄  [-]"},
-    }
+def _violation_terms(E, fld, x, model) -> dict | None:
+    """Which states carry the nonlinear excess of (dV/dt)/V over the saturated linear loop at a violating sample."""
+    if x is None:
+        return None
+    xn = cert.deviation_rate(fld, x[None])[0]
+    xl = cert.deviation_rate(fld, x[None], dynamics="linear", box_u_max=E.u_max)[0]
+    contrib = 2.0 * (E.P @ x) * (xn - xl) / float(E.value(x))
+    order = np.argsort(-contrib)
+    return {"x": x, "V": float(E.value(x)), "ratio_nonlinear": float(cert.vdot_ratio(E, x[None], xn[None])[0]),
+            "ratio_linear": float(cert.vdot_ratio(E, x[None], xl[None])[0]),
+            "top_states": [model.states[i] for i in order[:3]], "top_terms": [float(contrib[i]) for i in order[:3]]}
 
 
-def _plane_coords(U: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.linalg.lstsq(U, np.asarray(x, float).T, rcond=None)[0].T
-
-
-def _named_lmi(E: roa.EllipsoidROA, model, planes) -> dict:
-    n = model.n_states
-    wbar = model.hover.omega_bar
-    idx = model.index
-    tilt_form = E.slice_form(planes["phi_theta"]["U"])  # 1/deg^2
-    vU = np.stack([_unit(n, idx("v_x")), _unit(n, idx("v_y"))], axis=1)
-    Q = np.linalg.inv(E.P)  # projections: max of |c^T x| over E is sqrt(c^T Q c)
-    ia = [idx("phi"), idx("theta")]
-    iv = [idx("v_x"), idx("v_y")]
-    proj = {
-        "roll_projection_deg": math.degrees(math.sqrt(Q[idx("phi"), idx("phi")])),
-        "tilt_projection_deg": math.degrees(math.sqrt(np.linalg.eigvalsh(Q[np.ix_(ia, ia)])[-1])),
-        "spin_projection_fraction": math.sqrt(Q[idx("r"), idx("r")]) / wbar,
-        "v_horizontal_projection": math.sqrt(np.linalg.eigvalsh(Q[np.ix_(iv, iv)])[-1]),
-    }
-    return proj | {
-        "roll_deg": math.degrees(float(E.radius_along(_unit(n, idx("phi"))))),
-        "pitch_deg": math.degrees(float(E.radius_along(_unit(n, idx("theta"))))),
-        "tilt_min_deg": float(1.0 / math.sqrt(np.linalg.eigvalsh(tilt_form)[-1])),
-        "spin_fraction": float(E.radius_along(_unit(n, idx("r")))) / wbar,
-        "v_x": float(E.radius_along(_unit(n, idx("v_x")))),
-        "v_y": float(E.radius_along(_unit(n, idx("v_y")))),
-        "v_horizontal_min": float(1.0 / math.sqrt(np.linalg.eigvalsh(E.slice_form(vU))[-1])),
-        "alpha": E.alpha,
-        "volume_radius": E.volume_radius,
-    }
-
-
-def _stats(ratio: np.ndarray, censored: np.ndarray) -> dict:
-    r = ratio[~censored]
-    lb = ratio[censored]
-    return {
-        "n": int(ratio.size), "n_censored": int(censored.sum()),
-        "min": float(r.min()) if r.size else None, "median": float(np.median(r)) if r.size else None,
-        "max": float(r.max()) if r.size else None,
-        "censored_lower_bound_min": float(lb.min()) if lb.size else None,
-        "fraction_ge_1": float(np.mean(ratio >= 1.0)),  # censored entries: lower bounds (>= 1 counts)
-        "n_below_1_uncensored": int(np.sum(r < 1.0)),
-    }
-
-
-# --------------------------------------------------------------------------- per vehicle
 def study_vehicle(key: str, sizes: dict, rng: np.random.Generator) -> dict:
-    """LMI ellipsoids, empirical radii and the boundary checks for one vehicle variant."""
+    """Old LMI, certified set, its validation and the nonlinear radii for one vehicle variant."""
     label, make = VARIANTS[key]
     v = make()
     design = lqr_for_vehicle(v)
     model = design.model
     n = model.n_states
+    r_cert, r_old, r_val, r_dir, r_b = rng.spawn(5)
     box = roa.input_box(v, model.hover, model.inputs)
     scales = roa.default_scales(model.states, model.hover.omega_bar, box.u_max)
     caps = roa.default_caps(model.states, model.hover.omega_bar, box.u_max)
-    ells = {obj: roa.design_roa(design, box=box, scales=scales, objective=obj, eps=EPS) for obj in sizes["objectives"]}
-    E = ells["shape"]
-    planes = _planes(model, scales)
-
-    # directions (unit in scaled coordinates): seeded random, along random points of the LMI boundary
-    # (x = L^-T e: these favour the long axes of E), the two display planes, +-v_x, +-v_y
-    xb = E.boundary_points(sizes["n_boundary"], rng)
-    zb = xb / scales[None, :]
-    groups = {"random": roa.random_directions(sizes["n_random"], n, rng),
-              "lmi_boundary": zb / np.linalg.norm(zb, axis=1, keepdims=True)}
-    for pk, pl in planes.items():
-        groups[pk] = _plane_dirs(*pl["u"], sizes["n_plane"])
-    groups["velocity"] = np.stack([_unit(n, model.index("v_x")), -_unit(n, model.index("v_x")),
-                                   _unit(n, model.index("v_y")), -_unit(n, model.index("v_y"))])
-    D = np.concatenate(list(groups.values()))
-    glabels = np.concatenate([[g] * len(d) for g, d in groups.items()])
-    r_lmi = E.radius_along(D * scales[None, :])
+    old = roa.design_roa(design, box=box, scales=scales, eps=EPS_OLD)
+    cr = nl.certify_design(design, r_cert, box=box, scales=scales, n_shells=sizes["n_shells"],
+                           n_per_shell=sizes["n_per_shell"], refine=sizes["refine"])
+    E, c_star = cr.ellipsoid, cr.c_star
+    fld = cert.ClosedLoopField(design)
+    lin = cert.certify_level(E, fld, np.random.default_rng(r_cert.spawn(1)[0]), gamma=cr.gamma, refine=0,
+                             n_shells=sizes["n_shells"], n_per_shell=sizes["n_per_shell"], dynamics="linear")
+    old_cert = cert.certify_level(old, fld, r_old, gamma=nl.GAMMA_FRACTION * EPS_OLD, n_shells=sizes["n_shells"],
+                                  n_per_shell=sizes["n_per_shell"], refine=sizes["refine"])
     crit = roa.ConvergenceCriterion(duration=sizes["duration"])
-    emp = roa.empirical_radii(design, D, scales, r_start=0.5 * r_lmi, caps=caps, n_grid=sizes["n_grid"],
-                              refine=sizes["refine"], criterion=crit)
-    ratio = emp.radius / r_lmi
-    sel = {g: glabels == g for g in groups}
-
-    # named empirical radii (physical units): plane points at 0, 90, 180, 270 deg
-    q = sizes["n_plane"] // 4
-    pt = emp.points()
-
-    def _emp(i, conv):
-        return {"value": float(conv(pt[i])), "censored": bool(emp.censored[i]), "cap": float(conv(D[i] * emp.cap[i] * scales))}
-
-    off = {g: int(np.flatnonzero(sel[g])[0]) for g in groups}
-    ip, it_, ir = model.index("phi"), model.index("theta"), model.index("r")
-    wbar = model.hover.omega_bar
-    named_emp = {
-        "roll+_deg": _emp(off["phi_theta"], lambda x: math.degrees(x[ip])),
-        "pitch+_deg": _emp(off["phi_theta"] + q, lambda x: math.degrees(x[it_])),
-        "roll-_deg": _emp(off["phi_theta"] + 2 * q, lambda x: -math.degrees(x[ip])),
-        "pitch-_deg": _emp(off["phi_theta"] + 3 * q, lambda x: -math.degrees(x[it_])),
-        "tilt_diag+_deg": _emp(off["tilt_spin"], lambda x: math.degrees(math.hypot(x[ip], x[it_]))),
-        "spin+_fraction": _emp(off["tilt_spin"] + q, lambda x: x[ir] / wbar),
-        "tilt_diag-_deg": _emp(off["tilt_spin"] + 2 * q, lambda x: math.degrees(math.hypot(x[ip], x[it_]))),
-        "spin-_fraction": _emp(off["tilt_spin"] + 3 * q, lambda x: -x[ir] / wbar),
-        "v_x+": _emp(off["velocity"], lambda x: x[model.index("v_x")]),
-        "v_x-": _emp(off["velocity"] + 1, lambda x: -x[model.index("v_x")]),
-        "v_y+": _emp(off["velocity"] + 2, lambda x: x[model.index("v_y")]),
-        "v_y-": _emp(off["velocity"] + 3, lambda x: -x[model.index("v_y")]),
-    }
-
-    # saturated LINEAR loop from points on the boundary of E (Hu & Lin (2001) Thm 7.1.2: V decreases)
-    t_lin, X_lin = roa.simulate_saturated_linear(model.A, model.B, design.K, box.u_max, xb, sizes["linear_duration"])
-    V = E.value(X_lin)
-    linear = {"n": int(xb.shape[0]), "duration": sizes["linear_duration"],
-              "max_V_over_V0": float(np.max(V / V[:, :1])),
-              "max_increase_step": float(np.max(np.diff(V, axis=1))),
-              "max_final_V": float(np.max(V[:, -1])),
-              "max_final_norm_scaled": float(np.max(np.linalg.norm(X_lin[:, -1] / scales, axis=1)))}
-    # NONLINEAR loop from the same boundary points, pulled in along their ray to the physical caps where
-    # they lie outside (t = min(1, cap factor): the points stay in E)
+    val = nl.validate(design, E, c_star, r_val, n_inside=sizes["n_inside"], n_boundary=sizes["n_boundary_valid"],
+                      criterion=crit) if c_star > 0 else None
+    # nonlinear radii along directions: random, the directions of points of the OLD ellipsoid's boundary
+    # (its long axes), the display planes, +-v_x, +-v_y
+    xb = old.boundary_points(sizes["n_old_boundary"], r_b)
+    zb = xb / scales[None, :]
+    planes = _planes(model)
+    groups = {"random": roa.random_directions(sizes["n_random"], n, r_dir),
+              "old_boundary": zb / np.linalg.norm(zb, axis=1, keepdims=True)}
+    for pk, pl in planes.items():
+        a = 2 * np.pi * np.arange(sizes["n_plane"]) / sizes["n_plane"]
+        groups[pk] = np.cos(a)[:, None] * pl["u"][0][None, :] + np.sin(a)[:, None] * pl["u"][1][None, :]
+    groups["velocity"] = np.stack([s * _unit(n, model.index(c)) for c in ("v_x", "v_y") for s in (1, -1)])
+    D = np.concatenate(list(groups.values()))
+    glab = np.concatenate([[g] * len(d) for g, d in groups.items()])
+    rad_old = old.radius_along(D * scales[None, :])
+    rad_cert = math.sqrt(c_star) * E.radius_along(D * scales[None, :])
+    emp = roa.empirical_radii(design, D, scales, r_start=np.maximum(rad_cert, 1e-3), caps=caps, n_grid=sizes["n_grid"],
+                              refine=sizes["emp_refine"], criterion=crit)
+    # nonlinear runs from the old ellipsoid's boundary (pulled in to the caps where outside)
     tb = np.minimum(1.0, roa.direction_caps(zb, scales, caps))
     ok_b = roa.converges(design, xb * tb[:, None], scales, crit)
-    on = tb >= 1.0
-    nonlinear_boundary = {"n_total": int(xb.shape[0]), "n_on_boundary": int(on.sum()), "n_converged": int(ok_b.sum()),
-                          "n_converged_on_boundary": int(ok_b[on].sum())}
-
-    # plane figure data (display units)
     plane_data = {}
     for pk, pl in planes.items():
-        m_ = sel[pk]
-        plane_data[pk] = {
-            "points": _plane_coords(pl["U"], pt[m_]), "censored": emp.censored[m_],
-            "cap": _plane_coords(pl["U"], D[m_] * emp.cap[m_, None] * scales[None, :]),
-            "ellipses": {obj: e.slice_form(pl["U"]) for obj, e in ells.items()},
-        }
-
-    hover_A_max_re = float(np.max(np.linalg.eigvals(model.A).real))
-    return {
-        "key": key, "label": label, "vehicle": v, "design": design, "model": model, "box": box, "scales": scales,
-        "caps": caps, "ells": ells, "planes": planes, "plane_data": plane_data, "directions": D, "groups": glabels,
-        "r_lmi": r_lmi, "emp": emp, "ratio": ratio, "named_lmi": {o: _named_lmi(e, model, planes) for o, e in ells.items()},
-        "named_emp": named_emp, "linear": linear, "nonlinear_boundary": nonlinear_boundary,
-        "stats": {g: _stats(ratio[sel[g]], emp.censored[sel[g]]) for g in groups} | {"all": _stats(ratio, emp.censored)},
-        "open_loop_max_re": hover_A_max_re, "criterion": crit,
-    }
-
-
-# --------------------------------------------------------------------------- hand launch (Zhang2019 Sec. 7.2)
-def hand_launch(res_mono: dict, sizes: dict, rng: np.random.Generator) -> dict:
-    """Zhang2019 Sec. 7.2 hand launch: LMI values, corner runs, largest scale, Monte Carlo."""
-    design, model, E, scales = res_mono["design"], res_mono["model"], res_mono["ells"]["shape"], res_mono["scales"]
-    crit = res_mono["criterion"]
-    tilt = math.radians(LAUNCH_TILT_DEG)
-    signs = np.array(list(itertools.product((1, -1), repeat=3)))  # (spin, roll, pitch)
-    xc = roa.hand_launch_deviation(model, signs[:, 1] * tilt, signs[:, 2] * tilt, 1 + LAUNCH_SPIN * signs[:, 0])
-    labels = [f"{1 + LAUNCH_SPIN * s:.1f}ω̄, φ {r * LAUNCH_TILT_DEG:+.0f}°, θ {p * LAUNCH_TILT_DEG:+.0f}°" for s, r, p in signs]
-    vals = {obj: e.value(xc) for obj, e in res_mono["ells"].items()}
-    crit1 = roa.ConvergenceCriterion(duration=crit.duration, tol=crit.tol, tilt_deg=crit.tilt_deg,
-                                     exit_radius=crit.exit_radius, max_rate_factor=crit.max_rate_factor, record_every=1)
-    ok_c, (res_c, xcl_c) = roa.converges(design, xc, scales, crit1, return_result=True)
-    tilt_c = np.degrees(roa.cl_tilt(xcl_c))
-    ts_c = settling_time(res_c.t, tilt_c, TILT_SETTLE_DEG)
-    # largest scale s of each corner that still recovers (same radius search, along the corner directions)
-    zc = xc / scales[None, :]
-    nz = np.linalg.norm(zc, axis=1)
-    lmi_scale = 1.0 / np.sqrt(vals["shape"])
-    emp = roa.empirical_radii(design, zc / nz[:, None], scales, r_start=0.5 * lmi_scale * nz, caps=res_mono["caps"],
-                              n_grid=sizes["n_grid"], refine=sizes["launch_refine"], criterion=crit)
-    scale = emp.radius / nz
-    # Monte Carlo: A = the paper's magnitudes with random signs; B = uniform in the box; C = B + throw velocity
-    N = sizes["n_mc"]
-    kA = rng.uniform(1 - LAUNCH_SPIN, 1 + LAUNCH_SPIN, N)
-    rA = tilt * rng.choice([-1.0, 1.0], N)
-    pA = tilt * rng.choice([-1.0, 1.0], N)
-    kB = rng.uniform(1 - LAUNCH_SPIN, 1 + LAUNCH_SPIN, N)
-    rB = rng.uniform(-tilt, tilt, N)
-    pB = rng.uniform(-tilt, tilt, N)
-    kC = rng.uniform(1 - LAUNCH_SPIN, 1 + LAUNCH_SPIN, N)
-    rC = rng.uniform(-tilt, tilt, N)
-    pC = rng.uniform(-tilt, tilt, N)
-    sp = rng.uniform(0.0, LAUNCH_SPEED_MAX, N)
-    az = rng.uniform(0.0, 2 * np.pi, N)
-    vC = np.stack([sp * np.cos(az), sp * np.sin(az), np.zeros(N)], axis=1)
-    x_mc = np.concatenate([roa.hand_launch_deviation(model, rA, pA, kA), roa.hand_launch_deviation(model, rB, pB, kB),
-                           roa.hand_launch_deviation(model, rC, pC, kC, vC)])
-    crit10 = roa.ConvergenceCriterion(duration=crit.duration, tol=crit.tol, tilt_deg=crit.tilt_deg,
-                                      exit_radius=crit.exit_radius, max_rate_factor=crit.max_rate_factor, record_every=10)
-    ok_mc, (res_mc, xcl_mc) = roa.converges(design, x_mc, scales, crit10, return_result=True)
-    ts_mc = settling_time(res_mc.t, np.degrees(roa.cl_tilt(xcl_mc)), TILT_SETTLE_DEG)
-    inside_mc = E.contains(x_mc)
-    sets = {}
-    for j, (name, desc, k_) in enumerate((
-            ("A", f"φ, θ = ±{LAUNCH_TILT_DEG:g}° (random signs), ω = k ω̄_B, k ~ U[{1 - LAUNCH_SPIN:g}, {1 + LAUNCH_SPIN:g}], at rest", kA),
-            ("B", f"φ, θ ~ U[−{LAUNCH_TILT_DEG:g}°, {LAUNCH_TILT_DEG:g}°], k ~ U[{1 - LAUNCH_SPIN:g}, {1 + LAUNCH_SPIN:g}], at rest", kB),
-            ("C", f"as B plus a horizontal velocity, |v| ~ U[0, {LAUNCH_SPEED_MAX:g}] m/s, uniform direction", kC))):
-        s_ = slice(j * N, (j + 1) * N)
-        ok = ok_mc[s_]
-        k_succ = int(ok.sum())
-        est = proportion(ok)
-        lo, hi = est.low, est.high
-        ts = ts_mc[s_][ok]
-        under, over = k_ < 1.0, k_ >= 1.0
-        sets[name] = {"description": desc, "n": N, "successes": k_succ, "fraction": k_succ / N, "wilson95": [lo, hi],
-                      "settle_median": float(np.median(ts)) if ts.size else None,
-                      "settle_p90": float(np.percentile(ts, 90)) if ts.size else None,
-                      "settle_max": float(np.max(ts)) if ts.size else None,
-                      "fraction_under_spin": float(np.mean(ok[under])) if under.any() else None,
-                      "fraction_over_spin": float(np.mean(ok[over])) if over.any() else None,
-                      "n_inside_lmi": int(inside_mc[s_].sum())}
-    return {
-        "signs": signs, "labels": labels, "x": xc, "values": vals, "lmi_scale": lmi_scale, "ok": ok_c, "settle": ts_c,
-        "t": res_c.t, "tilt_deg": tilt_c, "scale": scale, "scale_censored": emp.censored, "scale_cap": emp.cap / nz,
-        "sets": sets, "mc": {"A": {"roll_deg": np.degrees(rA), "pitch_deg": np.degrees(pA), "spin_factor": kA, "ok": ok_mc[:N]},
-                             "B": {"roll_deg": np.degrees(rB), "pitch_deg": np.degrees(pB), "spin_factor": kB,
-                                   "ok": ok_mc[N:2 * N]}},
-    }
+        m_ = glab == pk
+        pts = emp.points()[m_]
+        plane_data[pk] = {"points": np.linalg.lstsq(pl["U"], pts.T, rcond=None)[0].T, "censored": emp.censored[m_],
+                          "cap": np.linalg.lstsq(pl["U"], (D[m_] * emp.cap[m_, None] * scales[None, :]).T, rcond=None)[0].T,
+                          "ellipses": [(old.slice_form(pl["U"]), f"old LMI (ε = {EPS_OLD:g} 1/s, no state box)", ":"),
+                                       (E.slice_form(pl["U"]), "LMI with state box and decay ε", "--"),
+                                       (E.slice_form(pl["U"]) / max(c_star, 1e-300),
+                                        "certified for the nonlinear loop: V ≤ c*", "-")]}
+    unc = ~emp.censored
+    return {"key": key, "label": label, "vehicle": v, "design": design, "model": model, "box": box, "scales": scales,
+            "caps": caps, "old": old, "cr": cr, "lin": lin, "old_cert": old_cert, "val": val, "criterion": crit,
+            "old_sizes": cert.set_sizes(old, 1.0, model.states, model.hover.omega_bar),
+            "violation": _violation_terms(E, fld, cr.certificate.worst_point, model),
+            "old_violation": _violation_terms(old, fld, old_cert.worst_point, model),
+            "emp": emp, "groups": glab, "rad_old": rad_old, "rad_cert": rad_cert, "plane_data": plane_data,
+            "planes": planes, "ratio_cert_min": float(np.min((emp.radius / rad_cert)[unc])) if unc.any() else None,
+            "n_uncensored": int(unc.sum()),
+            "old_inside_fail": int(np.sum((emp.radius < rad_old) & unc)),
+            "old_boundary_runs": {"n": int(xb.shape[0]), "n_converged": int(ok_b.sum()), "n_on_boundary": int(np.sum(tb >= 1)),
+                                  "n_converged_on_boundary": int(np.sum(ok_b & (tb >= 1)))}}
 
 
-def verdict(h: dict) -> str:
-    """Plain verdict on Zhang2019's "large region of attraction" from the hand-launch numbers."""
-    A = h["sets"]["A"]
-    worst = float(np.min(h["scale"]))
-    fac = np.sqrt(h["values"]["shape"])
-    lo = A["wilson95"][0]
-    if lo >= 0.95 and worst >= 1.0:
-        head = "Supported"
-    elif A["fraction"] >= 0.5:
-        head = "Partly supported"
-    else:
-        head = "Not supported"
-    return (f"{head}. The paper's launch states (30 % spin-rate, 20° roll and 20° pitch) lie {fac.min():.2f}–"
-            f"{fac.max():.2f}× outside the LMI ellipsoid (x^T P x = {h['values']['shape'].min():.2f}–"
-            f"{h['values']['shape'].max():.2f}), so the certificate does not cover them. In the nonlinear loop "
-            f"{int(h['ok'].sum())} of 8 launch corners recover; with random signs and k ~ U[0.7, 1.3] "
-            f"{A['successes']}/{A['n']} launches recover ({100 * A['fraction']:.1f} %, 95 % Wilson "
-            f"[{100 * A['wilson95'][0]:.1f}, {100 * A['wilson95'][1]:.1f}] %). The largest recovering scale of "
-            f"(30 %, 20°, 20°) is {worst:.2f} in the worst corner and {np.median(h['scale']):.2f} in the median "
-            f"one; per corner the nonlinear ROA reaches {np.min(h['scale'] / h['lmi_scale']):.1f}–"
-            f"{np.max(h['scale'] / h['lmi_scale']):.1f}× the LMI certificate along the launch direction.")
+# --------------------------------------------------------------------------- sentences computed from the numbers
+def _fmt_sizes(s: dict) -> str:
+    return f"{s['tilt_deg']:.3g}° tilt, {s['spin_fraction']:.3g} ω̄ spin-rate error, {s['speed']:.3g} m/s horizontal speed"
 
 
-def findings(r: dict) -> str:
-    """One generated sentence per vehicle: how the nonlinear radii compare with the LMI certificate."""
-    st, sb = r["stats"]["random"], r["stats"]["lmi_boundary"]
-    nb = r["nonlinear_boundary"]
-    L = r["named_lmi"]["shape"]
-    parts = [f"**{r['label']}**: LMI radius {L['tilt_min_deg']:.3g}° of tilt, {L['spin_fraction']:.3g} ω̄ of spin-rate "
-             f"error, {L['v_horizontal_min']:.3g} m/s of horizontal velocity (each alone)."]
-    if st["min"] is not None:
-        parts.append(f"Along {st['n'] - st['n_censored']} uncensored uniform random directions the nonlinear radius is "
-                     f"{st['min']:.2f}–{st['max']:.2f}× the LMI radius (median {st['median']:.2f})"
-                     + (f"; {st['n_censored']} more converged up to the physical cap." if st["n_censored"] else "."))
-    else:
-        parts.append(f"Along all {st['n']} uniform random directions the nonlinear loop converged up to the physical "
-                     f"cap (censored: ratios ≥ cap/LMI radius ≥ {st['censored_lower_bound_min']:.2f}; where this is "
-                     "< 1 the cap lies inside the certificate).")
-    if sb["min"] is not None and sb["n_below_1_uncensored"]:
-        parts.append(f"Along the long axes of E (directions of ∂E samples) the nonlinear loop fails *inside* E in "
-                     f"{sb['n_below_1_uncensored']} of {sb['n'] - sb['n_censored']} uncensored directions (ratio "
-                     f"{sb['min']:.2f}–{sb['max']:.2f})"
-                     + (f"; from ∂E itself {nb['n_converged_on_boundary']} of {nb['n_on_boundary']} points inside the "
-                        "caps converged" if nb["n_on_boundary"] else "")
-                     + ": the certificate of the linearised loop is not an inner estimate of the nonlinear ROA there.")
-    else:
-        parts.append(f"From {nb['n_total']} points of E (∂E samples pulled in to the caps) {nb['n_converged']} converged "
-                     "in the nonlinear loop.")
-    return " ".join(parts)
+def finding(r: dict) -> str:
+    """One generated sentence per vehicle."""
+    cr, val, oc = r["cr"], r["val"], r["old_cert"]
+    out = (f"**{r['label']}**: certified for the nonlinear loop (V ≤ c* = {cr.c_star:.3g} of the LMI ellipsoid with "
+           f"state box): {_fmt_sizes(cr.sizes)} (each alone; the LMI ellipsoid itself, for the linear loop only: "
+           f"{_fmt_sizes(cr.lmi_sizes)}; the old linear-only ellipsoid: {_fmt_sizes(r['old_sizes'])}).")
+    if val is not None:
+        out += (f" Simulated starts inside the certificate recovering: {val['successes']}/{val['n']} "
+                f"(Wilson 95 % [{100 * val['wilson95'][0]:.1f}, {100 * val['wilson95'][1]:.1f}] %).")
+    out += (f" Inside the old ellipsoid the sampled dV/dt ≤ −γV fails from level {oc.c_violation:.3g}"
+            if oc.c_violation is not None else " The old ellipsoid passes the sampled check")
+    if r["old_inside_fail"]:
+        out += (f"; the nonlinear loop fails *inside* it along {r['old_inside_fail']} of {r['n_uncensored']} "
+                "uncensored directions")
+    return out + "."
+
+
+def launch_explanation(hl: dict) -> str:
+    """Why the failing launch corners fail (state feedback), from the corner numbers."""
+    rec = hl["recovery"]["state_feedback"]
+    fail = [j for j, r in enumerate(rec) if not r["recovered"]]
+    good = [j for j, r in enumerate(rec) if r["recovered"]]
+    veh = hl["vehicle"]
+    if not fail:
+        return "With state feedback every corner recovers."
+    c = hl["corners"]
+    lab = ", ".join(f"({c[j][0]:g} ω̄, φ {c[j][1]:+g}°, θ {c[j][2]:+g}°)" for j in fail)
+    npz = hl["n_Pz0"]
+    need = veh["mg"] / npz
+    fmax = [rec[j]["at_f_max_fraction"] for j in fail]
+    dz = [rec[j]["height_lost"] for j in fail]
+    tilt = [rec[j]["final_tilt_deg"] for j in fail]
+    out = (f"With state feedback {len(fail)} of {len(rec)} corners fail: {lab}. In them the thrust command sits at "
+           f"f_max = {veh['f_max']:.3g} N in {100 * min(fmax):.0f}–{100 * max(fmax):.0f} % of the recorded control "
+           f"periods (recovering corners: {100 * min(rec[j]['at_f_max_fraction'] for j in good):.0f}–"
+           f"{100 * max(rec[j]['at_f_max_fraction'] for j in good):.0f} %), the hover axis ends {min(tilt):.0f}–"
+           f"{max(tilt):.0f}° from vertical and the vehicle loses {min(dz):.1f}–{max(dz):.1f} m in "
+           f"{hl['scenario'].duration:g} s. ")
+    th_neg = [j for j in range(len(c)) if c[j][2] < 0]
+    th_pos = [j for j in range(len(c)) if c[j][2] > 0]
+    if all(c[j][2] < 0 for j in fail):
+        out += (f"Every failing corner has θ < 0: pitch turns the thrust axis n_P (tilted {np.degrees(np.arccos(veh['n_P_C'][2])):.0f}° "
+                f"from the spin axis towards −x_C) away from vertical, so at the throw its vertical component is "
+                f"{np.min(npz[th_neg]):.3f} (θ > 0: {np.max(npz[th_pos]):.3f}) and holding height needs m g / n_P,z = "
+                f"{np.max(need[th_neg]):.3g} N, {100 * np.max(need[th_neg]) / veh['f_max']:.0f} % of f_max, leaving "
+                f"{veh['f_max'] - np.max(need[th_neg]):.2f} N of headroom against {veh['f_max'] - veh['f_bar']:.2f} N at "
+                "hover for the once-per-revolution thrust modulation that tilts the spin axis back. ")
+    if all(c[j][0] > 1 for j in fail):
+        k = max(c[j][0] for j in fail)
+        out += (f"And every failing corner spins fast (k = {k:g}): the angular momentum is {k:g}× the hover value, "
+                "so the same tilt correction needs that much more torque impulse from the clipped modulation; at "
+                "k < 1 with the same pitch the corners recover. The loop settles into a tilted, thrust-saturated "
+                "spin instead of hover.")
+    return out
+
+
+def launch_verdict(hl: dict) -> str:
+    """Summary of the hand launch per loop (corners and Monte Carlo)."""
+    parts = []
+    for loop in hl["loops"]:
+        nrec = sum(r["recovered"] for r in hl["recovery"][loop])
+        s = f"{LOOP_LABELS[loop]}: {nrec} of {len(hl['corners'])} corners recover"
+        if loop in hl["mc_loops"]:
+            a = hl["mc"]["A"]["loops"][loop]
+            b = hl["mc"]["B"]["loops"][loop]
+            s += (f", set A {a['successes']}/{a['n']} ({100 * a['fraction']:.1f} %, Wilson [{100 * a['wilson95'][0]:.1f}, "
+                  f"{100 * a['wilson95'][1]:.1f}] %), set B {b['successes']}/{b['n']} ({100 * b['fraction']:.1f} %, "
+                  f"[{100 * b['wilson95'][0]:.1f}, {100 * b['wilson95'][1]:.1f}] %)")
+        parts.append(s)
+    vc = hl["V_over_c"]
+    return ("; ".join(parts) + f". The corners lie {math.sqrt(vc.min()):.1f}–{math.sqrt(vc.max()):.1f}× outside the "
+            "certified set (√(V/c*)): the certificate does not cover the paper's launch; the launches that recover do so "
+            "outside what a quadratic V can certify.")
 
 
 # --------------------------------------------------------------------------- rendering
-def _fmt_emp(e: dict, fmt: str = ".3g") -> str:
-    return ("≥ " if e["censored"] else "") + format(e["value"], fmt)
-
-
-# Each ``_section_*`` writes one report section into ``rw``; ``_store_data`` fills ``rw.data``.
 def _section_summary(rw: ReportWriter, results: dict, hl: dict | None) -> None:
-    keys = list(results)
     rw.section("Summary")
     rows = []
-    for k in keys:
-        r = results[k]
-        L = r["named_lmi"]["shape"]
-        st = r["stats"]["random"]
-        sb = r["stats"]["lmi_boundary"]
-        ne = r["named_emp"]
-        rows.append([r["label"], L["tilt_min_deg"], L["roll_deg"], L["spin_fraction"], L["v_horizontal_min"],
-                     f"{_fmt_emp(ne['roll+_deg'])} / {_fmt_emp(ne['roll-_deg'])}",
-                     f"{_fmt_emp(ne['spin+_fraction'])} / {_fmt_emp(ne['spin-_fraction'])}",
-                     f"{_fmt_emp(ne['v_x+'])} / {_fmt_emp(ne['v_x-'])}",
-                     "—" if st["min"] is None else f"{st['min']:.2f} / {st['median']:.2f} / {st['max']:.2f}",
-                     f"{st['n_censored']}/{st['n']}",
-                     "—" if sb["min"] is None else f"{sb['min']:.2f} / {sb['median']:.2f} / {sb['max']:.2f}",
-                     f"{sb['n_censored']}/{sb['n']}"])
-    rw.table(["vehicle", "LMI tilt (min over φ,θ) [deg]", "LMI roll [deg]", "LMI spin error [·ω̄]",
-              "LMI horiz. velocity (min) [m/s]", "nonlinear roll +/− [deg]", "nonlinear spin error +/− [·ω̄]",
-              "nonlinear v_x +/− [m/s]", "ratio nonlinear/LMI min/median/max (random dirs, uncensored)",
-              "censored", "ratio along ∂E samples (uncensored)", "censored"], rows, floatfmt=".3g",
-             caption="LMI radii (objective 'shape') and nonlinear radii along named directions; '≥' = converged up to the physical cap")
-    rw.bullets([findings(results[k]) for k in keys])
+    for r in results.values():
+        cr, val = r["cr"], r["val"]
+        rows.append([r["label"], r["old_sizes"]["tilt_deg"], cr.lmi_sizes["tilt_deg"], cr.sizes["tilt_deg"],
+                     cr.sizes["spin_fraction"], cr.sizes["speed"], cr.c_star,
+                     "—" if val is None else f"{val['successes']}/{val['n']}",
+                     "—" if val is None else f"[{100 * val['wilson95'][0]:.1f}, {100 * val['wilson95'][1]:.1f}]"])
+    rw.table(["vehicle", "old LMI tilt [deg]", "LMI + box tilt [deg]", "certified tilt [deg]",
+              "certified spin error [·ω̄]", "certified horiz. speed [m/s]", "c*", "validation recovered",
+              "Wilson 95 % [%]"], rows, floatfmt=".3g",
+             caption="Certified ROA of the nonlinear loop (each size alone, other states zero)")
+    rw.bullets([finding(r) for r in results.values()])
     if hl is not None:
-        rw.para("**Hand launch (Zhang2019 Sec. 7.2).** " + verdict(hl))
+        rw.para("**Hand launch (Zhang2019 Sec. 7.2).** " + launch_verdict(hl) + " " + launch_explanation(hl))
 
 
 def _section_method(rw: ReportWriter, results: dict, sizes: dict) -> None:
-    keys = list(results)
+    r0 = next(iter(results.values()))
+    cr = r0["cr"]
+    b = cr.bounds
     rw.section("Method")
-    crit = results[keys[0]]["criterion"]
-    c0, m0 = results[keys[0]]["caps"], results[keys[0]]["model"]
-    w0 = m0.hover.omega_bar
     rw.bullets([
-        "**Plant and controller.** Continuous LQR of `spinlin.analysis.lqr.lqr_for_vehicle` (Zhang2019 Sec. 4 weights) on the "
-        "reduced model (monospinner with the motor state, (43)/(58); bernardes2023 11 states, thrust-vector input in C). "
-        "Nonlinear runs: `spinlin.sim.simulation.simulate`, RK4 at 1 ms, `LQRController` at 1 kHz, ideal sensors, the "
-        "vehicle's real actuator limits (fixed-axis: command clipped to [f_min, f_max]; swashplateless: α ≤ α_max and "
-        "rotor speed in the band × Ω_h; the values are listed in each vehicle's section).",
-        "**LMI certificate** (Hu & Lin (2001) Thm 7.1.2; Tarbouriech et al. (2011) generalized sector condition): "
-        "with Q = P⁻¹, Y = H Q, for all 2^m diagonal 0/1 matrices D_i: sym(A Q + B(−D_i K Q − (I − D_i) Y)) ⪯ −2ε Q "
-        f"(ε = {EPS:g} 1/s: V = xᵀPx decays at least like e^(−2εt)), and [[u_max,j², y_j], [y_jᵀ, Q]] ⪰ 0 (E(P) inside "
-        "the linear region |h_j x| ≤ u_max,j of the auxiliary feedback). Solved with cvxpy/CLARABEL in scaled "
-        "coordinates; after the solve (Q, Y) is rescaled so that the linear-region condition holds exactly and the "
-        "vertex inequalities are re-checked (`checks` in data.json).",
-        "**Scaling** z = x / scales: positions 1 m, velocities 1 m/s, angles 1 rad, body rates ω̄ (so 0.3 = 30 % "
-        "spin-rate error), motor force u_max. All 'scaled radii' below are Euclidean norms of z.",
-        "**Objective** 'shape' (default, used for the ratios): maximise β = α² subject to Q_z ⪰ β I, i.e. the "
-        "largest ball of radius α in z inside E (Hu & Lin Sec. 7.1.2 with a ball as shape reference set). "
-        "'logdet' (quick/full only): maximise log det Q_z (volume). Both are reported: α, the volume-equivalent "
-        "radius det(S P S)^(−1/2n), and radii along named directions, radius_along(d) = 1/√(dᵀPd).",
-        "**Input box** (symmetric, inside the admissible set): monospinner u_max = min(f̄ − f_min, f_max − f̄); "
-        "bernardes2023: the box |F_x|,|F_y| ≤ a, |F_z| ≤ c about f̄ e_z of maximum volume a²c inside {tilt ≤ α_max, "
-        "k_f(b_lo Ω_h)² ≤ |F| ≤ k_f(b_hi Ω_h)²} (tilt ≤ √2 a/(f̄ − c), |F| ∈ [f̄ − c, √(2a² + (f̄ + c)²)]).",
-        f"**Empirical ROA.** Seeded random unit directions d in z ({sizes['n_random']} per vehicle, uniform on the "
-        f"sphere), the directions of {sizes['n_boundary']} random points of ∂E (x = L⁻ᵀe with P = LLᵀ, e uniform: "
-        f"these favour the long axes of E, where a certificate of the linearisation is most likely to fail), "
-        f"{sizes['n_plane']} directions in each display plane and ±v_x, ±v_y. Per direction a geometric grid of "
-        f"{sizes['n_grid']} radii from ½ × the LMI radius to the physical cap, all in ONE batch; the radius is the "
-        f"largest grid radius with all smaller ones converging, then {sizes['refine']} batched bisection rounds "
-        "(geometric midpoint). This assumes the ROA is star-shaped along each ray.",
-        f"**Convergence** after {crit.duration:g} s: the run completed (no NaN, not farther than {crit.exit_radius:g} m, "
-        f"|ω| ≤ {crit.max_rate_factor:g} ω̄), final scaled deviation ‖z‖ < {crit.tol:g} and spin-axis tilt "
-        f"arccos(cos φ cos θ) < {crit.tilt_deg:g}°. Slow recoveries (> the run length) count as failures (conservative).",
-        "**Physical caps** of the search (initial states stay meaningful, `spinlin.studies.roa.default_caps`): "
-        f"|s| ≤ {c0[m0.index('s_x')]:g} m, |v| ≤ {c0[m0.index('v_x')]:g} m/s, |φ|, |θ| ≤ "
-        f"{math.degrees(c0[m0.index('phi')]):g}°, |p|, |q| ≤ {c0[m0.index('p')] / w0:g} ω̄, |δr| ≤ "
-        f"{c0[m0.index('r')] / w0:g} ω̄ (no spin reversal), |δf_P| ≤ u_max. A direction where every radius up to the "
-        "cap converged is *censored*: its nonlinear radius (and ratio) is only a lower bound.",
-        "**Initial states** from the deviation: `spinlin.analysis.frames.from_cl` at t = 0 with δψ = 0 (the models have no yaw "
-        "state) and δf_P = 0 when the model has no motor state.",
-        "**Assumptions.** The LMI certificate is for the *linearised* plant with the symmetric box saturation only; "
-        "it is not a proof for the nonlinear plant (whose actuator set is larger than the box but saturates "
-        "differently) — the simulations are the check. No sensor noise, no disturbance, no Kalman filter.",
+        "**LMI** (Hu & Lin (2001) Thm 7.1.2, symmetric input box, objective 'shape': largest scaled ball; scaling "
+        "positions 1 m, velocities 1 m/s, angles 1 rad, rates ω̄, motor force u_max) with a **state box** "
+        f"c_kᵀQc_k ≤ b_k²: |δφ|, |δθ| ≤ {b['tilt_deg']:g}°, |δr| ≤ {b['spin_fraction']:g} ω̄, |δv_x|, |δv_y|, |δv_z| ≤ "
+        f"{b['speed']:g} m/s, the monospinner's motor state |δf_P| ≤ min(f̄ − f_min, f_max − f̄) (the band; bernardes2023 "
+        "has no motor state and its rotor band is inside the input box), and candidate bounds on |δp|, |δq| "
+        f"({', '.join('none' if c is None else f'{c:g} ω̄' for c in nl.RATE_CANDIDATES)}); the candidate with the largest "
+        "certified set (geometric mean of tilt, spin error and speed over their bounds) is kept. **Decay** "
+        f"ε = {roa.DECAY_FRACTION:g} × min|Re λ(A − BK)| (V decays like e^(−2εt) in the linear loop).",
+        "**Nonlinear certificate.** V = xᵀPx on the model deviation (Zhang2019 (32)/(58), δψ = 0). dV/dt = 2xᵀP ẋ "
+        "along the *continuous-time* nonlinear loop: the vehicle model (`spinlin.model.dynamics.state_derivative`), "
+        "its real actuator limits (`ActuatorModel`, fixed-axis: command clipped to [f_min, f_max]; swashplateless: α ≤ "
+        "α_max and the rotor band) and the LQR of the simulations evaluated on the state (no zero-order hold); ẋ is a "
+        f"central difference of the controller's deviation map along the flow, step {cert.FD_STEP:g} s. Dropping ψ is "
+        "valid: a rotation of the whole state about z_E maps solutions to solutions and leaves the deviation unchanged, "
+        "so the reduced dynamics are autonomous. Samples: "
+        f"{sizes['n_shells']} shells V = c_k = (k/{sizes['n_shells']})², {sizes['n_per_shell']} seeded points each "
+        f"(x = √c L⁻ᵀe, P = LLᵀ), then {sizes['refine']} bisection rounds; required dV/dt ≤ −γV with γ = "
+        f"{nl.GAMMA_FRACTION:g} ε; c* is the largest level with no violating sample below it. **A sampled check is "
+        "evidence, not a proof** (no Lipschitz bound between samples; the 1 kHz hold is not in it — the validation "
+        "flies it).",
+        f"**Validation.** {sizes['n_inside']} seeded starts uniform in volume in {{V ≤ c*}} and "
+        f"{sizes['n_boundary_valid']} in the shell 0.9 c* ≤ V ≤ c*, flown with `spinlin.sim.simulation.simulate` (RK4 1 ms, "
+        f"LQR at 1 kHz, real limits) for {r0['criterion'].duration:g} s; recovered: completed, final scaled deviation "
+        f"< {r0['criterion'].tol:g} and tilt < {r0['criterion'].tilt_deg:g}°. Wilson 95 % intervals.",
+        f"**Old ellipsoid** for comparison: the same LMI without state box, ε = {EPS_OLD:g} 1/s (the previous report); "
+        "its sampled nonlinear check uses γ = "
+        f"{nl.GAMMA_FRACTION:g} × {EPS_OLD:g} 1/s. **Nonlinear radii** along seeded random directions, directions of "
+        f"{sizes['n_old_boundary']} points of the old ellipsoid's boundary (its long axes), {sizes['n_plane']} per display "
+        "plane and ±v_x, ±v_y: geometric grid from the certified radius to the physical cap, bisection (assumes a "
+        "star-shaped ROA along each ray).",
+        "**Hand launch** (Zhang2019 Sec. 7.2): `spinlin.studies.experiment_flights.fly_hand_launches` (nominal plant, "
+        "discrete LQR at 1 kHz, SPEC §5 noise, throw at 1.5 m, recovered: hover axis within 2° of vertical from some "
+        "time on and within 0.5 m of the launch point at the end), loops: " + "; ".join(LOOP_LABELS[k] for k in rl.LAUNCH_LOOPS)
+        + ". Set A: φ, θ = ±20° random signs, k ~ U[0.7, 1.3]; set B: φ, θ ~ U[−20°, 20°].",
     ])
 
 
-def _vehicle_lmi_table(rw: ReportWriter, r: dict) -> None:
-    """Radii and checks of each LMI ellipsoid of one vehicle."""
-    hdr = ["quantity"] + [f"LMI '{o}'" for o in r["ells"]]
-    ells = r["ells"]
-    rows = []
-    for name, kk, fmt in (("α (largest scaled ball) [-]", "alpha", ".3g"),
-                          ("volume-equivalent radius [-]", "volume_radius", ".3g"),
-                          ("roll δφ [deg]", "roll_deg", ".3g"), ("pitch δθ [deg]", "pitch_deg", ".3g"),
-                          ("tilt, min over the (φ, θ) plane [deg]", "tilt_min_deg", ".3g"),
-                          ("spin-rate error δr [·ω̄]", "spin_fraction", ".3g"),
-                          ("v_x [m/s]", "v_x", ".3g"), ("v_y [m/s]", "v_y", ".3g"),
-                          ("horizontal velocity, min [m/s]", "v_horizontal_min", ".3g"),
-                          ("max |δφ| over E (projection) [deg]", "roll_projection_deg", ".3g"),
-                          ("max tilt over E (projection, φ-θ plane) [deg]", "tilt_projection_deg", ".3g"),
-                          ("max |δr| over E (projection) [·ω̄]", "spin_projection_fraction", ".3g"),
-                          ("max horizontal speed over E (projection) [m/s]", "v_horizontal_projection", ".3g")):
-        rows.append([name] + [r["named_lmi"][o][kk] for o in ells])
-    rows.append(["solver status"] + [ells[o].status for o in ells])
-    rows.append(["certified decay rate [1/s]"] + [ells[o].checks["certified_decay"] for o in ells])
-    rows.append(["max_j h_j Q h_jᵀ / u_max,j²"] + [ells[o].checks["max_linear_region"] for o in ells])
-    rw.table(hdr, rows, floatfmt=".4g", caption="LMI ellipsoid")
-
-
-def _vehicle_named_table(rw: ReportWriter, r: dict) -> None:
-    """Nonlinear radii along the named directions of one vehicle."""
-    ne = r["named_emp"]
-    rw.table(["direction", "+", "−", "cap"],
-             [["roll δφ [deg]", _fmt_emp(ne["roll+_deg"]), _fmt_emp(ne["roll-_deg"]), ne["roll+_deg"]["cap"]],
-              ["pitch δθ [deg]", _fmt_emp(ne["pitch+_deg"]), _fmt_emp(ne["pitch-_deg"]), ne["pitch+_deg"]["cap"]],
-              ["tilt along δφ = δθ [deg]", _fmt_emp(ne["tilt_diag+_deg"]), _fmt_emp(ne["tilt_diag-_deg"]),
-               ne["tilt_diag+_deg"]["cap"]],
-              ["spin-rate error [·ω̄]", _fmt_emp(ne["spin+_fraction"]), _fmt_emp(ne["spin-_fraction"]),
-               ne["spin+_fraction"]["cap"]],
-              ["v_x [m/s]", _fmt_emp(ne["v_x+"]), _fmt_emp(ne["v_x-"]), ne["v_x+"]["cap"]],
-              ["v_y [m/s]", _fmt_emp(ne["v_y+"]), _fmt_emp(ne["v_y-"]), ne["v_y+"]["cap"]]],
-             floatfmt=".3g", align=["l", "r", "r", "r"],
-             caption="Nonlinear closed loop: largest converging deviation along named directions (± sign)")
-
-
 def _section_vehicle(rw: ReportWriter, r: dict) -> None:
-    model = r["model"]
+    cr, lin, oc = r["cr"], r["lin"], r["old_cert"]
     rw.section(r["label"])
-    box = r["box"]
-    v_ = r["vehicle"]
-    lim = (f"thrust command clipped to [{v_.f_min:.4g}, {v_.f_max:.4g}] N" if v_.kind == "fixed-axis" else
-           f"α ≤ {math.degrees(v_.alpha_max):.4g}°, rotor speed in [{v_.rotor_speed_band[0]:g}, "
-           f"{v_.rotor_speed_band[1]:g}] Ω_h (Ω_h = {box.limits['Omega_h']:.5g} rad/s), i.e. |F| in "
-           f"[{box.limits['f_lo']:.4g}, {box.limits['f_hi']:.4g}] N")
-    rw.para(f"Actuator limits: {lim}. "
-            f"Input box: u_max = {', '.join(f'{n} {u:.4g} N' for n, u in zip(box.inputs, box.u_max))} "
-            f"({box.rule}). Hover f̄ = {model.hover.thrust:.4g} N, ω̄ = {model.hover.omega_bar:.4g} rad/s. "
-            f"Largest real part of the open-loop eigenvalues of A: {r['open_loop_max_re']:.3g} 1/s.")
-    _vehicle_lmi_table(rw, r)
-    _vehicle_named_table(rw, r)
-    srows = []
-    for g, st in r["stats"].items():
-        srows.append([g, st["n"], st["n_censored"], st["min"], st["median"], st["max"], st["censored_lower_bound_min"],
-                      st["n_below_1_uncensored"]])
-    rw.table(["directions", "n", "censored", "ratio min", "median", "max", "min lower bound (censored)",
-              "uncensored with ratio < 1"], srows, floatfmt=".3g",
-             caption="Ratio nonlinear radius / LMI radius per direction (LMI 'shape')")
-    lin, nb = r["linear"], r["nonlinear_boundary"]
-    rw.para(f"Saturated **linear** loop from {lin['n']} random points on ∂E (x = L⁻ᵀe, P = LLᵀ, e uniform on the "
-            f"sphere; fixed-step RK4, 1 ms, {lin['duration']:g} s): max V(t)/V(0) = {lin['max_V_over_V0']:.6f}, "
-            f"largest one-step change of V {lin['max_increase_step']:.2e} (negative: V decreases), max final V = "
-            f"{lin['max_final_V']:.2e}. **Nonlinear** loop from the same points (pulled in along their ray to "
-            f"the physical caps where outside, so every start is inside E): {nb['n_converged']} of {nb['n_total']} "
-            f"converged; of the {nb['n_on_boundary']} points on ∂E itself, {nb['n_converged_on_boundary']} converged.")
+    rw.para(f"Input box: {', '.join(f'{nm} {u:.4g} N' for nm, u in zip(r['box'].inputs, r['box'].u_max))}. "
+            f"ε = {cr.eps:.4g} 1/s (LMI certified decay {cr.ellipsoid.checks['certified_decay']:.4g} 1/s), γ = "
+            f"{cr.gamma:.4g} 1/s. State-box reach max_k √(c_kᵀQc_k)/b_k = {cr.ellipsoid.checks.get('max_state_box', float('nan')):.4f}.")
+    rows = [["none" if c["rate_fraction"] is None else f"{c['rate_fraction']:g}", c["c_star"], c["sizes"]["tilt_deg"],
+             c["sizes"]["spin_fraction"], c["sizes"]["speed"], c["score"], "yes" if c["chosen"] else ""]
+            for c in cr.candidates]
+    rw.table(["|δp|, |δq| bound [·ω̄]", "c*", "tilt [deg]", "spin error [·ω̄]", "speed [m/s]", "score", "chosen"], rows,
+             floatfmt=".3g", caption="Candidates: certified level and sizes of {V ≤ c*}")
+    names = (("tilt_deg", "tilt, min over the (δφ, δθ) slice [deg]"), ("spin_fraction", "spin-rate error δr [·ω̄]"),
+             ("speed", "horizontal speed, min over the (v_x, v_y) slice [m/s]"),
+             ("tilt_projection_deg", "max tilt over the set (projection) [deg]"),
+             ("spin_projection_fraction", "max |δr| over the set [·ω̄]"), ("speed_projection", "max horizontal speed over the set [m/s]"))
+    rw.table(["quantity", "old LMI (no box)", "LMI + state box", "certified V ≤ c*"],
+             [[lab, r["old_sizes"][k], cr.lmi_sizes[k], cr.sizes[k]] for k, lab in names], floatfmt=".3g",
+             caption="Sizes of the sets")
+    txt = (f"Sampled check on {cr.certificate.n_samples} points: the saturated **linear** loop passes up to c = "
+           f"{lin.c_star:.3g}; the **nonlinear** loop first violates dV/dt ≤ −γV at "
+           + ("no level up to 1" if cr.certificate.c_violation is None else f"V = {cr.certificate.c_violation:.3g}"))
+    vi = r["violation"]
+    if vi is not None:
+        txt += (f" (there (dV/dt)/V = {vi['ratio_nonlinear']:.3g} 1/s against {vi['ratio_linear']:.3g} 1/s for the "
+                f"linear loop; the excess comes mostly through the states {', '.join(vi['top_states'])})")
+    txt += (f". Old ellipsoid: the nonlinear loop violates the check from V = "
+            + ("— (none)" if oc.c_violation is None else f"{oc.c_violation:.3g}")
+            + f" of its {oc.n_samples} samples' levels")
+    ov = r["old_violation"]
+    if ov is not None:
+        txt += f" (states {', '.join(ov['top_states'])})"
+    ob = r["old_boundary_runs"]
+    txt += (f"; simulations from {ob['n']} points of its boundary (pulled in to the caps where outside): "
+            f"{ob['n_converged']} converged ({ob['n_converged_on_boundary']} of the {ob['n_on_boundary']} on the boundary itself).")
+    rw.para(txt)
+    val = r["val"]
+    if val is not None:
+        g = np.array(val["group"])
+        rw.para(f"Validation: {val['successes']}/{val['n']} recovered (inside: {int(val['ok'][g == 'inside'].sum())}/"
+                f"{int((g == 'inside').sum())}, near the boundary: {int(val['ok'][g == 'boundary'].sum())}/"
+                f"{int((g == 'boundary').sum())}); Wilson 95 % [{100 * val['wilson95'][0]:.1f}, {100 * val['wilson95'][1]:.1f}] %. "
+                f"Largest V(x(t))/V(x(0)) along the recorded trajectories: {np.max(val['max_V_ratio']):.6f} "
+                "(≤ 1: the sampled level set is invariant also for the 1 kHz loop).")
+    if r["ratio_cert_min"] is not None:
+        rw.para(f"Nonlinear radius / certified radius along {r['n_uncensored']} uncensored directions: min "
+                f"{r['ratio_cert_min']:.3g} (≥ 1: every direction converges beyond the certificate).")
 
 
-def _plane_panel(r: dict, pk: str, hl: dict | None) -> dict:
-    """One vehicle's panel of the ROA figure in display plane ``pk`` (hand-launch corners marked on the monospinner)."""
-    k = r["key"]
-    pd_ = r["plane_data"][pk]
-    styles = {"shape": "-", "logdet": "--"}
-    pan = {"title": r["label"],
-           "ellipses": [(M, f"LMI ellipsoid slice ('{o}')", styles.get(o, "-")) for o, M in pd_["ellipses"].items()],
-           "points": pd_["points"], "censored": pd_["censored"], "cap": pd_["cap"]}
-    if hl is not None and k == "monospinner":
-        if pk == "phi_theta":
-            xy = np.array([[a, b] for a in (-LAUNCH_TILT_DEG, LAUNCH_TILT_DEG) for b in (-LAUNCH_TILT_DEG, LAUNCH_TILT_DEG)])
-        else:
-            d = LAUNCH_TILT_DEG * math.sqrt(2.0)
-            xy = np.array([[a, b] for a in (-d, d) for b in (-LAUNCH_SPIN, LAUNCH_SPIN)])
-        pan["marks"] = [(xy, "hand launch of Zhang2019 Sec. 7.2", "*")]
-    return pan
-
-
-def _section_figures(rw: ReportWriter, results: dict, hl: dict | None) -> None:
+def _section_figures(rw: ReportWriter, results: dict) -> None:
     keys = list(results)
     rw.section("Figures")
-    for pk, cap_txt in (("phi_theta", "(δφ, δθ) plane"), ("tilt_spin", "(tilt along δφ = δθ, spin-rate error) plane")):
-        panels = [_plane_panel(results[k], pk, hl) for k in keys]
+    p = plot_certificate([{"title": results[k]["label"], "levels": results[k]["cr"].certificate.levels,
+                           "worst": results[k]["cr"].certificate.worst, "median": results[k]["cr"].certificate.median,
+                           "levels_linear": results[k]["lin"].levels, "worst_linear": results[k]["lin"].worst,
+                           "gamma": results[k]["cr"].gamma, "c_star": results[k]["cr"].c_star} for k in keys],
+                         rw.figure_path("roa_certificate.png"), title="Sampled (dV/dt)/V on the shells V = c_k")
+    rw.figure(p, "Largest and median (dV/dt)/V over the samples of each shell V = c_k of the LMI ellipsoid with state "
+                 "box (nonlinear loop; dashed: saturated linear loop), the required −γ and the certified level c*")
+    for pk, cap in (("phi_theta", "(δφ, δθ) plane"), ("tilt_spin", "(tilt along δφ = δθ, spin-rate error) plane")):
+        panels = [{"title": results[k]["label"], **results[k]["plane_data"][pk]} for k in keys]
         p = plot_roa_planes(panels, rw.figure_path(f"roa_{pk}.png"), xlabel=results[keys[0]]["planes"][pk]["xlabel"],
-                            ylabel=results[keys[0]]["planes"][pk]["ylabel"],
-                            title=f"Region of attraction in the {cap_txt}: LMI slice vs nonlinear boundary")
-        rw.figure(p, f"ROA in the {cap_txt}: slices of the LMI ellipsoid (other states zero) and the largest converging "
-                     "radius of the nonlinear loop along directions in the plane (open triangles: converged up to the "
-                     "physical cap, dotted)")
-    ratio_groups = {}
+                            ylabel=results[keys[0]]["planes"][pk]["ylabel"], title=f"ROA in the {cap}")
+        rw.figure(p, f"Slices in the {cap}: the old linear-only ellipsoid, the LMI ellipsoid with state box, the set "
+                     "certified for the nonlinear loop, and the largest converging radius of the nonlinear loop along "
+                     "directions in the plane (triangles: converged up to the physical cap)")
+    groups = {}
     for k in keys:
         r = results[k]
-        for g, glab in (("random", "random directions"), ("lmi_boundary", "directions of ∂E samples")):
+        for g in ("random", "old_boundary"):
             m_ = r["groups"] == g
-            ratio_groups[f"{r['key']}: {glab}"] = {"ratio": r["ratio"][m_], "censored": r["emp"].censored[m_]}
-    p = plot_radius_ratios(ratio_groups, rw.figure_path("roa_ratio.png"),
-                           title="Nonlinear / LMI radius per direction")
-    rw.figure(p, "Ratio of the nonlinear radius to the LMI radius per direction (sorted), for seeded random unit "
-                 "directions in the scaled space and for the directions of random points of ∂E (which favour the long "
-                 "axes of E); open triangles are lower bounds (censored at the physical cap)")
+            groups[f"{k}: {g}, / old LMI"] = {"ratio": r["emp"].radius[m_] / r["rad_old"][m_], "censored": r["emp"].censored[m_]}
+    p = plot_radius_ratios(groups, rw.figure_path("roa_ratio.png"), title="Nonlinear radius / old LMI radius")
+    rw.figure(p, "Nonlinear radius over the old ellipsoid's radius per direction: below 1 the nonlinear loop fails inside "
+                 "the old (linear-only) certificate")
 
 
 def _section_hand_launch(rw: ReportWriter, hl: dict) -> None:
     rw.section("Hand launch of the monospinner (Zhang2019 Sec. 7.2, Fig. 9)")
-    rw.para("Zhang2019 report that the monospinner, thrown like a frisbee with about 30 % deviation of the "
-            "equilibrium angular velocity and about 20° in roll and pitch, recovers, and call the region of "
-            "attraction large. Launch state here: δφ, δθ as given, angular velocity k ω̄_B (δr = (k − 1) ω̄, "
-            "δp = δq = 0), at the hover position and velocity, motor at f̄ (other states zero).")
     rows = []
-    for i, lab in enumerate(hl["labels"]):
-        rows.append([lab, hl["values"]["shape"][i], math.sqrt(hl["values"]["shape"][i])]
-                    + ([hl["values"]["logdet"][i]] if "logdet" in hl["values"] else [])
-                    + [bool(hl["ok"][i]), hl["settle"][i] if np.isfinite(hl["settle"][i]) else None,
-                       ("≥ " if hl["scale_censored"][i] else "") + f"{hl['scale'][i]:.3g}", hl["lmi_scale"][i]])
-    rw.table(["launch corner", "xᵀPx ('shape')", "factor outside E"]
-             + (["xᵀPx ('logdet')"] if "logdet" in hl["values"] else [])
-             + ["recovers", f"tilt < {TILT_SETTLE_DEG:g}° from [s]", "largest recovering scale s", "LMI scale 1/√(xᵀPx)"],
-             rows, floatfmt=".3g", caption="Launch corners (±30 % ω̄, ±20° roll, ±20° pitch)")
+    for j, c in enumerate(hl["corners"]):
+        row = [f"{c[0]:g} ω̄, φ {c[1]:+g}°, θ {c[2]:+g}°", math.sqrt(hl["V_over_c"][j]), hl["n_Pz0"][j]]
+        for loop in hl["loops"]:
+            rr = hl["recovery"][loop][j]
+            row.append(("yes" if rr["recovered"] else "no") + f" ({100 * rr['at_f_max_fraction']:.0f} %, "
+                       f"{rr['height_lost']:.1f} m, {rr['final_tilt_deg']:.0f}°)")
+        rows.append(row)
+    rw.table(["corner", "√(V/c*)", "n_P,z at the throw"] + [LOOP_LABELS[k] for k in hl["loops"]], rows, floatfmt=".3g",
+             caption="Launch corners: recovered (share of recorded commands at f_max, height lost, final tilt of n_a)")
     rows = []
-    for name, s in hl["sets"].items():
-        rows.append([name, s["description"], f"{s['successes']}/{s['n']}", 100 * s["fraction"],
-                     f"[{100 * s['wilson95'][0]:.1f}, {100 * s['wilson95'][1]:.1f}]",
-                     s["fraction_under_spin"], s["fraction_over_spin"], s["settle_median"], s["settle_p90"],
-                     s["n_inside_lmi"]])
-    rw.table(["set", "launch distribution", "recovered", "%", "95 % Wilson [%]", "fraction k < 1", "fraction k ≥ 1",
-              "median settle [s]", "p90 settle [s]", "inside LMI E"], rows, floatfmt=".3g",
-             caption="Monte Carlo of hand launches (settle: tilt of the spin axis stays below 2°; successes only)")
-    p = plot_hand_launch([{**hl["mc"]["A"], "label": "set A: φ, θ = ±20° (random signs), k ~ U[0.7, 1.3]"},
-                          {**hl["mc"]["B"], "label": "set B: φ, θ ~ U[−20°, 20°], k ~ U[0.7, 1.3]"}],
-                         {"t": hl["t"], "tilt_deg": hl["tilt_deg"], "labels": hl["labels"], "ok": hl["ok"],
-                          "scale": hl["scale"], "scale_censored": hl["scale_censored"], "lmi_scale": hl["lmi_scale"],
-                          "tilt_threshold": TILT_SETTLE_DEG},
-                         rw.figure_path("hand_launch.png"), title="Monospinner hand launch (Zhang2019 Sec. 7.2)")
-    rw.figure(p, "Hand launches: Monte Carlo outcomes (sets A and B), tilt of the corner launches, and the largest scale of "
-                 "(30 %, 20°, 20°) that still recovers per corner vs the LMI certificate")
-    rw.para("**Verdict.** " + verdict(hl))
-
-
-def _section_notes(rw: ReportWriter, results: dict) -> None:
-    keys = list(results)
-    notes = []
-    for k in keys:
-        r = results[k]
-        if r["vehicle"].kind == "swashplateless":
-            L = r["named_lmi"]["shape"]
-            notes.append(
-                f"{r['label']}: the input box is large ({100 * r['box'].u_max[0] / r['model'].hover.thrust:.0f} % of f̄ "
-                f"sideways, {100 * r['box'].u_max[2] / r['model'].hover.thrust:.0f} % axially) and the LMI ellipsoid "
-                f"reaches {L['tilt_min_deg']:.0f}° of tilt (other states zero), beyond the 90° cap where the "
-                "linearisation means nothing; along most directions the nonlinear search then stops at the physical "
-                "cap (censored), and a ratio < 1 there says only that the cap lies inside the certificate.")
-    d = LAUNCH_TILT_DEG
-    rw.section("Notes")
-    rw.bullets(notes + [
-        "Radii along a direction (other states zero) and extents of the projection (max over all of E) differ a lot: "
-        "E is long and thin, and along its long axes large tilts combine with position, velocity and motor-force "
-        "deviations that the linear model tolerates. That is where the nonlinear loop fails inside E (monospinner: "
-        "the ∂E-sample directions). The LMI certifies the *linearised* loop only.",
-        "The ratios compare a certificate for the linearised plant with the nonlinear plant: a ratio < 1 on an "
-        "uncensored direction would mean the nonlinear loop fails inside the certified ellipsoid (reported in the "
-        "'uncensored with ratio < 1' column).",
-        "Radii are Euclidean in the scaled coordinates; along a named direction they are converted to physical units. "
-        f"The 'tilt along δφ = δθ' coordinate is √(δφ² + δθ²) ({math.hypot(d, d):.1f} for the {d:g}°/{d:g}° launch); "
-        f"the physical tilt of the spin axis is arccos(cos δφ cos δθ) "
-        f"({math.degrees(math.acos(math.cos(math.radians(d)) ** 2)):.1f}° there).",
-    ])
+    for s, d in hl["mc"].items():
+        for loop, x in d["loops"].items():
+            rows.append([s, LOOP_LABELS[loop], f"{x['successes']}/{x['n']}", 100 * x["fraction"],
+                         f"[{100 * x['wilson95'][0]:.1f}, {100 * x['wilson95'][1]:.1f}]", x["fraction_k_lt_1"], x["fraction_k_ge_1"]])
+    rw.table(["set", "loop", "recovered", "%", "Wilson 95 % [%]", "fraction k < 1", "fraction k ≥ 1"], rows,
+             floatfmt=".3g", caption="Monte Carlo of launches (A: ±20° random signs; B: uniform in ±20°; k ~ U[0.7, 1.3])")
+    labels = [f"{c[0]:g}, {c[1]:+g}°, {c[2]:+g}°" for c in hl["corners"]]
+    p = plot_hand_launch([{**{k: hl["mc"]["A"][k] for k in ("spin_factor", "roll_deg", "pitch_deg")},
+                           "ok": hl["mc"]["A"]["loops"][loop]["ok"], "label": f"set A, {LOOP_LABELS[loop]}"}
+                          for loop in hl["mc_loops"]],
+                         [{"t": hl["t"], "tilt_deg": hl["tilt_deg"][loop], "labels": labels,
+                           "ok": [r["recovered"] for r in hl["recovery"][loop]], "label": LOOP_LABELS[loop]}
+                          for loop in hl["mc_loops"]],
+                         rw.figure_path("hand_launch.png"), tilt_threshold=TILT_SETTLE_DEG,
+                         title="Monospinner hand launch (Zhang2019 Sec. 7.2)")
+    rw.figure(p, "Set A outcomes per loop and the tilt of the corner launches (dashed: not recovered)")
+    rw.para("**Verdict.** " + launch_verdict(hl))
+    rw.para("**The failing corners.** " + launch_explanation(hl))
 
 
 def _store_data(rw: ReportWriter, results: dict, hl: dict | None, mode: str, sizes: dict, seed: int) -> None:
-    keys = list(results)
     data = {"settings": {"mode": mode, "seed": seed, "sizes": {k: (list(v) if isinstance(v, tuple) else v)
                                                                 for k, v in sizes.items()},
-                         "eps": EPS, "criterion": results[keys[0]]["criterion"].as_dict(),
-                         "tilt_settle_deg": TILT_SETTLE_DEG},
-            "vehicles": {}}
-    for k in keys:
-        r = results[k]
+                         "eps_old": EPS_OLD, "decay_fraction": roa.DECAY_FRACTION, "gamma_fraction": nl.GAMMA_FRACTION,
+                         "rate_candidates": list(nl.RATE_CANDIDATES), "fd_step": cert.FD_STEP,
+                         "criterion": next(iter(results.values()))["criterion"].as_dict()}, "vehicles": {}}
+    for k, r in results.items():
+        val = r["val"]
         data["vehicles"][k] = {
-            "label": r["label"], "states": list(r["model"].states), "scales": r["scales"], "caps": r["caps"],
-            "input_box": r["box"], "lmi": {o: e.as_dict() for o, e in r["ells"].items()},
-            "named_lmi": r["named_lmi"], "named_empirical": r["named_emp"],
-            "directions": {"group": r["groups"].tolist(), "z": r["directions"], "lmi_radius": r["r_lmi"],
-                           "empirical_radius": r["emp"].radius,
-                           "empirical_upper": [float(u) if np.isfinite(u) else None for u in r["emp"].upper],
-                           "cap": r["emp"].cap, "censored": r["emp"].censored, "ratio": r["ratio"]},
-            "ratio_stats": r["stats"], "linear_boundary_check": r["linear"],
-            "nonlinear_boundary_check": r["nonlinear_boundary"], "n_simulated": r["emp"].n_simulated,
-            "open_loop_max_re": r["open_loop_max_re"],
-        }
+            "label": r["label"], "states": list(r["model"].states), "input_box": r["box"],
+            "certified": r["cr"].as_dict(), "linear_check": r["lin"].as_dict(), "old_lmi": r["old"].as_dict(),
+            "old_sizes": r["old_sizes"], "old_certificate": r["old_cert"].as_dict(), "violation": r["violation"],
+            "old_violation": r["old_violation"],
+            "validation": None if val is None else {k2: val[k2] for k2 in ("x0", "group", "ok", "V0", "max_V_ratio", "n",
+                                                                           "successes", "fraction", "wilson95")},
+            "empirical": {"group": r["groups"].tolist(), **r["emp"].as_dict(), "radius_old_lmi": r["rad_old"],
+                          "radius_certified": r["rad_cert"]},
+            "ratio_certified_min": r["ratio_cert_min"], "old_inside_fail": r["old_inside_fail"],
+            "old_boundary_runs": r["old_boundary_runs"]}
     if hl is not None:
-        data["hand_launch"] = {
-            "corners": {"labels": hl["labels"], "signs_spin_roll_pitch": hl["signs"], "x": hl["x"],
-                        "xPx": hl["values"], "lmi_scale": hl["lmi_scale"], "recovers": hl["ok"],
-                        "settle_tilt_2deg": hl["settle"], "largest_scale": hl["scale"],
-                        "largest_scale_censored": hl["scale_censored"], "scale_cap": hl["scale_cap"]},
-            "monte_carlo": hl["sets"], "verdict": verdict(hl),
-        }
+        data["hand_launch"] = {"corners": hl["corners"], "loops": list(hl["loops"]), "recovery": hl["recovery"],
+                               "n_Pz0": hl["n_Pz0"], "V_over_c": hl["V_over_c"], "vehicle": hl["vehicle"],
+                               "monte_carlo": hl["mc"], "verdict": launch_verdict(hl),
+                               "explanation": launch_explanation(hl)}
     rw.data.update(data)
 
 
 def render(results: dict, hl: dict | None, out: Path, mode: str, sizes: dict, seed: int) -> ReportWriter:
     """Write figures and assemble report.md / data.json."""
-    rw = ReportWriter(out, "Region of attraction of the saturated LQR closed loop")
-    keys = list(results)
-    rw.para(f"Size mode **{mode}**, seed {seed}. Vehicles: " + "; ".join(results[k]["label"] for k in keys) + ". "
-            "Generated by `analyses/region_of_attraction.py` from `spinlin.studies.roa`.")
-
+    rw = ReportWriter(out, "Region of attraction of the saturated LQR loop, certified for the nonlinear loop")
+    rw.para(f"Size mode **{mode}**, seed {seed}. Generated by `analyses/region_of_attraction.py` from "
+            "`spinlin.studies.roa` (issue #12 §3).")
     _section_summary(rw, results, hl)
     _section_method(rw, results, sizes)
-    for k in keys:
-        _section_vehicle(rw, results[k])
-    _section_figures(rw, results, hl)
+    for r in results.values():
+        _section_vehicle(rw, r)
+    _section_figures(rw, results)
     if hl is not None:
         _section_hand_launch(rw, hl)
-    _section_notes(rw, results)
     _store_data(rw, results, hl, mode, sizes, seed)
     return rw
 
@@ -678,9 +461,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--out", default=DEFAULT_OUT, type=Path,
                    help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    add_size_modes(p, quick_help="default sizes for `make report` (<= ~60 s on 2 cores)", full_help="larger study")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
-                   help=f"seed of the random directions, boundary points and Monte Carlo (default {DEFAULT_SEED})")
+    add_size_modes(p, quick_help="default sizes for `make report`", full_help="larger samples (>= 1e5 certificate samples)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of every random draw (default {DEFAULT_SEED})")
     args = p.parse_args(argv)
     args.mode = size_mode(args)
     if args.seed < 0:
@@ -699,10 +481,13 @@ def main(argv: list[str] | None = None) -> int:
     sizes = SIZES[args.mode]
     t0 = time.perf_counter()
     try:
-        ss = np.random.SeedSequence(args.seed)
-        streams = ss.spawn(len(sizes["variants"]) + 1)
+        streams = np.random.SeedSequence(args.seed).spawn(len(sizes["variants"]) + 1)
         results = {k: study_vehicle(k, sizes, np.random.default_rng(s)) for k, s in zip(sizes["variants"], streams)}
-        hl = hand_launch(results["monospinner"], sizes, np.random.default_rng(streams[-1])) if "monospinner" in results else None
+        hl = None
+        if "monospinner" in results:
+            r = results["monospinner"]
+            hl = rl.launch_study(r["design"], r["cr"].ellipsoid, r["cr"].c_star, duration=sizes["launch_duration"],
+                                 n_mc=sizes["n_mc"], seed=int(streams[-1].generate_state(1)[0]))
         t_sim = time.perf_counter() - t0
         rw = render(results, hl, Path(args.out), args.mode, sizes, args.seed)
         rw.write()

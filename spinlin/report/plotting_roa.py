@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 
 from .plotting import _COLORS, _save
 
-__all__ = ["ellipse_boundary", "plot_roa_planes", "plot_radius_ratios", "plot_hand_launch"]
+__all__ = ["ellipse_boundary", "plot_roa_planes", "plot_radius_ratios", "plot_certificate", "plot_hand_launch"]
 
 
 def ellipse_boundary(M: np.ndarray, n: int = 361) -> np.ndarray:
@@ -152,21 +152,15 @@ def plot_radius_ratios(groups: Mapping[str, Mapping[str, Any]], path, *, title: 
     return _save(fig, path)
 
 
-def plot_hand_launch(mc_sets: Sequence[Mapping[str, Any]], corners: Mapping[str, Any], path, *,
-                     title: str | None = None) -> Path:
-    """Hand-launch outcomes (Zhang2019 Sec. 7.2): Monte Carlo scatters, corner tilt histories,
-    largest recovering scale per corner.
+def plot_certificate(panels: Sequence[Mapping[str, Any]], path, *, title: str | None = None) -> Path:
+    """``(dV/dt)/V`` on the sampled shells against the level ``V``, with the certified level, one panel per vehicle.
 
     Parameters
     ----------
-    mc_sets : sequence of mappings
-        One scatter panel each: ``roll_deg``, ``pitch_deg``, ``spin_factor`` (N,), ``ok`` (N,) bool,
-        ``label`` str.  Abscissa the launch angular velocity / omega_bar, ordinate the pitch; the
-        marker shows the sign of the roll.
-    corners : mapping
-        ``t`` (T,) [s]; ``tilt_deg`` (8, T); ``labels`` (8,) str; ``ok`` (8,) bool;
-        ``scale`` (8,) largest recovering scale [-]; ``scale_censored`` (8,) bool;
-        ``lmi_scale`` (8,) ``1/sqrt(x^T P x)`` [-]; ``tilt_threshold`` [deg].
+    panels : sequence of mappings
+        ``title``; ``levels`` (k,) [-]; ``worst`` (k,), ``median`` (k,) [1/s] (nonlinear loop);
+        optional ``worst_linear`` (k2,) with ``levels_linear`` (saturated linear loop, same samples rule);
+        ``gamma`` [1/s]; ``c_star`` [-].
     path : path-like
     title : str, optional
 
@@ -174,10 +168,59 @@ def plot_hand_launch(mc_sets: Sequence[Mapping[str, Any]], corners: Mapping[str,
     -------
     Path
     """
-    n = len(mc_sets)
-    fig = Figure(figsize=(5.2 * (n + 2), 4.8), layout="constrained")
-    axes = fig.subplots(1, n + 2)
-    for ax1, mc in zip(axes[:n], mc_sets):
+    n = len(panels)
+    fig = Figure(figsize=(5.0 * n, 4.4), layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for ax, pan in zip(axes, panels):
+        lv = np.asarray(pan["levels"], float)
+        w = np.asarray(pan["worst"], float)
+        ax.plot(lv, np.clip(w, -50, 50), "o-", ms=3, color="tab:red", label="nonlinear loop: worst sample")
+        ax.plot(lv, np.clip(np.asarray(pan["median"], float), -50, 50), ".-", ms=3, color="tab:blue",
+                label="nonlinear loop: median")
+        if pan.get("worst_linear") is not None:
+            ax.plot(np.asarray(pan["levels_linear"], float), np.asarray(pan["worst_linear"], float), "--", color="0.4",
+                    label="saturated linear loop: worst sample")
+        ax.axhline(-pan["gamma"], color="k", ls=":", lw=1.0, label="required: -γ")
+        ax.axvline(pan["c_star"], color="tab:green", lw=1.4, label="certified level c*")
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=0.5)
+        ax.set_xlabel("level V = xᵀPx of the shell  [-]")
+        ax.set_ylabel("(dV/dt) / V  [1/s]")
+        ax.set_title(pan.get("title", ""), fontsize=10)
+        ax.grid(True, which="both", alpha=0.3)
+    seen: dict = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)
+    fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncol=min(3, len(seen)), fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
+def plot_hand_launch(mc_panels: Sequence[Mapping[str, Any]], tilt_panels: Sequence[Mapping[str, Any]], path, *,
+                     tilt_threshold: float, title: str | None = None) -> Path:
+    """Hand-launch outcomes (Zhang2019 Sec. 7.2): Monte Carlo scatters and corner tilt histories per loop.
+
+    Parameters
+    ----------
+    mc_panels : sequence of mappings
+        One scatter panel each: ``pitch_deg``, ``roll_deg``, ``spin_factor`` (N,), ``ok`` (N,) bool, ``label``.
+    tilt_panels : sequence of mappings
+        One panel each: ``t`` (T,) [s], ``tilt_deg`` (8, T), ``labels`` (8,), ``ok`` (8,) bool, ``label``.
+    path : path-like
+    tilt_threshold : float
+        [deg].
+    title : str, optional
+
+    Returns
+    -------
+    Path
+    """
+    n = len(mc_panels) + len(tilt_panels)
+    fig = Figure(figsize=(4.8 * n, 4.8), layout="constrained")
+    axes = fig.subplots(1, n, squeeze=False)[0]
+    for ax1, mc in zip(axes, mc_panels):
         ok = np.asarray(mc["ok"], bool)
         roll = np.asarray(mc["roll_deg"], float)
         pitch = np.asarray(mc["pitch_deg"], float)
@@ -193,29 +236,17 @@ def plot_hand_launch(mc_sets: Sequence[Mapping[str, Any]], corners: Mapping[str,
         ax1.set_title(mc.get("label", "Monte Carlo"), fontsize=9)
         ax1.grid(True, alpha=0.3)
         ax1.legend(fontsize=7, loc="best")
-    ax2, ax3 = axes[n], axes[n + 1]
-    t = np.asarray(corners["t"], float)
-    for i, (lab, y) in enumerate(zip(corners["labels"], np.asarray(corners["tilt_deg"], float))):
-        ax2.plot(t, y, color=_COLORS[i % len(_COLORS)], lw=1.1, ls="-" if corners["ok"][i] else "--", label=lab)
-    ax2.axhline(corners["tilt_threshold"], color="k", ls=":", lw=1.0, label=f"{corners['tilt_threshold']:g}°")
-    ax2.set_xlabel("time  [s]")
-    ax2.set_ylabel("tilt of the spin axis  [deg]")
-    ax2.set_ylim(0, max(60.0, float(np.nanmax(np.asarray(corners["tilt_deg"], float)[:, 0])) * 1.3))
-    ax2.set_title("launch corners (±30 % ω̄, ±20° roll, ±20° pitch); dashed: not recovered", fontsize=10)
-    ax2.grid(True, alpha=0.3)
-    ax2.legend(fontsize=6.5, loc="upper right", ncol=2)
-    x = np.arange(len(corners["labels"]))
-    sc = np.asarray(corners["scale"], float)
-    cen = np.asarray(corners["scale_censored"], bool)
-    ax3.bar(x - 0.2, sc, width=0.4, color=np.where(cen, "tab:olive", "tab:blue"), label="nonlinear: largest recovering s")
-    ax3.bar(x + 0.2, np.asarray(corners["lmi_scale"], float), width=0.4, color="tab:orange", label="LMI ellipsoid: 1/√(xᵀPx)")
-    ax3.axhline(1.0, color="k", ls="--", lw=1.0, label="the paper's launch (s = 1)")
-    ax3.set_xticks(x)
-    ax3.set_xticklabels(corners["labels"], rotation=35, ha="right", fontsize=7.5)
-    ax3.set_ylabel("scale s of (30 %, 20°, 20°)  [-]")
-    ax3.set_title("largest scale that still recovers (olive: censored at the cap)", fontsize=10)
-    ax3.grid(True, axis="y", alpha=0.3)
-    ax3.legend(fontsize=7, loc="best")
+    for ax2, tp in zip(axes[len(mc_panels):], tilt_panels):
+        t = np.asarray(tp["t"], float)
+        for i, (lab, y) in enumerate(zip(tp["labels"], np.asarray(tp["tilt_deg"], float))):
+            ax2.plot(t, y, color=_COLORS[i % len(_COLORS)], lw=1.1, ls="-" if tp["ok"][i] else "--", label=lab)
+        ax2.axhline(tilt_threshold, color="k", ls=":", lw=1.0)
+        ax2.set_xlabel("time after the throw  [s]")
+        ax2.set_ylabel("tilt of the hover axis n_a  [deg]")
+        ax2.set_ylim(0, 60)
+        ax2.set_title(tp.get("label", ""), fontsize=9)
+        ax2.grid(True, alpha=0.3)
+        ax2.legend(fontsize=6.5, loc="upper right", ncol=2)
     if title:
         fig.suptitle(title, fontsize=11)
     return _save(fig, path)

@@ -351,7 +351,8 @@ def _launch_controller(loop: str, design: LQRDesign, ref: np.ndarray):
 
 def fly_hand_launches(nominal: Vehicle, plant: Vehicle, scenario: HandLaunchScenario = HandLaunchScenario(), *,
                       launches=None, loops: tuple[str, ...] = tuple(LAUNCH_LOOPS),
-                      noise: NoiseModel | None = NoiseModel(), seed: int = 0, record_every: int = 10) -> dict:
+                      noise: NoiseModel | None = NoiseModel(), seed: int = 0, record_every: int = 10,
+                      exit_radius: float = EXIT_RADIUS) -> dict:
     """Hand launches (Fig. 9) of ``plant`` under the nominal discrete LQR (46), with and without the filter.
 
     Parameters
@@ -369,6 +370,8 @@ def fly_hand_launches(nominal: Vehicle, plant: Vehicle, scenario: HandLaunchScen
         Noise seed.
     record_every : int
         Plant steps (1 ms) per record.
+    exit_radius : float
+        Members farther than this from the origin stop [m] (default :data:`EXIT_RADIUS`).
 
     Returns
     -------
@@ -390,7 +393,7 @@ def fly_hand_launches(nominal: Vehicle, plant: Vehicle, scenario: HandLaunchScen
     ctrl = StackedController([(_launch_controller(loop, design, ref), L) for loop in loops])
     kw = {} if noise is None else {"sensor": noise.sensor(), "actuator": noise.actuator(), "rng": int(seed)}
     res = simulate(plant, ctrl, np.tile(x, (len(loops), 1)), scenario.duration,
-                   options=SimOptions(record_every=record_every, record_measured=False, exit_radius=EXIT_RADIUS), **kw)
+                   options=SimOptions(record_every=record_every, record_measured=False, exit_radius=exit_radius), **kw)
     rec = {loop: [recovery(res, i * L + j, hp, ref, scenario) for j in range(L)] for i, loop in enumerate(loops)}
     return {"result": res, "launches": launches, "loops": tuple(loops), "hover": h, "plant_hover": hp,
             "recovery": rec, "reference": ref}

@@ -120,8 +120,9 @@ def deviation_rate(field: ClosedLoopField, x_dev: np.ndarray, *, dynamics: str =
     if dynamics != "nonlinear":
         raise ROAInputError("dynamics", dynamics, "must be 'nonlinear' or 'linear'")
     X = deviation_to_state(m, x_dev)
-    F = field(X)
-    return (field.deviation(X + h * F) - field.deviation(X - h * F)) / (2.0 * h)
+    with np.errstate(invalid="ignore"):  # f_P < 0 (outside any physical state): NaN rates, counted as violations
+        F = field(X)
+        return (field.deviation(X + h * F) - field.deviation(X - h * F)) / (2.0 * h)
 
 
 def sample_shell(E: EllipsoidROA, level: float, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 from ...analysis.linearize import LinearModel
 from .inputs import ROAInputError
 
-__all__ = ["hand_launch_deviation", "simulate_saturated_linear"]
+__all__ = ["hand_launch_deviation", "simulate_saturated_linear", "launch_study", "LAUNCH_LOOPS", "MC_LOOPS"]
 
 
 def hand_launch_deviation(model: LinearModel, roll: np.ndarray, pitch: np.ndarray, spin_factor: np.ndarray,
@@ -99,3 +99,111 @@ def simulate_saturated_linear(A: np.ndarray, B: np.ndarray, K: np.ndarray, u_max
             rec.append(x.copy())
     t = np.arange(len(rec)) * record_every * dt
     return t, np.stack(rec, axis=1)
+
+
+#: Loops of the hand launch (keys of :data:`spinlin.studies.experiment_flights.LAUNCH_LOOPS`): state feedback,
+#: the filter of loop (c) of the Fig. 7 study (Q_w = DEFAULT_PROCESS_NOISE^2 I) and the paper's filter (46)-(50).
+LAUNCH_LOOPS = ("state_feedback", "lqr_kalman_qw", "lqr_kalman")
+#: Loops of the launch Monte Carlo.
+MC_LOOPS = ("state_feedback", "lqr_kalman_qw")
+
+
+def _corner_diagnostics(res, member: int, vehicle, z0: float, t_launch: float) -> dict:
+    """Saturation and height loss of one launch run (fixed-axis vehicle)."""
+    z = res.position[member, :, 2]
+    fin = np.isfinite(z)
+    cmd = res.cmd[member, fin, 0]
+    n_ctrl = max(1, int(round(min(res.t_end[member], t_launch) / 1e-3)))
+    return {"saturated_fraction": float(min(1.0, res.saturation_count[member] / n_ctrl)),
+            "at_f_max_fraction": float(np.mean(cmd >= vehicle.f_max)),
+            "at_f_min_fraction": float(np.mean(cmd <= vehicle.f_min)),
+            "height_lost": float(z0 - np.min(z[fin])), "mean_thrust": float(np.mean(res.motor_force[member, fin]))}
+
+
+def launch_study(design, E, level: float, *, duration: float, n_mc: int, seed: int,
+                 loops: tuple = LAUNCH_LOOPS, mc_loops: tuple = MC_LOOPS, spin: float = 0.30,
+                 tilt_deg: float = 20.0) -> dict:
+    """Hand launch of Zhang2019 Sec. 7.2 with state feedback and with the filter loops (numbers for the report).
+
+    Flies the 8 corners ``(1 +- spin, +-tilt, +-tilt)`` with every loop of ``loops`` and a Monte Carlo
+    (set A: roll, pitch ``= +-tilt`` with random signs, ``k ~ U[1 - spin, 1 + spin]``; set B: roll, pitch
+    ``~ U[-tilt, tilt]``) with ``mc_loops``, all through
+    :func:`spinlin.studies.experiment_flights.fly_hand_launches` (discrete LQR at 1 kHz, SPEC §5 noise,
+    nominal plant, no exit radius within 10 km), and the corners' distance from the certified set.
+
+    Parameters
+    ----------
+    design : LQRDesign
+        The continuous design of the certificate (its model gives the deviation of the corners).
+    E : EllipsoidROA
+        Certified ellipsoid, set ``{V <= level}``.
+    level : float
+        ``c*`` [-].
+    duration : float
+        [s].
+    n_mc : int
+        Launches per Monte Carlo set.
+    seed : int
+        Seed of the draws and of the noise (SeedSequence children).
+    loops, mc_loops : tuple of str
+    spin, tilt_deg : float
+        Launch magnitudes [-], [deg].
+
+    Returns
+    -------
+    dict
+        ``corners`` (list of (k, roll, pitch)), ``loops``, ``recovery`` (loop -> list of dicts:
+        :func:`~spinlin.studies.experiment_flights.recovery` plus saturation fraction, fractions of the
+        recorded commands at ``f_max`` / ``f_min``, height lost [m], mean thrust [N]), ``t``,
+        ``tilt_deg`` (loop -> (8, T)), ``n_Pz0`` (vertical component of the thrust axis at the throw),
+        ``V_over_c`` (corners' ``V / c*``), ``mc`` (set -> draws and per loop ``ok``, ``successes``,
+        ``wilson95``), ``vehicle`` numbers (``m g``, ``f_max``, ``f_bar``).
+    """
+    from ...model.attitude import spin_axis_tilt
+    from ...model.rotations import quat_to_rotmat
+    from ...model.vehicle import GRAVITY
+    from .. import experiment_flights as fl
+    from ..stats import proportion
+
+    model = design.model
+    v = model.vehicle
+    ss = np.random.SeedSequence(seed)
+    s_draw, s_noise, s_mc = ss.spawn(3)
+    sc = fl.HandLaunchScenario(duration=duration, spin_factor=1 - spin, roll_deg=tilt_deg, pitch_deg=tilt_deg)
+    corners = [(1 + a * spin, b * tilt_deg, c * tilt_deg) for a in (1, -1) for b in (1, -1) for c in (1, -1)]
+    noise_seed = int(s_noise.generate_state(1)[0])
+    run = fl.fly_hand_launches(v, v, sc, launches=corners, loops=loops, seed=noise_seed, exit_radius=1e4)
+    res, L = run["result"], len(corners)
+    rec = {}
+    for i, loop in enumerate(loops):
+        rec[loop] = [{**run["recovery"][loop][j], **_corner_diagnostics(res, i * L + j, v, sc.z0, duration)}
+                     for j in range(L)]
+    hp = run["plant_hover"]
+    tilt = {loop: np.degrees(spin_axis_tilt(hp.n_a_B, res.quaternion[i * L:(i + 1) * L])) for i, loop in enumerate(loops)}
+    q0 = res.quaternion[:L, 0]
+    n_Pz0 = np.einsum("nij,j->ni", quat_to_rotmat(q0), np.asarray(v.n_P, float))[:, 2]
+    xc = hand_launch_deviation(model, np.radians([c[1] for c in corners]), np.radians([c[2] for c in corners]),
+                               [c[0] for c in corners])
+    rng = np.random.default_rng(s_draw)
+    draws = {"A": (rng.uniform(1 - spin, 1 + spin, n_mc), tilt_deg * rng.choice([-1.0, 1.0], n_mc),
+                   tilt_deg * rng.choice([-1.0, 1.0], n_mc)),
+             "B": (rng.uniform(1 - spin, 1 + spin, n_mc), rng.uniform(-tilt_deg, tilt_deg, n_mc),
+                   rng.uniform(-tilt_deg, tilt_deg, n_mc))}
+    launches = [tuple(map(float, t)) for s in ("A", "B") for t in zip(*draws[s])]
+    mc_run = fl.fly_hand_launches(v, v, sc, launches=launches, loops=mc_loops, seed=int(s_mc.generate_state(1)[0]),
+                                  exit_radius=1e4)
+    mc = {}
+    for si, s in enumerate(("A", "B")):
+        k, r, p = draws[s]
+        mc[s] = {"spin_factor": k, "roll_deg": r, "pitch_deg": p, "loops": {}}
+        for li, loop in enumerate(mc_loops):
+            ok = np.array([mc_run["recovery"][loop][si * n_mc + j]["recovered"] for j in range(n_mc)])
+            est = proportion(ok)
+            mc[s]["loops"][loop] = {"ok": ok, "successes": int(ok.sum()), "n": n_mc, "fraction": est.value,
+                                    "wilson95": [est.low, est.high],
+                                    "fraction_k_ge_1": float(np.mean(ok[k >= 1])) if np.any(k >= 1) else None,
+                                    "fraction_k_lt_1": float(np.mean(ok[k < 1])) if np.any(k < 1) else None}
+    return {"corners": corners, "loops": tuple(loops), "mc_loops": tuple(mc_loops), "recovery": rec, "t": res.t,
+            "tilt_deg": tilt, "n_Pz0": n_Pz0, "V_over_c": E.value(xc) / level, "mc": mc, "scenario": sc,
+            "vehicle": {"mg": float(v.mass * GRAVITY), "f_max": float(v.f_max), "f_min": float(v.f_min),
+                        "f_bar": float(model.hover.thrust), "n_P_C": np.asarray(model.hover.n_P_C, float).tolist()}}
