@@ -215,10 +215,21 @@ def launch_explanation(hl: dict) -> str:
                 "hover for the once-per-revolution thrust modulation that tilts the spin axis back. ")
     if all(c[j][0] > 1 for j in fail):
         k = max(c[j][0] for j in fail)
+        slow_same = [j for j in good if c[j][0] < 1 and c[j][2] < 0]
         out += (f"And every failing corner spins fast (k = {k:g}): the angular momentum is {k:g}× the hover value, "
-                "so the same tilt correction needs that much more torque impulse from the clipped modulation; at "
-                "k < 1 with the same pitch the corners recover. The loop settles into a tilted, thrust-saturated "
-                "spin instead of hover.")
+                "so the same tilt correction needs that much more torque impulse from the clipped modulation"
+                + (f"; the {len(slow_same)} corners with k < 1 and the same pitch recover" if slow_same else "")
+                + ". The loop settles into a tilted, thrust-saturated spin instead of hover.")
+    for loop in hl["loops"]:
+        if loop == "state_feedback":
+            continue
+        rr = hl["recovery"][loop]
+        bad = [r for r in rr if not r["recovered"]]
+        if bad:
+            sat = [r["saturated_fraction"] for r in bad]
+            out += (f" {LOOP_LABELS[loop]}: {len(bad)} of {len(rr)} corners fail, with the thrust at a limit in "
+                    f"{100 * min(sat):.0f}–{100 * max(sat):.0f} % of their control periods and "
+                    f"{min(r['height_lost'] for r in bad):.1f}–{max(r['height_lost'] for r in bad):.1f} m lost.")
     return out
 
 

@@ -151,7 +151,7 @@ def test_bernardes_lmi_radius_and_nonlinear_search(bern_design, bern_ell):
     # Along these directions the LMI ellipsoid of bernardes2023 reaches beyond the physical caps
     # (roll/pitch 90 deg, spin error 0.9 omega_bar, ...), so "nonlinear radius >= LMI radius" cannot be
     # compared here (the certificate is not an inner estimate of anything physical; issue #12 adds
-    # state-box constraints).  What the search shows: the loop converges on the whole grid up to the cap.
+    # state-box constraints, tests/test_roa_certificate.py).  What the search shows: the loop converges on the whole grid up to the cap.
     assert np.all(r_lmi > emp.cap)
     assert np.all(emp.grid_ok) and np.all(emp.censored)
     np.testing.assert_allclose(emp.radius, emp.cap, rtol=1e-12)
@@ -268,7 +268,7 @@ def smoke_run(script, tmp_path_factory):
 
 def test_script_smoke_writes_report(smoke_run):
     md = (smoke_run / "report.md").read_text(encoding="utf-8")
-    for name in ("roa_phi_theta.png", "roa_tilt_spin.png", "roa_ratio.png", "hand_launch.png"):
+    for name in ("roa_phi_theta.png", "roa_tilt_spin.png", "roa_ratio.png", "roa_certificate.png", "hand_launch.png"):
         p = smoke_run / name
         assert f"]({name})" in md
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
@@ -277,8 +277,12 @@ def test_script_smoke_writes_report(smoke_run):
     data = json.loads((smoke_run / "data.json").read_text(encoding="utf-8"))
     assert set(data["vehicles"]) == {"monospinner", "bernardes2023"}
     assert data["settings"]["seed"] == 3
-    mc = data["hand_launch"]["monte_carlo"]["A"]
+    mc = data["hand_launch"]["monte_carlo"]["A"]["loops"]["lqr_kalman_qw"]
     assert mc["wilson95"][0] <= mc["fraction"] <= mc["wilson95"][1]
+    # issue #12 §3: every simulated start inside the certificate recovers
+    for k, veh in data["vehicles"].items():
+        val = veh["validation"]
+        assert val is not None and val["successes"] == val["n"] > 0, k
 
 
 def test_script_same_seed_same_data(script, smoke_run, tmp_path):

@@ -23,7 +23,8 @@ alone (the reduced dynamics are autonomous) and the slice ``delta psi = 0`` used
 :func:`certify_level` samples shells ``V = c_k`` of ``{V <= c_max}`` (seeded, ``x = sqrt(c) L^{-T} e``
 with ``P = L L^T``, ``e`` uniform on the sphere), evaluates ``dV/dt / V`` and returns the largest
 level ``c*`` below which no sample violates ``dV/dt <= -gamma V`` (then refines between the last clean and
-the first violating shell).  This is **evidence, not a proof**: no Lipschitz bound covers the gaps
+the first violating shell); the worst samples of each clean shell start a local search for violations
+(:func:`climb`).  This is **evidence, not a proof**: no Lipschitz bound covers the gaps
 between samples.
 """
 
@@ -40,10 +41,14 @@ from .inputs import ROAInputError
 from .lmi import EllipsoidROA
 
 __all__ = ["ClosedLoopField", "deviation_rate", "LevelCertificate", "certify_level", "sample_shell",
-           "sample_inside", "vdot_ratio", "set_sizes", "FD_STEP"]
+           "sample_inside", "vdot_ratio", "set_sizes", "climb", "FD_STEP",
+           "N_CLIMB", "CLIMB_ITERS"]
 
 #: Step [s] of the central difference along the flow.
 FD_STEP = 1e-6
+#: Samples per shell that start a local search for violations (:func:`climb`), and its iterations.
+N_CLIMB = 50
+CLIMB_ITERS = 10
 
 
 class ClosedLoopField:
@@ -233,9 +238,49 @@ def vdot_ratio(E: EllipsoidROA, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
     return 2.0 * np.einsum("ni,ij,nj->n", x, E.P, xdot) / E.value(x)
 
 
+def climb(E: EllipsoidROA, field: ClosedLoopField, level: float, e: np.ndarray, r: np.ndarray,
+          rng: np.random.Generator, *, iters: int = CLIMB_ITERS, step: float = 0.05, dynamics: str = "nonlinear"):
+    """Local search for larger ``(dV/dt)/V`` on the shell ``V = level`` from the unit vectors ``e`` (whitened).
+
+    Random-perturbation hill climbing (no library does a batched, derivative-free ascent on a sphere with a
+    finite-difference objective; this is the simplest): ``e <- normalise(e + step N(0, I))``, accepted where
+    the ratio grows; the step halves every ``iters / 3`` iterations.  Falsification only: it finds violations
+    the random sample misses, it proves nothing.
+
+    Parameters
+    ----------
+    E, field : as :func:`certify_level`
+    level : float
+    e : ndarray, shape (k, n)
+        Start points, unit rows in whitened coordinates (``x = sqrt(level) L^{-T} e``).
+    r : ndarray, shape (k,)
+        Their ratios [1/s].
+    rng : numpy.random.Generator
+    iters : int
+    step : float
+    dynamics : str
+
+    Returns
+    -------
+    e, r : the improved points and ratios.
+    """
+    L = np.linalg.cholesky(E.P)
+    e, r = e.copy(), r.copy()
+    for it in range(iters):
+        st = step * 0.5 ** (3 * it // max(iters, 1))
+        en = e + st * rng.standard_normal(e.shape)
+        en /= np.linalg.norm(en, axis=1, keepdims=True)
+        x = np.sqrt(level) * np.linalg.solve(L.T, en.T).T
+        rn = vdot_ratio(E, x, deviation_rate(field, x, dynamics=dynamics, box_u_max=E.u_max))
+        rn = np.where(np.isfinite(rn), rn, np.inf)
+        up = rn > r
+        e[up], r[up] = en[up], rn[up]
+    return e, r
+
+
 def certify_level(E: EllipsoidROA, field: ClosedLoopField, rng: np.random.Generator, *, gamma: float,
                   n_shells: int = 30, n_per_shell: int = 1000, c_max: float = 1.0, refine: int = 4,
-                  dynamics: str = "nonlinear") -> LevelCertificate:
+                  dynamics: str = "nonlinear", n_climb: int = N_CLIMB) -> LevelCertificate:
     """Largest level ``c*`` with ``dV/dt <= -gamma V`` on every sample of ``{V <= c*}``.
 
     Shells ``c_k = c_max (k / n_shells)^2`` (radii equally spaced), ``n_per_shell`` fresh seeded
@@ -257,6 +302,8 @@ def certify_level(E: EllipsoidROA, field: ClosedLoopField, rng: np.random.Genera
         Top level [-] (1: the LMI ellipsoid itself).
     dynamics : {'nonlinear', 'linear'}
         As :func:`deviation_rate` (``'linear'`` uses the ellipsoid's input box).
+    n_climb : int
+        The ``n_climb`` samples of each shell with the largest ratio start a :func:`climb` (0: none).
 
     Returns
     -------
@@ -269,10 +316,18 @@ def certify_level(E: EllipsoidROA, field: ClosedLoopField, rng: np.random.Genera
                             "need n_shells, n_per_shell >= 1, refine >= 0, c_max > 0")
     levels, worst, median, nviol, pts = [], [], [], [], {}
 
+    L = np.linalg.cholesky(E.P)
+
     def check(c):
         x = sample_shell(E, c, n_per_shell, rng)
         r = vdot_ratio(E, x, deviation_rate(field, x, dynamics=dynamics, box_u_max=E.u_max))
         r = np.where(np.isfinite(r), r, np.inf)
+        if n_climb > 0 and not np.any(r > -gamma):
+            top = np.argsort(-r)[:n_climb]
+            e0 = (x[top] @ L) / np.sqrt(c)  # whitened: x = sqrt(c) L^-T e  <=>  e = L^T x / sqrt(c)
+            e1, r1 = climb(E, field, c, e0, r[top], rng, dynamics=dynamics)
+            x = np.concatenate([x, np.sqrt(c) * np.linalg.solve(L.T, e1.T).T])
+            r = np.concatenate([r, r1])
         bad = r > -gamma
         levels.append(c)
         worst.append(float(np.max(r)))

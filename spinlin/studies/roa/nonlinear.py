@@ -29,6 +29,10 @@ __all__ = ["CertifiedROA", "certify_design", "validate", "RATE_CANDIDATES", "GAM
 RATE_CANDIDATES = (None, 0.3, 0.15, 0.05)
 #: Margin of the nonlinear certificate: ``gamma = GAMMA_FRACTION * eps`` (issue #12 §3: e.g. eps / 2).
 GAMMA_FRACTION = 0.5
+#: The shell search requires ``dV/dt <= -SEARCH_FACTOR gamma V`` (stricter than the claim: margin for the gaps).
+SEARCH_FACTOR = 2.0
+#: Verification: shrink ``c*`` by this factor while an independent sample violates the claim.
+SHRINK = 0.9
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,6 +53,10 @@ class CertifiedROA:
         LMI decay margin and certificate margin [1/s].
     candidates : list of dict
         Per candidate: ``rate_fraction``, ``c_star``, ``sizes``, ``score``, ``chosen``.
+    verification : dict
+        The independent check of the chosen candidate: ``n`` samples per round (half uniform in volume in
+        ``{V <= c}``, half on ``V = c``), ``rounds`` (level and violations per round), ``c_search`` (the level
+        of the shell search) and the final ``c_star``.
     bounds : dict
         ``tilt_deg``, ``spin_fraction``, ``speed`` of the state box.
     """
@@ -61,17 +69,18 @@ class CertifiedROA:
     gamma: float
     candidates: list = field(default_factory=list)
     bounds: dict = field(default_factory=dict)
+    verification: dict = field(default_factory=dict)
 
     @property
     def c_star(self) -> float:
-        """Certified level [-]."""
-        return self.certificate.c_star
+        """Certified level [-] (after the verification)."""
+        return float(self.verification.get("c_star", self.certificate.c_star))
 
     def as_dict(self) -> dict:
         """JSON-ready dict."""
         return {"lmi": self.ellipsoid.as_dict(), "certificate": self.certificate.as_dict(), "sizes": self.sizes,
                 "lmi_sizes": self.lmi_sizes, "eps": self.eps, "gamma": self.gamma, "candidates": self.candidates,
-                "bounds": self.bounds}
+                "bounds": self.bounds, "verification": self.verification, "c_star": self.c_star}
 
 
 def _score(sizes: dict, bounds: dict) -> float:
@@ -86,7 +95,7 @@ def certify_design(design: LQRDesign, rng: np.random.Generator, *, box: InputBox
                    spin_fraction: float = DEFAULT_SPIN_FRACTION, speed: float = DEFAULT_SPEED,
                    rate_candidates: Sequence[float | None] = RATE_CANDIDATES, decay_fraction: float = DECAY_FRACTION,
                    gamma_fraction: float = GAMMA_FRACTION, n_shells: int = 30, n_per_shell: int = 1000,
-                   refine: int = 4) -> CertifiedROA:
+                   refine: int = 4, n_verify: int = 20000) -> CertifiedROA:
     """LMI with state box and decay margin, certified along the nonlinear loop; the best candidate.
 
     Parameters
@@ -108,7 +117,10 @@ def certify_design(design: LQRDesign, rng: np.random.Generator, *, box: InputBox
     gamma_fraction : float
         ``gamma = gamma_fraction * eps`` [-], > 0.
     n_shells, n_per_shell, refine : int
-        As :func:`~.certificate.certify_level`.
+        As :func:`~.certificate.certify_level` (run with the stricter ``SEARCH_FACTOR * gamma``).
+    n_verify : int
+        Independent samples per verification round of the chosen candidate (claim ``dV/dt <= -gamma V``);
+        while any violates, ``c* <- SHRINK c*`` (at most 40 rounds, then 0).
 
     Returns
     -------
@@ -132,7 +144,8 @@ def certify_design(design: LQRDesign, rng: np.random.Generator, *, box: InputBox
         sb = state_box(model.states, model.hover.omega_bar, tilt_deg=tilt_deg, spin_fraction=spin_fraction,
                        speed=speed, rate_fraction=rf, motor_band=band)
         E = design_roa(design, box=box, scales=scales, eps=eps, state_box=sb)
-        cert = certify_level(E, fld, child, gamma=gamma, n_shells=n_shells, n_per_shell=n_per_shell, refine=refine)
+        cert = certify_level(E, fld, child, gamma=SEARCH_FACTOR * gamma, n_shells=n_shells, n_per_shell=n_per_shell,
+                             refine=refine)
         sizes = set_sizes(E, cert.c_star, model.states, model.hover.omega_bar)
         sc = _score(sizes, bounds)
         cands.append({"rate_fraction": rf, "c_star": cert.c_star, "sizes": sizes, "score": sc,
@@ -142,9 +155,32 @@ def certify_design(design: LQRDesign, rng: np.random.Generator, *, box: InputBox
     _, E, cert, sizes, ib = best
     for i, c in enumerate(cands):
         c["chosen"] = i == ib
+    ver = _verify(E, fld, cert.c_star, gamma, n_verify, np.random.default_rng(rng.spawn(1)[0]))
+    sizes = set_sizes(E, ver["c_star"], model.states, model.hover.omega_bar)
     return CertifiedROA(ellipsoid=E, certificate=cert, sizes=sizes,
                         lmi_sizes=set_sizes(E, 1.0, model.states, model.hover.omega_bar), eps=eps, gamma=gamma,
-                        candidates=cands, bounds=bounds)
+                        candidates=cands, bounds=bounds, verification=ver)
+
+
+def _verify(E: EllipsoidROA, fld: ClosedLoopField, c: float, gamma: float, n: int, rng: np.random.Generator) -> dict:
+    """Independent samples at level ``c`` (half inside, half on the shell); shrink ``c`` while any violates the claim."""
+    from .certificate import deviation_rate, sample_shell, vdot_ratio
+
+    rounds, c0 = [], c
+    for _ in range(40):
+        if not c > 0 or n < 1:
+            break
+        x = np.concatenate([sample_inside(E, c, n - n // 2, rng), sample_shell(E, c, n // 2, rng)])
+        r = vdot_ratio(E, x, deviation_rate(fld, x))
+        bad = int(np.sum(~(r <= -gamma)))
+        rounds.append({"level": float(c), "n_violating": bad, "worst_ratio": float(np.nanmax(r))})
+        if bad == 0:
+            break
+        c *= SHRINK
+    else:
+        c = 0.0
+    return {"n": int(n), "rounds": rounds, "c_search": float(c0), "c_star": float(c), "shrink": SHRINK,
+            "search_factor": SEARCH_FACTOR}
 
 
 def validate(design: LQRDesign, E: EllipsoidROA, level: float, rng: np.random.Generator, *, n_inside: int,
