@@ -53,6 +53,8 @@ def test_state_box_holds_on_the_ellipsoid(vehicle, mono):
     reach = sb.reach(np.linalg.inv(E.P))
     assert np.all(reach <= 1.0 + 1e-7)
     assert np.max(reach) > 0.99  # some bound is active
+    # ... and it is the SDP that honours it: the a-posteriori rescale (lmi_roa Notes) is only solver tolerance
+    assert E.checks["rescaled_by"] < 1 + 1e-4
     xb = E.boundary_points(400, np.random.default_rng(3))
     assert np.all(np.abs(xb @ sb.C.T) <= sb.bounds[None, :] * (1 + 1e-7))
     # the tilt bound in degrees, independently: |phi|, |theta| <= 30 deg on E
@@ -189,3 +191,21 @@ def test_validation_large_sample_all_vehicles():
         cr = nl.certify_design(d, np.random.default_rng(41))
         val = nl.validate(d, cr.ellipsoid, cr.c_star, np.random.default_rng(42), n_inside=200, n_boundary=100)
         assert val["successes"] == val["n"], v.name
+
+
+def test_certified_level_matches_scalar_closed_form():
+    # Closed form on x' = a x + b sat(-k x), |u| <= 1 (linear branch of deviation_rate, V = p x^2): saturated,
+    # (dV/dt)/V = 2(a - b/|x|), so dV/dt <= -gamma V  <=>  |x| <= b / (a + gamma/2); unsaturated 2(a - b k) < 0.
+    # The shell search must stop at that level (from below, within its refinement).
+    from types import SimpleNamespace
+
+    a, b, k = 1.0, 2.0, 3.0
+    E = roa.lmi_roa([[a]], [[b]], [[k]], [1.0], eps=1e-4)
+    gamma = 0.4
+    fld = SimpleNamespace(model=SimpleNamespace(A=np.array([[a]]), B=np.array([[b]])),
+                          design=SimpleNamespace(K=np.array([[k]])))
+    c = cert.certify_level(E, fld, np.random.default_rng(0), gamma=gamma, n_shells=40, n_per_shell=4, refine=8,
+                           dynamics="linear", n_climb=0)
+    exact = float(E.value(np.array([b / (a + gamma / 2)])))
+    assert exact < 1.0  # inside the LMI ellipsoid (radius ~ b/a)
+    assert 0.97 * exact <= c.c_star <= exact
