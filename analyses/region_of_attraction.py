@@ -41,15 +41,15 @@ DEFAULT_SEED = 72  # Zhang2019 Sec. 7.2
 SIZES = {
     "smoke": {"variants": ("monospinner", "bernardes2023"), "n_shells": 5, "n_per_shell": 60, "refine": 1,
               "n_inside": 5, "n_boundary_valid": 3, "n_random": 2, "n_plane": 4, "n_old_boundary": 3, "n_grid": 3,
-              "emp_refine": 0, "duration": 5.0, "n_mc": 3, "launch_duration": 3.0},
+              "emp_refine": 0, "duration": 5.0, "n_mc": 3, "launch_duration": 3.0, "n_verify": 300},
     "quick": {"variants": ("monospinner", "bernardes2023", "bernardes2023_refgyro"), "n_shells": 30,
               "n_per_shell": 1000, "refine": 4, "n_inside": 150, "n_boundary_valid": 50, "n_random": 12,
               "n_plane": 8, "n_old_boundary": 16, "n_grid": 6, "emp_refine": 2, "duration": 10.0, "n_mc": 100,
-              "launch_duration": 10.0},
+              "launch_duration": 10.0, "n_verify": 20000},
     "full": {"variants": ("monospinner", "bernardes2023", "bernardes2023_refgyro"), "n_shells": 60,
              "n_per_shell": 4000, "refine": 6, "n_inside": 800, "n_boundary_valid": 400, "n_random": 48,
              "n_plane": 24, "n_old_boundary": 64, "n_grid": 8, "emp_refine": 4, "duration": 15.0, "n_mc": 400,
-             "launch_duration": 12.0},
+             "launch_duration": 12.0, "n_verify": 100000},
 }
 
 VARIANTS = {
@@ -107,7 +107,7 @@ def study_vehicle(key: str, sizes: dict, rng: np.random.Generator) -> dict:
     caps = roa.default_caps(model.states, model.hover.omega_bar, box.u_max)
     old = roa.design_roa(design, box=box, scales=scales, eps=EPS_OLD)
     cr = nl.certify_design(design, r_cert, box=box, scales=scales, n_shells=sizes["n_shells"],
-                           n_per_shell=sizes["n_per_shell"], refine=sizes["refine"])
+                           n_per_shell=sizes["n_per_shell"], refine=sizes["refine"], n_verify=sizes["n_verify"])
     E, c_star = cr.ellipsoid, cr.c_star
     fld = cert.ClosedLoopField(design)
     lin = cert.certify_level(E, fld, np.random.default_rng(r_cert.spawn(1)[0]), gamma=cr.gamma, refine=0,
@@ -294,9 +294,13 @@ def _section_method(rw: ReportWriter, results: dict, sizes: dict) -> None:
         "so the reduced dynamics are autonomous. Samples: "
         f"{sizes['n_shells']} shells V = c_k = (k/{sizes['n_shells']})², {sizes['n_per_shell']} seeded points each "
         f"(x = √c L⁻ᵀe, P = LLᵀ), then {sizes['refine']} bisection rounds; required dV/dt ≤ −γV with γ = "
-        f"{nl.GAMMA_FRACTION:g} ε; c* is the largest level with no violating sample below it. **A sampled check is "
-        "evidence, not a proof** (no Lipschitz bound between samples; the 1 kHz hold is not in it — the validation "
-        "flies it).",
+        f"{nl.GAMMA_FRACTION:g} ε, searched with the stricter {nl.SEARCH_FACTOR:g}γ (margin for the gaps between samples) "
+        f"and a local hill-climb from the {cert.N_CLIMB} worst samples of each clean shell; c* is the largest level with "
+        "no violating sample below it, then verified on independent samples (half uniform in volume, half on the "
+        f"shell) and shrunk by ×{nl.SHRINK:g} while any violates dV/dt ≤ −γV. **A sampled check is evidence, not a "
+        "proof** (no Lipschitz bound between samples; thin slivers where the margin fails can remain — a test "
+        "allows ≤ 0.1 % of a fresh sample there but requires dV/dt < 0 on all of it; the 1 kHz hold is not in it — "
+        "the validation flies it).",
         f"**Validation.** {sizes['n_inside']} seeded starts uniform in volume in {{V ≤ c*}} and "
         f"{sizes['n_boundary_valid']} in the shell 0.9 c* ≤ V ≤ c*, flown with `spinlin.sim.simulation.simulate` (RK4 1 ms, "
         f"LQR at 1 kHz, real limits) for {r0['criterion'].duration:g} s; recovered: completed, final scaled deviation "
@@ -332,8 +336,15 @@ def _section_vehicle(rw: ReportWriter, r: dict) -> None:
     rw.table(["quantity", "old LMI (no box)", "LMI + state box", "certified V ≤ c*"],
              [[lab, r["old_sizes"][k], cr.lmi_sizes[k], cr.sizes[k]] for k, lab in names], floatfmt=".3g",
              caption="Sizes of the sets")
-    txt = (f"Sampled check on {cr.certificate.n_samples} points: the saturated **linear** loop passes up to c = "
-           f"{lin.c_star:.3g}; the **nonlinear** loop first violates dV/dt ≤ −γV at "
+    ver = cr.verification
+    vr = ver["rounds"]
+    txt = (f"Sampled check on {cr.certificate.n_samples} shell points (plus a local search from the worst "
+           f"{cert.N_CLIMB} of each clean shell, requiring dV/dt ≤ −{nl.SEARCH_FACTOR:g}γV): the search level is "
+           f"{ver['c_search']:.3g}; the independent verification ({ver['n']} new samples per round, half inside, half "
+           f"on the shell, claim dV/dt ≤ −γV) needed {len(vr)} round(s)"
+           + (f" ({sum(r_['n_violating'] for r_ in vr)} violating samples before the last, shrink ×{ver['shrink']:g})"
+              if len(vr) > 1 else "") + f", c* = {cr.c_star:.3g}. The saturated **linear** loop passes up to c = "
+           f"{lin.c_star:.3g}; the **nonlinear** loop first violates the search condition dV/dt ≤ −{nl.SEARCH_FACTOR:g}γV at "
            + ("no level up to 1" if cr.certificate.c_violation is None else f"V = {cr.certificate.c_violation:.3g}"))
     vi = r["violation"]
     if vi is not None:

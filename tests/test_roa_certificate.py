@@ -49,6 +49,8 @@ def test_state_box_holds_on_the_ellipsoid(vehicle, mono):
     # and on sampled boundary points (max over E of c^T x = sqrt(c^T Q c), reached on the boundary).
     d = mono[0] if vehicle == "mono" else lqr_for_vehicle(bernardes2023())
     sb = _box(d, tilt_deg=30.0, spin_fraction=0.3, speed=1.5)
+    assert {"phi", "theta", "r", "v_x", "v_y", "v_z"} <= set(sb.names)
+    assert ("f_P" in sb.names) == (vehicle == "mono")
     E = roa.design_roa(d, eps=roa.decay_margin(d.model.A, d.model.B, d.K), state_box=sb)
     reach = sb.reach(np.linalg.inv(E.P))
     assert np.all(reach <= 1.0 + 1e-7)
