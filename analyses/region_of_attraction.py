@@ -350,7 +350,7 @@ def _section_vehicle(rw: ReportWriter, r: dict) -> None:
     if vi is not None:
         txt += (f" (there (dV/dt)/V = {vi['ratio_nonlinear']:.3g} 1/s against {vi['ratio_linear']:.3g} 1/s for the "
                 f"linear loop; the excess comes mostly through the states {', '.join(vi['top_states'])})")
-    txt += (f". Old ellipsoid: the nonlinear loop violates the check from V = "
+    txt += (". Old ellipsoid: the nonlinear loop violates the check from V = "
             + ("— (none)" if oc.c_violation is None else f"{oc.c_violation:.3g}")
             + f" of its {oc.n_samples} samples' levels")
     ov = r["old_violation"]
