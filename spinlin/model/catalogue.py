@@ -1,6 +1,8 @@
 """Catalogue vehicles (SPEC §2.1) and the special-case factories of Zhang2019 Sec. 3.2.3.
 
-``get_vehicle(name_or_path)`` resolves a catalogue name or a TOML file.
+``get_vehicle(name_or_path)`` resolves a catalogue name (single-rotor :data:`CATALOGUE` or the multicopters of
+:data:`~spinlin.model.multicopter_catalogue.MULTICOPTER_CATALOGUE`) or a TOML file (``kind = "multicopter"`` files
+load as :class:`~spinlin.model.multicopter.Multicopter`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from typing import Callable
 import numpy as np
 
 from ..errors import UnknownVehicleError, VehicleValidationError, short_repr
+from .multicopter import Multicopter, is_multicopter_toml, load_multicopter_toml
+from .multicopter_catalogue import MULTICOPTER_CATALOGUE
 from .vehicle import GRAVITY, Vehicle, load_toml
 
 __all__ = [
@@ -338,8 +342,11 @@ CATALOGUE: dict[str, Callable[[], Vehicle]] = {
 }
 
 
-def get_vehicle(name_or_path: str | Path) -> Vehicle:
+def get_vehicle(name_or_path: str | Path) -> Vehicle | Multicopter:
     """Return a catalogue vehicle by name, or load a vehicle TOML file.
+
+    Multicopter names (``quadrotor``, ``quadrotor-fail4``, ..., ``bispinner``) and TOML files with
+    ``kind = "multicopter"`` give a :class:`~spinlin.model.multicopter.Multicopter`.
 
     Raises
     ------
@@ -358,6 +365,8 @@ def get_vehicle(name_or_path: str | Path) -> Vehicle:
         key = os.fsdecode(key)
     if key in CATALOGUE:
         return CATALOGUE[key]()
+    if key in MULTICOPTER_CATALOGUE:
+        return MULTICOPTER_CATALOGUE[key]()
     p = Path(key)
     q = short_repr(key)
     if p.suffix == ".toml" or p.is_symlink() or p.exists():
@@ -375,7 +384,7 @@ def get_vehicle(name_or_path: str | Path) -> Vehicle:
             raise
         if not stat.S_ISREG(st.st_mode):
             raise UnknownVehicleError(f"vehicle path {q} is not a file")
-        return load_toml(p)
+        return load_multicopter_toml(p) if is_multicopter_toml(p) else load_toml(p)
     raise UnknownVehicleError(
-        f"unknown vehicle {q}: not a catalogue name ({', '.join(CATALOGUE)}) nor a TOML file"
+        f"unknown vehicle {q}: not a catalogue name ({', '.join([*CATALOGUE, *MULTICOPTER_CATALOGUE])}) nor a TOML file"
     )
