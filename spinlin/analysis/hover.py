@@ -16,7 +16,9 @@ import numpy as np
 
 from ..model.dynamics import ModelParams, body_angular_acceleration
 from ..errors import InfeasibleHover, InputError, NoHoverSolution
+from ..model.multicopter import Multicopter
 from ..model.vehicle import GRAVITY, Vehicle
+from .multicopter_hover import solve_multicopter_hover
 
 __all__ = ["HoverSolution", "solve_hover", "c_frame", "check_thrust_limits"]
 
@@ -322,12 +324,20 @@ def solve_hover(
     n_starts: int = 24,
     tol: float = 1e-10,
     check_limits: bool = True,
-) -> HoverSolution | list[HoverSolution]:
+    rule=None,
+):
     """Find the relaxed hover of ``vehicle`` (Zhang2019 (11)-(12)).
+
+    A :class:`~spinlin.model.multicopter.Multicopter` is solved by
+    :func:`spinlin.analysis.multicopter_hover.solve_multicopter_hover` (Mueller2016 (15)-(17)) and returns a
+    :class:`~spinlin.analysis.multicopter_hover.MulticopterHover`: ``rule`` selects within the N - 1 family
+    (default ``"min-power"``), ``guess`` is ``(rotor_speeds, omega_B)``; the thrust range is reported in
+    ``feasible``, not imposed (SPEC-multicopter §2.9), so ``check_limits`` does not apply, nor do
+    ``all_solutions`` (use :func:`spinlin.analysis.multicopter_family.hover_family`), ``n_starts`` and ``tol``.
 
     Parameters
     ----------
-    vehicle : Vehicle
+    vehicle : Vehicle or Multicopter
         The vehicle (swashplateless: thrust along ``n_P``, i.e. ``alpha = 0``).
     guess : array_like, shape (3,), optional
         Starting body rates [rad/s] (continuation from a neighbouring design). The
@@ -346,6 +356,8 @@ def solve_hover(
         With ``all_solutions`` every physical solution is still listed (SPEC §3; ``thrust_fraction``
         tells which exceed ``f_max``) unless none is feasible.  ``False`` returns infeasible hovers
         too, for callers that mark them themselves (the design maps of Zhang2019 Figs. 6-7).
+    rule : str or SpeedRatio, optional
+        Multicopters only: the selection rule (see above); must be None for a single-rotor vehicle.
 
     Returns
     -------
@@ -362,6 +374,13 @@ def solve_hover(
         For a ``vehicle`` that is not a :class:`~spinlin.model.vehicle.Vehicle`, a ``guess`` that is not
         3 finite non-zero rates, ``n_starts`` not an integer >= 1 or ``tol`` not finite and > 0.
     """
+    if isinstance(vehicle, Multicopter):
+        if all_solutions:
+            raise InputError("all_solutions", all_solutions, "is not available for multicopters (N - 1 free "
+                             "parameters); use spinlin.analysis.multicopter_family.hover_family")
+        return solve_multicopter_hover(vehicle, "min-power" if rule is None else rule, guess=guess)
+    if rule is not None:
+        raise InputError("rule", rule, "applies to multicopters only (a single-rotor hover has no free parameter)")
     g = _check_solve_args(vehicle, guess, all_solutions, n_starts, tol, check_limits)
     sols = _solve(vehicle, g, all_solutions, int(n_starts), float(tol))
     if not check_limits:

@@ -9,6 +9,7 @@ from collections.abc import Iterator, Mapping
 
 from ..errors import InputError, short_repr
 from ..model.catalogue import get_vehicle
+from ..model.multicopter import Multicopter
 from ..model.vehicle import Vehicle
 from ..report import fmt_complex, fmt_num
 
@@ -76,9 +77,15 @@ def cplx(z, sig: int = 5) -> str:
     return fmt_complex(complex(z), f".{sig}g")
 
 
-def load_vehicle(args: argparse.Namespace) -> Vehicle:
-    """Resolve ``args.vehicle`` and apply the ``--gyro`` / ``--thrust-speed`` overrides."""
+def load_vehicle(args: argparse.Namespace) -> Vehicle | Multicopter:
+    """Resolve ``args.vehicle`` and apply the ``--gyro`` / ``--thrust-speed`` overrides (single-rotor only)."""
     vehicle = get_vehicle(args.vehicle)
+    if isinstance(vehicle, Multicopter):
+        for opt, key in (("--gyro", "gyro"), ("--thrust-speed", "thrust_speed")):
+            if getattr(args, key, None) is not None:
+                raise OptionError(opt, getattr(args, key), f"applies to single-rotor vehicles only ({vehicle.name} "
+                                  "is a multicopter: thrust at the air-relative speed, SPEC-multicopter §2.4)")
+        return vehicle
     changes = {}
     if getattr(args, "gyro", None) is not None:
         changes["gyro"] = args.gyro

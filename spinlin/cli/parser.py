@@ -84,6 +84,10 @@ def _add_analysis_parsers(sub) -> None:
                        description="Solve the relaxed hover of a vehicle.")
     _vehicle_args(p)
     p.add_argument("--all", action="store_true", help="search for and list every distinct physical solution")
+    p.add_argument("--rule", default=None, metavar="RULE",
+                   help="multicopters: selection within the N-1 hover family (SPEC-multicopter §3.4): min-power "
+                        "(default), max-margin, symmetric, conventional, or ratio:A/B=V (speed of propeller A over "
+                        "B, numbered from 1)")
     _common_flags(p, argparse.SUPPRESS)
 
     p = sub.add_parser("linearize", help="A, B about the hover in the C/L frames (Zhang2019 (33)-(34))",

@@ -13,12 +13,14 @@ import numpy as np
 
 from ..analysis.controllability import ControllabilityReport, pbh, reduced_tests
 from ..analysis.hover import HoverSolution, solve_hover
+from ..analysis.multicopter_hover import MulticopterHover
 from ..analysis.linearize import discretize, linearize
 from ..analysis.lqr import lqr_for_vehicle
 from ..model.catalogue import CATALOGUE, get_vehicle
+from ..model.multicopter import Multicopter
 from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
 from ..report.text import display_clean, text_table
-from .common import as_options, check_dt, cplx, labels, load_vehicle, num
+from .common import OptionError, as_options, check_dt, cplx, labels, load_vehicle, num
 
 __all__ = ["PBH_TOL", "run_vehicles", "run_hover", "run_linearize", "run_controllability", "run_lqr"]
 
@@ -94,9 +96,49 @@ def _hover_dict(h: HoverSolution) -> dict:
     return d
 
 
+def _mc_hover_rows(v: Multicopter, h: MulticopterHover) -> list[list[str]]:
+    """Rows ``propeller, spin, rotor speed, air speed, thrust, power, status`` of a multicopter hover."""
+    rows = []
+    for i, p in enumerate(v.propellers):
+        if p.failed:
+            rows.append([str(i + 1), f"{p.spin:+d}", "0", "-", "0", "0", "failed"])
+            continue
+        ok = p.f_min <= h.thrusts[i] <= p.f_max
+        rows.append([str(i + 1), f"{p.spin:+d}", num(h.rotor_speeds[i]), num(h.air_speeds[i]), num(h.thrusts[i], 4),
+                     num(h.powers[i], 4), "ok" if ok else f"outside [{num(p.f_min)}, {num(p.f_max)}] N"])
+    return rows
+
+
+def _run_mc_hover(args: argparse.Namespace, v: Multicopter) -> tuple[dict, str]:
+    """Relaxed hover of a multicopter selected by ``--rule`` (SPEC-multicopter §3)."""
+    if args.all:
+        raise OptionError("--all", True, "is not available for multicopters (an N-1 parameter family; "
+                                         "spinlin.analysis.multicopter_family.hover_family traces it)")
+    with as_options({"rule": "--rule"}):
+        h = solve_hover(v, rule=args.rule or "min-power")
+    out = {"vehicle": v.name, "kind": v.kind}
+    out.update(h.as_dict())
+    w = display_clean(h.omega_B)
+    text = "\n".join([
+        f"relaxed hover of {v.name} (multicopter, {len(v.working)} of {v.n_propellers} propellers working), "
+        f"rule {h.rule}",
+        f"  omega_B = ({', '.join(num(c) for c in w)}) rad/s; n = ({', '.join(num(c, 4) for c in display_clean(h.n))})",
+        f"  power {num(h.power, 4)} W (7); hover radius {num(1e3 * h.hover_radius, 3)} mm (19); total thrust "
+        f"{num(h.total_thrust, 4)} N; feasible: {'yes' if h.feasible else 'NO (thrust outside the limits)'}",
+        "  speeds in the intended sense: rotor relative to the body, air relative to the air (SPEC-multicopter §2.4)",
+        text_table(["propeller", "spin", "rotor speed [rad/s]", "air speed [rad/s]", "thrust [N]", "power [W]",
+                    "thrust limits"], _mc_hover_rows(v, h), indent="  "),
+    ])
+    return out, text
+
+
 def run_hover(args: argparse.Namespace) -> tuple[dict, str]:
-    """Relaxed hover (``--all``: every distinct solution)."""
+    """Relaxed hover (``--all``: every distinct solution; ``--rule``: multicopter selection rule)."""
     v = load_vehicle(args)
+    if isinstance(v, Multicopter):
+        return _run_mc_hover(args, v)
+    if getattr(args, "rule", None) is not None:
+        raise OptionError("--rule", args.rule, f"applies to multicopters only ({v.name} has no free hover parameter)")
     h = solve_hover(v)
     out = {"vehicle": v.name, "kind": v.kind}
     out.update(_hover_dict(h))
