@@ -434,7 +434,7 @@ def _candidates(pb: _Problem, kind: str, ratios: tuple, n_starts: int, seed: int
         if free.size < n_eq - (1 if fix_w else 0):  # omega = 0: (15) and the yaw row need the speeds only
             continue
         square = free.size <= n_eq
-        starts = _starts(pb, n_starts, seed, fix_w)
+        starts = _starts(pb, min(n_starts, 3) if fix_w else n_starts, seed, fix_w)  # omega = 0: few roots
         if guess is not None and not fix_w:
             starts = np.vstack([guess[None, :], starts])
         for y0 in starts:
