@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from multicopter_helpers import catalogue_hover
 
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.multicopter_family import hover_family
@@ -41,7 +42,7 @@ def _check(got: float, printed: str, zero_tol: float, what: str) -> None:
 
 @pytest.fixture(scope="module")
 def hovers():
-    return {name: solve_hover(get_vehicle(name)) for name in SPEC10}
+    return {name: catalogue_hover(name)[1] for name in SPEC10}
 
 
 @pytest.mark.parametrize("name", list(SPEC10))
@@ -89,8 +90,7 @@ def test_two_opposing_closed_forms(hovers):
 def test_spinners_equal_speeds_are_min_power(name):
     # SPEC-multicopter §3.4 (checked): all speeds equal coincides with min power; then omega || z_B with
     # N kappa_tau w^2 = K_zz r^2 and N kappa_f w^2 = m g (closed form written here)
-    v = get_vehicle(name)
-    h = solve_hover(v)
+    v, h = catalogue_hover(name)
     sym = solve_hover(v, rule="symmetric")
     N, mg, kzz = v.n_propellers, v.weight, v.K_d[2, 2]
     air = math.sqrt(mg / (N * KF))

@@ -21,6 +21,7 @@ from ..model.dynamics import G_E, ModelParams, body_angular_acceleration
 from .hover import HoverSolution, solve_hover
 from ..model.rotations import rotmat_from_euler_xyz_passive
 from ..model.state import CL
+from ..model.multicopter import Multicopter
 from ..model.vehicle import GRAVITY, Vehicle
 
 __all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "max_sample_time", "hover_residual",
@@ -241,13 +242,15 @@ def linearize(
     reduced: bool = False,
     motor: bool = False,
     h: float = 1e-30,
+    model: str = "lframe",
 ) -> LinearModel:
     """Exact Jacobian linearisation about the relaxed hover (Zhang2019 (33)-(34), (36), (43)).
 
     Parameters
     ----------
-    vehicle : Vehicle
-    hover : HoverSolution, optional
+    vehicle : Vehicle or Multicopter
+        A multicopter needs ``model="attitude"``.
+    hover : HoverSolution or MulticopterHover, optional
         Solved with :func:`spinlin.analysis.hover.solve_hover` when omitted.
     reduced : bool
         Remove the yaw state ``psi`` (Zhang2019 (36)): 11 states (12 with ``motor``).
@@ -256,6 +259,10 @@ def linearize(
         Requires a fixed-axis vehicle with ``tau_mot > 0``.
     h : float
         Complex-step size [-].
+    model : {'lframe', 'attitude'}
+        ``"lframe"``: the C/L-frame model of Zhang2019 (32) (single-rotor vehicles); ``"attitude"``: the
+        reduced-attitude model (27) of a multicopter (Mueller2016; :func:`spinlin.analysis.multicopter_attitude.
+        attitude_model`, 5 states, N - 1 thrust inputs).
 
     Returns
     -------
@@ -270,6 +277,16 @@ def linearize(
         that is not an equilibrium of ``vehicle`` (a hover of another vehicle, or perturbed): the
         relative residual of :func:`hover_residual` must be at most :data:`HOVER_RESIDUAL_TOL`.
     """
+    if model not in ("lframe", "attitude"):
+        raise InputError("model", model, "must be 'lframe' or 'attitude'")
+    if isinstance(vehicle, Multicopter):
+        if model != "attitude" or reduced or motor:
+            raise InputError("model", model, "multicopters have the reduced-attitude model (27) only "
+                             "(model='attitude', no reduced/motor); the L-frame models are not implemented yet")
+        from .multicopter_attitude import attitude_model  # deferred: that module imports LinearModel from here
+        return attitude_model(vehicle, hover, h=h)
+    if model != "lframe":
+        raise InputError("model", model, "'attitude' (27) applies to multicopters (see as_multicopter)")
     if not isinstance(vehicle, Vehicle):
         raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
     if hover is not None and not isinstance(hover, HoverSolution):

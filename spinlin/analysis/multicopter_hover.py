@@ -449,7 +449,7 @@ def _candidates(pb: _Problem, kind: str, ratios: tuple, n_starts: int, seed: int
 MAX_TILT_DEG = 80.0
 
 
-def solve_multicopter_hover(mc: Multicopter, rule: Any = "min-power", *, n_starts: int = 12,
+def solve_multicopter_hover(mc: Multicopter, rule: Any = "min-power", *, n_starts: int = 8,
                             seed: int = 0, max_tilt_deg: float = MAX_TILT_DEG,
                             guess: Any = None) -> MulticopterHover:
     """Relaxed hover of a multicopter selected by ``rule`` (SPEC-multicopter §3; Mueller2016 (15)-(19)).

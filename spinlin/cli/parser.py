@@ -94,6 +94,9 @@ def _add_analysis_parsers(sub) -> None:
                        description="Linearise about the relaxed hover (12 states; 11 with --reduced).")
     _vehicle_args(p)
     p.add_argument("--reduced", action="store_true", help="remove the yaw state psi (Zhang2019 (36))")
+    p.add_argument("--attitude", action="store_true",
+                   help="multicopters: the reduced-attitude model (27) of Mueller2016 (5 states, N-1 thrust inputs) "
+                        "about the min-power hover")
     p.add_argument("--motor", action="store_true",
                    help="append the motor-force state (Zhang2019 (42)-(43)); needs tau_mot > 0")
     p.add_argument("--dt", type=float, default=None, metavar="DT",

@@ -162,11 +162,30 @@ def _matrix_text(M: np.ndarray, rows: Sequence[str], cols: Sequence[str], corner
     return text_table([corner] + list(cols), body, indent="  ")
 
 
+def _check_attitude_flag(args: argparse.Namespace, v) -> bool:
+    """True for the multicopter model (27); ``--attitude`` and the L-frame flags must fit the vehicle kind."""
+    attitude = bool(getattr(args, "attitude", False))
+    if isinstance(v, Multicopter):
+        if not attitude:
+            raise OptionError("--attitude", False, f"is required for {v.name}: multicopters have the reduced-attitude "
+                                                   "model (27) only (the L-frame models are not implemented yet)")
+        for opt in ("reduced", "motor"):
+            if getattr(args, opt, False):
+                raise OptionError(f"--{opt}", True, "does not apply to the reduced-attitude model (27)")
+    elif attitude:
+        raise OptionError("--attitude", True, f"applies to multicopters only ({v.name} is a single-rotor vehicle; "
+                                              "spinlin.model.multicopter.as_multicopter converts it)")
+    return attitude
+
+
 def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     """A, B about the hover (continuous, or ZOH with ``--dt``)."""
     dt = check_dt(args.dt)
     v = load_vehicle(args)
-    model = linearize(v, reduced=args.reduced, motor=args.motor)
+    if _check_attitude_flag(args, v):
+        model = linearize(v, model="attitude")
+    else:
+        model = linearize(v, reduced=args.reduced, motor=args.motor)
     if dt is not None:
         with as_options({"dt": "--dt"}):
             model = discretize(model, dt)
@@ -176,10 +195,16 @@ def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     what = "discrete (ZOH, dt = %s s)" % num(dt) if dt is not None else "continuous"
     unit_note = "A[i,j] in [unit_i]/[unit_j]" if dt is not None else "A[i,j] in [unit_i/s]/[unit_j]"
     h = model.hover
+    if isinstance(v, Multicopter):
+        about = (f"  reduced-attitude model (27) about the {h.rule} hover omega_B = "
+                 f"({', '.join(num(c) for c in display_clean(h.omega_B))}) rad/s; {model.notes[0]}")
+        out["hover"] = h.as_dict()
+    else:
+        about = (f"  about the hover |omega| = {num(h.omega_bar)} rad/s, f_P = {num(h.thrust)} N"
+                 f"; reduced = {model.reduced}, motor = {model.motor}")
     text = "\n".join([
         f"linear model of {v.name} ({v.kind}): {model.n_states} states, {model.B.shape[1]} input(s), {what}",
-        f"  about the hover |omega| = {num(h.omega_bar)} rad/s, f_P = {num(h.thrust)} N"
-        f"; reduced = {model.reduced}, motor = {model.motor}",
+        about,
         f"A ({unit_note}):",
         _matrix_text(model.A, model.states, model.states, "state"),
         "B:",
@@ -215,8 +240,19 @@ def _report_text(title: str, rep: ControllabilityReport) -> str:
 
 
 def run_controllability(args: argparse.Namespace) -> tuple[dict, str]:
-    """PBH test of the full and reduced systems (and the reduced tests (37)-(39) of fixed-axis vehicles)."""
+    """PBH test of the full and reduced systems (and the reduced tests (37)-(39) of fixed-axis vehicles);
+    for a multicopter, of the reduced-attitude model (27) (entry ``attitude``)."""
     v = load_vehicle(args)
+    if isinstance(v, Multicopter):
+        att = linearize(v, model="attitude")
+        ra = pbh(att.A, att.B, tol=PBH_TOL)
+        out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "tol": PBH_TOL, "hover": att.hover.as_dict(),
+                               "attitude": ra.as_dict()}
+        text = "\n\n".join([
+            f"PBH controllability of {v.name} (multicopter) about its {att.hover.rule} hover; sigma_min of "
+            f"[lambda I - A, B] on the balanced pair, relative to |[A B]|_2, threshold {PBH_TOL:g}",
+            _report_text(f"reduced-attitude model (27), 5 states, {att.B.shape[1]} input(s) ({att.notes[0]}):", ra)])
+        return out, text
     h = solve_hover(v)
     full = linearize(v, h)
     red = linearize(v, h, reduced=True)
