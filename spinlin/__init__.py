@@ -1,4 +1,4 @@
-"""spinlin: analysis toolbox for spinning single-rotor aircraft.
+"""spinlin: analysis toolbox for spinning single-rotor aircraft and multicopters with parallel propellers.
 
 The package is laid out as its pipeline, each layer importing only the ones before it:
 
@@ -38,8 +38,12 @@ _EXPORTS = {
     "get_vehicle": "model.catalogue", "monospinner": "model.catalogue", "bernardes2023": "model.catalogue",
     "case1": "model.catalogue", "case2": "model.catalogue", "case3": "model.catalogue",
     "quat_from_axis_angle": "model.rotations", "load_reference_yaml": "model.reference_yaml",
+    "Multicopter": "model.multicopter", "Propeller": "model.multicopter", "as_multicopter": "model.multicopter",
+    "eccentric_quadrotor": "model.multicopter_catalogue",
     # analysis
     "solve_hover": "analysis.hover", "HoverSolution": "analysis.hover",
+    "MulticopterHover": "analysis.multicopter_hover", "SpeedRatio": "analysis.multicopter_hover",
+    "hover_family": "analysis.multicopter_family", "attitude_model": "analysis.multicopter_attitude",
     "hover_state": "analysis.frames", "from_cl": "analysis.frames",
     "linearize": "analysis.linearize", "discretize": "analysis.linearize", "LinearModel": "analysis.linearize",
     "pbh": "analysis.controllability", "analyze": "analysis.controllability",

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ..errors import InputError, NoHoverSolution
 from ..model.multicopter import Multicopter
@@ -365,6 +364,7 @@ def _objective(pb: _Problem, kind: str):
 
 def _optimise(pb, kind, E, y0, free):
     """One SLSQP run from ``y0`` (scaled); returns the final scaled unknowns."""
+    from scipy.optimize import minimize  # deferred: importing spinlin.analysis.hover stays free of scipy.optimize
     nv = pb.n + 3
     mm = kind == "max-margin"
     fun, jac = _objective(pb, kind)

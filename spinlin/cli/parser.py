@@ -10,6 +10,7 @@ from .._version import __version__
 from ..analysis.frames import INITIAL_KEYS
 from ..analysis.saturation import NoiseModel
 from ..model.catalogue import CATALOGUE
+from ..model.multicopter_catalogue import MULTICOPTER_CATALOGUE
 from ..model.vehicle import GYRO_MODES, THRUST_SPEEDS
 from ..sim.controllers.factory import CONTROLLERS
 from .common import PROG
@@ -62,7 +63,8 @@ def _common_flags(parser: argparse.ArgumentParser, default: Any) -> None:
 
 def _vehicle_args(parser: argparse.ArgumentParser, optional: bool = False) -> None:
     parser.add_argument("vehicle", metavar="VEHICLE", **({"nargs": "?", "default": None} if optional else {}),
-                        help=f"catalogue name ({', '.join(CATALOGUE)}) or path of a vehicle TOML file"
+                        help=f"catalogue name ({', '.join(CATALOGUE)}; multicopters: {', '.join(MULTICOPTER_CATALOGUE)}) "
+                             "or path of a vehicle TOML file"
                              + (" (not with --reference-yaml)" if optional else ""))
     parser.add_argument("--gyro", choices=GYRO_MODES, default=None,
                         help="override the vehicle's rotor gyroscopic coupling (SPEC §2)")
