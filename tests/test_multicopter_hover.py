@@ -241,3 +241,17 @@ def test_rule_and_argument_errors():
     a = solve_multicopter_hover(get_vehicle("quadrotor-fail4"), seed=3, n_starts=3)
     b = solve_multicopter_hover(get_vehicle("quadrotor-fail4"), seed=3, n_starts=3)
     assert a.as_dict() == b.as_dict()
+
+
+def test_max_margin_and_conventional_rules(hovers):
+    # SPEC-multicopter §3.4: "maximum margin of the hover thrusts to the actuator limits" -- its smallest margin is at
+    # least the min-power hover's; the nominal quadrotor's conventional hover is m g / 4 per propeller, omega = 0
+    v = get_vehicle("quadrotor-fail4")
+    mm = solve_hover(v, rule="max-margin")
+    margin = lambda h: min(min(h.thrusts[i] - 0.2, 3.8 - h.thrusts[i]) for i in v.working)  # noqa: E731
+    assert margin(mm) >= margin(hovers["quadrotor-fail4"]) - 1e-9 and mm.feasible and mm.rule == "max-margin"
+    assert np.all(np.abs(hover_residual(v, mm.rotor_speeds, mm.omega_B)) <= 1e-12 * v.weight)
+    c = solve_hover(get_vehicle("quadrotor"), rule="conventional")
+    np.testing.assert_allclose(c.thrusts, 0.5 * G / 4, rtol=1e-12)
+    assert c.omega_B.tolist() == [0.0, 0.0, 0.0] and c.hover_radius == 0.0
+    assert abs(c.power - hovers["quadrotor"].power) <= 1e-9 * c.power  # §3.4: min power = conventional here

@@ -179,3 +179,15 @@ def test_propeller_direct_construction():
     assert p.f_max == math.inf and p.kappa == pytest.approx(1e-2, rel=1e-12)
     with pytest.raises(VehicleValidationError):
         Propeller(position=[0, 0, 0], spin=True, kappa_f=1e-6, kappa_tau=1e-8, I_P=0.0, f_min=0.0, f_max=1.0)
+
+
+def test_cli_toml_and_unsupported_commands(capsys, tmp_path):
+    # `spinlin vehicles --toml NAME` prints a multicopter as an editable file that loads back to the same vehicle
+    assert cli.main(["vehicles", "--toml", "quadrotor-fail4"]) == 0
+    p = tmp_path / "q.toml"
+    p.write_text(capsys.readouterr().out)
+    assert load_multicopter_toml(p) == get_vehicle("quadrotor-fail4")
+    # commands not yet extended to multicopters refuse them in one line (no traceback)
+    assert cli.main(["lqr", "quadrotor"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "multicopter" in err

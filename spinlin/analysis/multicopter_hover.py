@@ -231,6 +231,8 @@ def hover_radius(omega_B: np.ndarray) -> float:
     if wn2 == 0.0:
         return 0.0
     horiz = math.hypot(w[0], w[1])
+    if horiz <= 1e-12 * math.sqrt(wn2):  # omega || z_B up to rounding (the symmetric hovers): no circle
+        return 0.0
     return GRAVITY * horiz / (abs(w[2]) * wn2) if w[2] != 0 else math.inf  # = g tan(theta) / |w|^2
 
 

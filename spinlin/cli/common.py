@@ -77,9 +77,16 @@ def cplx(z, sig: int = 5) -> str:
     return fmt_complex(complex(z), f".{sig}g")
 
 
-def load_vehicle(args: argparse.Namespace) -> Vehicle | Multicopter:
-    """Resolve ``args.vehicle`` and apply the ``--gyro`` / ``--thrust-speed`` overrides (single-rotor only)."""
+def load_vehicle(args: argparse.Namespace, *, multicopter: bool = False) -> Vehicle | Multicopter:
+    """Resolve ``args.vehicle`` and apply the ``--gyro`` / ``--thrust-speed`` overrides (single-rotor only).
+
+    ``multicopter``: the command handles :class:`~spinlin.model.multicopter.Multicopter` vehicles (``hover``,
+    ``linearize --attitude``, ``controllability``); other commands refuse them with a one-line error.
+    """
     vehicle = get_vehicle(args.vehicle)
+    if isinstance(vehicle, Multicopter) and not multicopter:
+        raise OptionError("VEHICLE", args.vehicle, "is a multicopter; this command handles single-rotor vehicles only "
+                          "so far (multicopters: hover, linearize --attitude, controllability)")
     if isinstance(vehicle, Multicopter):
         for opt, key in (("--gyro", "gyro"), ("--thrust-speed", "thrust_speed")):
             if getattr(args, key, None) is not None:

@@ -17,7 +17,7 @@ from ..analysis.multicopter_hover import MulticopterHover
 from ..analysis.linearize import discretize, linearize
 from ..analysis.lqr import lqr_for_vehicle
 from ..model.catalogue import CATALOGUE, get_vehicle
-from ..model.multicopter import Multicopter
+from ..model.multicopter import Multicopter, dump_multicopter_toml
 from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
 from ..report.text import display_clean, text_table
 from .common import OptionError, as_options, check_dt, cplx, labels, load_vehicle, num
@@ -33,7 +33,7 @@ def run_vehicles(args: argparse.Namespace) -> tuple[dict, str]:
     """Catalogue table, or with ``--toml NAME`` the vehicle as an editable TOML file."""
     if getattr(args, "toml", None) is not None:
         v = get_vehicle(args.toml)
-        text = dump_toml(v)
+        text = dump_multicopter_toml(v) if isinstance(v, Multicopter) else dump_toml(v)
         return {"vehicle": v.name, "toml": text}, text.rstrip("\n")
     items = []
     rows = []
@@ -134,7 +134,7 @@ def _run_mc_hover(args: argparse.Namespace, v: Multicopter) -> tuple[dict, str]:
 
 def run_hover(args: argparse.Namespace) -> tuple[dict, str]:
     """Relaxed hover (``--all``: every distinct solution; ``--rule``: multicopter selection rule)."""
-    v = load_vehicle(args)
+    v = load_vehicle(args, multicopter=True)
     if isinstance(v, Multicopter):
         return _run_mc_hover(args, v)
     if getattr(args, "rule", None) is not None:
@@ -181,7 +181,7 @@ def _check_attitude_flag(args: argparse.Namespace, v) -> bool:
 def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     """A, B about the hover (continuous, or ZOH with ``--dt``)."""
     dt = check_dt(args.dt)
-    v = load_vehicle(args)
+    v = load_vehicle(args, multicopter=True)
     if _check_attitude_flag(args, v):
         model = linearize(v, model="attitude")
     else:
@@ -242,7 +242,7 @@ def _report_text(title: str, rep: ControllabilityReport) -> str:
 def run_controllability(args: argparse.Namespace) -> tuple[dict, str]:
     """PBH test of the full and reduced systems (and the reduced tests (37)-(39) of fixed-axis vehicles);
     for a multicopter, of the reduced-attitude model (27) (entry ``attitude``)."""
-    v = load_vehicle(args)
+    v = load_vehicle(args, multicopter=True)
     if isinstance(v, Multicopter):
         att = linearize(v, model="attitude")
         ra = pbh(att.A, att.B, tol=PBH_TOL)
