@@ -135,6 +135,17 @@ class Propeller:
             raise VehicleValidationError("failed", self.failed, "must be true or false")
         set_("failed", bool(self.failed))
 
+    def __eq__(self, other: object) -> bool:
+        """Every field equal (position exactly)."""
+        if not isinstance(other, Propeller):
+            return NotImplemented
+        keys = ("spin", "kappa_f", "kappa_tau", "I_P", "I_Pd", "f_min", "f_max", "failed")
+        return bool(np.array_equal(self.position, other.position)
+                    and all(getattr(self, k) == getattr(other, k) for k in keys))
+
+    def __hash__(self) -> int:  # pragma: no cover - rarely used
+        return hash((self.spin, self.kappa_f))
+
     @property
     def kappa(self) -> float:
         """Torque-to-thrust ratio ``kappa_tau / kappa_f`` [m]."""
@@ -284,9 +295,13 @@ class Multicopter:
         return self.replace(propellers=tuple(props), name=name or self.name)
 
     def __eq__(self, other: object) -> bool:
+        """Every field equal (arrays exactly), propeller by propeller."""
         if not isinstance(other, Multicopter):
             return NotImplemented
-        return multicopter_to_dict(self) == multicopter_to_dict(other)
+        same = (self.name, self.kind, self.mass, self.tau_mot, dict(self.sources), len(self.propellers)) == \
+            (other.name, other.kind, other.mass, other.tau_mot, dict(other.sources), len(other.propellers))
+        return bool(same and np.array_equal(self.inertia, other.inertia) and np.array_equal(self.K_d, other.K_d)
+                    and all(p == q for p, q in zip(self.propellers, other.propellers)))
 
     def __hash__(self) -> int:  # pragma: no cover - rarely used
         return hash(self.name)
