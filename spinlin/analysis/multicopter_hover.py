@@ -356,11 +356,9 @@ def _physical(pb: _Problem, y, cn, max_tilt: float, tol=1e-9) -> bool:
     return bool(np.all(x >= -eps) and np.all(s >= -eps) and upright)
 
 
-def _objective(pb: _Problem, kind: str):
-    """(fun, jac) of the SLSQP objective of the rule (least power unless max-margin) in scaled unknowns."""
+def _power_objective(pb: _Problem):
+    """(fun, jac) of the power (7) in scaled unknowns, relative to ``m g X kappa`` [-]."""
     P0 = pb.mg * pb.X * float(np.mean(pb.kappa))
-    if kind == "max-margin":
-        return (lambda y: -y[-1]), (lambda y: np.r_[np.zeros(y.size - 1), -1.0])
     return (lambda y: pb.power(y) / P0), (lambda y: _jac(lambda z: pb.power(z) / P0, y))
 
 
@@ -369,7 +367,7 @@ def _optimise(pb, kind, E, y0, free):
     from scipy.optimize import minimize  # deferred: importing spinlin.analysis.hover stays free of scipy.optimize
     nv = pb.n + 3
     mm = kind == "max-margin"
-    fun, jac = _objective(pb, kind)
+    fun, jac = _power_objective(pb)
     fixed = y0.copy()
 
     def full(z):
@@ -397,8 +395,7 @@ def _optimise(pb, kind, E, y0, free):
 
     z0 = y0[free]
     bounds = [(0.0, None) if i < pb.n else (None, None) for i in free]
-    if mm:
-        x, w = pb.split(y0)
+    if mm:  # maximise the extra unknown t, a lower bound of every thrust margin
         z0 = np.r_[z0, 0.0]
         bounds.append((None, None))
         f_obj = lambda z: -z[-1]  # noqa: E731
