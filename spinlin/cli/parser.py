@@ -10,6 +10,7 @@ from .._version import __version__
 from ..analysis.frames import INITIAL_KEYS
 from ..analysis.saturation import NoiseModel
 from ..model.catalogue import CATALOGUE
+from ..model.multicopter_catalogue import MULTICOPTER_CATALOGUE
 from ..model.vehicle import GYRO_MODES, THRUST_SPEEDS
 from ..sim.controllers.factory import CONTROLLERS
 from .common import PROG
@@ -62,7 +63,8 @@ def _common_flags(parser: argparse.ArgumentParser, default: Any) -> None:
 
 def _vehicle_args(parser: argparse.ArgumentParser, optional: bool = False) -> None:
     parser.add_argument("vehicle", metavar="VEHICLE", **({"nargs": "?", "default": None} if optional else {}),
-                        help=f"catalogue name ({', '.join(CATALOGUE)}) or path of a vehicle TOML file"
+                        help=f"catalogue name ({', '.join(CATALOGUE)}; multicopters: {', '.join(MULTICOPTER_CATALOGUE)}) "
+                             "or path of a vehicle TOML file"
                              + (" (not with --reference-yaml)" if optional else ""))
     parser.add_argument("--gyro", choices=GYRO_MODES, default=None,
                         help="override the vehicle's rotor gyroscopic coupling (SPEC §2)")
@@ -84,12 +86,19 @@ def _add_analysis_parsers(sub) -> None:
                        description="Solve the relaxed hover of a vehicle.")
     _vehicle_args(p)
     p.add_argument("--all", action="store_true", help="search for and list every distinct physical solution")
+    p.add_argument("--rule", default=None, metavar="RULE",
+                   help="multicopters: selection within the N-1 hover family (SPEC-multicopter §3.4): min-power "
+                        "(default), max-margin, symmetric, conventional, or ratio:A/B=V (speed of propeller A over "
+                        "B, numbered from 1)")
     _common_flags(p, argparse.SUPPRESS)
 
     p = sub.add_parser("linearize", help="A, B about the hover in the C/L frames (Zhang2019 (33)-(34))",
                        description="Linearise about the relaxed hover (12 states; 11 with --reduced).")
     _vehicle_args(p)
     p.add_argument("--reduced", action="store_true", help="remove the yaw state psi (Zhang2019 (36))")
+    p.add_argument("--attitude", action="store_true",
+                   help="multicopters: the reduced-attitude model (27) of Mueller2016 (5 states, N-1 thrust inputs) "
+                        "about the min-power hover")
     p.add_argument("--motor", action="store_true",
                    help="append the motor-force state (Zhang2019 (42)-(43)); needs tau_mot > 0")
     p.add_argument("--dt", type=float, default=None, metavar="DT",

@@ -13,12 +13,14 @@ import numpy as np
 
 from ..analysis.controllability import ControllabilityReport, pbh, reduced_tests
 from ..analysis.hover import HoverSolution, solve_hover
+from ..analysis.multicopter_hover import MulticopterHover
 from ..analysis.linearize import discretize, linearize
 from ..analysis.lqr import lqr_for_vehicle
 from ..model.catalogue import CATALOGUE, get_vehicle
+from ..model.multicopter import Multicopter, dump_multicopter_toml
 from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
 from ..report.text import display_clean, text_table
-from .common import as_options, check_dt, cplx, labels, load_vehicle, num
+from .common import OptionError, as_options, check_dt, cplx, labels, load_vehicle, num
 
 __all__ = ["PBH_TOL", "run_vehicles", "run_hover", "run_linearize", "run_controllability", "run_lqr"]
 
@@ -31,7 +33,7 @@ def run_vehicles(args: argparse.Namespace) -> tuple[dict, str]:
     """Catalogue table, or with ``--toml NAME`` the vehicle as an editable TOML file."""
     if getattr(args, "toml", None) is not None:
         v = get_vehicle(args.toml)
-        text = dump_toml(v)
+        text = dump_multicopter_toml(v) if isinstance(v, Multicopter) else dump_toml(v)
         return {"vehicle": v.name, "toml": text}, text.rstrip("\n")
     items = []
     rows = []
@@ -94,9 +96,49 @@ def _hover_dict(h: HoverSolution) -> dict:
     return d
 
 
+def _mc_hover_rows(v: Multicopter, h: MulticopterHover) -> list[list[str]]:
+    """Rows ``propeller, spin, rotor speed, air speed, thrust, power, status`` of a multicopter hover."""
+    rows = []
+    for i, p in enumerate(v.propellers):
+        if p.failed:
+            rows.append([str(i + 1), f"{p.spin:+d}", "0", "-", "0", "0", "failed"])
+            continue
+        ok = p.f_min <= h.thrusts[i] <= p.f_max
+        rows.append([str(i + 1), f"{p.spin:+d}", num(h.rotor_speeds[i]), num(h.air_speeds[i]), num(h.thrusts[i], 4),
+                     num(h.powers[i], 4), "ok" if ok else f"outside [{num(p.f_min)}, {num(p.f_max)}] N"])
+    return rows
+
+
+def _run_mc_hover(args: argparse.Namespace, v: Multicopter) -> tuple[dict, str]:
+    """Relaxed hover of a multicopter selected by ``--rule`` (SPEC-multicopter §3)."""
+    if args.all:
+        raise OptionError("--all", True, "is not available for multicopters (an N-1 parameter family; "
+                                         "spinlin.analysis.multicopter_family.hover_family traces it)")
+    with as_options({"rule": "--rule"}):
+        h = solve_hover(v, rule=args.rule or "min-power")
+    out = {"vehicle": v.name, "kind": v.kind}
+    out.update(h.as_dict())
+    w = display_clean(h.omega_B)
+    text = "\n".join([
+        f"relaxed hover of {v.name} (multicopter, {len(v.working)} of {v.n_propellers} propellers working), "
+        f"rule {h.rule}",
+        f"  omega_B = ({', '.join(num(c) for c in w)}) rad/s; n = ({', '.join(num(c, 4) for c in display_clean(h.n))})",
+        f"  power {num(h.power, 4)} W (7); hover radius {num(1e3 * h.hover_radius, 3)} mm (19); total thrust "
+        f"{num(h.total_thrust, 4)} N; feasible: {'yes' if h.feasible else 'NO (thrust outside the limits)'}",
+        "  speeds in the intended sense: rotor relative to the body, air relative to the air (SPEC-multicopter §2.4)",
+        text_table(["propeller", "spin", "rotor speed [rad/s]", "air speed [rad/s]", "thrust [N]", "power [W]",
+                    "thrust limits"], _mc_hover_rows(v, h), indent="  "),
+    ])
+    return out, text
+
+
 def run_hover(args: argparse.Namespace) -> tuple[dict, str]:
-    """Relaxed hover (``--all``: every distinct solution)."""
-    v = load_vehicle(args)
+    """Relaxed hover (``--all``: every distinct solution; ``--rule``: multicopter selection rule)."""
+    v = load_vehicle(args, multicopter=True)
+    if isinstance(v, Multicopter):
+        return _run_mc_hover(args, v)
+    if getattr(args, "rule", None) is not None:
+        raise OptionError("--rule", args.rule, f"applies to multicopters only ({v.name} has no free hover parameter)")
     h = solve_hover(v)
     out = {"vehicle": v.name, "kind": v.kind}
     out.update(_hover_dict(h))
@@ -120,11 +162,30 @@ def _matrix_text(M: np.ndarray, rows: Sequence[str], cols: Sequence[str], corner
     return text_table([corner] + list(cols), body, indent="  ")
 
 
+def _check_attitude_flag(args: argparse.Namespace, v) -> bool:
+    """True for the multicopter model (27); ``--attitude`` and the L-frame flags must fit the vehicle kind."""
+    attitude = bool(getattr(args, "attitude", False))
+    if isinstance(v, Multicopter):
+        if not attitude:
+            raise OptionError("--attitude", False, f"is required for {v.name}: multicopters have the reduced-attitude "
+                                                   "model (27) only (the L-frame models are not implemented yet)")
+        for opt in ("reduced", "motor"):
+            if getattr(args, opt, False):
+                raise OptionError(f"--{opt}", True, "does not apply to the reduced-attitude model (27)")
+    elif attitude:
+        raise OptionError("--attitude", True, f"applies to multicopters only ({v.name} is a single-rotor vehicle; "
+                                              "spinlin.model.multicopter.as_multicopter converts it)")
+    return attitude
+
+
 def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     """A, B about the hover (continuous, or ZOH with ``--dt``)."""
     dt = check_dt(args.dt)
-    v = load_vehicle(args)
-    model = linearize(v, reduced=args.reduced, motor=args.motor)
+    v = load_vehicle(args, multicopter=True)
+    if _check_attitude_flag(args, v):
+        model = linearize(v, model="attitude")
+    else:
+        model = linearize(v, reduced=args.reduced, motor=args.motor)
     if dt is not None:
         with as_options({"dt": "--dt"}):
             model = discretize(model, dt)
@@ -134,10 +195,16 @@ def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     what = "discrete (ZOH, dt = %s s)" % num(dt) if dt is not None else "continuous"
     unit_note = "A[i,j] in [unit_i]/[unit_j]" if dt is not None else "A[i,j] in [unit_i/s]/[unit_j]"
     h = model.hover
+    if isinstance(v, Multicopter):
+        about = (f"  reduced-attitude model (27) about the {h.rule} hover omega_B = "
+                 f"({', '.join(num(c) for c in display_clean(h.omega_B))}) rad/s; {model.notes[0]}")
+        out["hover"] = h.as_dict()
+    else:
+        about = (f"  about the hover |omega| = {num(h.omega_bar)} rad/s, f_P = {num(h.thrust)} N"
+                 f"; reduced = {model.reduced}, motor = {model.motor}")
     text = "\n".join([
         f"linear model of {v.name} ({v.kind}): {model.n_states} states, {model.B.shape[1]} input(s), {what}",
-        f"  about the hover |omega| = {num(h.omega_bar)} rad/s, f_P = {num(h.thrust)} N"
-        f"; reduced = {model.reduced}, motor = {model.motor}",
+        about,
         f"A ({unit_note}):",
         _matrix_text(model.A, model.states, model.states, "state"),
         "B:",
@@ -173,8 +240,19 @@ def _report_text(title: str, rep: ControllabilityReport) -> str:
 
 
 def run_controllability(args: argparse.Namespace) -> tuple[dict, str]:
-    """PBH test of the full and reduced systems (and the reduced tests (37)-(39) of fixed-axis vehicles)."""
-    v = load_vehicle(args)
+    """PBH test of the full and reduced systems (and the reduced tests (37)-(39) of fixed-axis vehicles);
+    for a multicopter, of the reduced-attitude model (27) (entry ``attitude``)."""
+    v = load_vehicle(args, multicopter=True)
+    if isinstance(v, Multicopter):
+        att = linearize(v, model="attitude")
+        ra = pbh(att.A, att.B, tol=PBH_TOL)
+        out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "tol": PBH_TOL, "hover": att.hover.as_dict(),
+                               "attitude": ra.as_dict()}
+        text = "\n\n".join([
+            f"PBH controllability of {v.name} (multicopter) about its {att.hover.rule} hover; sigma_min of "
+            f"[lambda I - A, B] on the balanced pair, relative to |[A B]|_2, threshold {PBH_TOL:g}",
+            _report_text(f"reduced-attitude model (27), 5 states, {att.B.shape[1]} input(s) ({att.notes[0]}):", ra)])
+        return out, text
     h = solve_hover(v)
     full = linearize(v, h)
     red = linearize(v, h, reduced=True)
