@@ -330,3 +330,44 @@ def test_run_batch_flies_the_plant_numerics():
     fast_ctrl = B.run_batch(dataclasses.replace(fine, ctrl_period=1e-4), spec, x0, 0.05, record_every=100)
     np.testing.assert_allclose(slow_ctrl.res.t, fast_ctrl.res.t)
     assert np.abs(fast_ctrl.res.x - slow_ctrl.res.x).max() > 1e-9
+
+
+def test_grouped_mnv_compiled_rows_equal_the_numpy_form(bern, bern_hover, rng):
+    """The compiled GroupedMNV row loop = its numpy form (8.30), (8.32), (8.35)-(8.36), (9.6), for
+    kappa 0, 1, 4, 9 (BernardesThesis Fig. 8.1) and a tilted goal; tolerance 1e-12 (rounding only)."""
+    gains = [(0, 1.0, 0.7), (1, 1.0, 0.7), (4, 8.0, 2.8), (9, 32.0, 0.35)]
+    per = 9
+    y = _random_states(rng, per * len(gains), bern_hover, tilt_max=2.8)
+    y[:, 10:13] += rng.normal(0, 3.0, (y.shape[0], 3))
+    mb = np.array([0.3, -0.2, 1.0])
+    g = GroupedMNV(bern, gains, per, m_bar=mb)
+    cmd, st = g.command(0.0, y, g.initial_state(y.shape[0]))
+    ref, rst = g._grouped_numpy(y, mb / np.linalg.norm(mb))
+    np.testing.assert_allclose(cmd, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(st["saturated"], rst["saturated"])
+    assert st["saturated"].any() and not st["saturated"].all()
+
+
+def test_grouped_mnv_code_rotor_equals_reference_mnv(bern, bern_hover, rng):
+    """SPEC §7 item 4: a GroupedMNV group with kappa = 0, P = m g, K_p = 0.5/h_P and the code's rotor rule
+    is ReferenceMNV with its defaults (order 1, P = m g, K_p = 0.5) at the same period, saturated members
+    included (there the code's rotor speed sqrt(|f|/k_f) differs from (9.6)); 1e-9 rad, 1e-9 rad/s."""
+    from spinlin.model.vehicle import GRAVITY
+    from spinlin.sim.controllers.mnv_reference import ReferenceMNV
+
+    n = 40
+    y = _random_states(rng, n, bern_hover, tilt_max=2.0)  # below ~115 deg: m . e_z well away from the 1e-5 cut
+    y[:20] = _random_states(rng, 20, bern_hover, tilt_max=0.05)  # small errors: unsaturated
+    y[20:, 10:13] += rng.normal(0, 3.0, (20, 3))
+    ref = ReferenceMNV(bern, period=1e-3)
+    want, wst = ref.command(0.0, y, ref.initial_state(n))
+    g = GroupedMNV(bern, [(0, 1.0, 0.7), (0, bern.mass * GRAVITY, 0.5 / 0.083)], n, code_rotor=[False, True])
+    got, st = g.command(0.0, np.vstack([y, y]), g.initial_state(2 * n))
+    got = got[n:]
+    np.testing.assert_allclose(got[:, [0, 2]], want[:, [0, 2]], rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(np.exp(1j * got[:, 1]), np.exp(1j * want[:, 1]), atol=1e-9)  # beta modulo 2 pi
+    np.testing.assert_array_equal(st["saturated"][n:], wst["saturated"])
+    assert wst["saturated"].any() and not wst["saturated"].all()
+    # the thesis rule (9.6) of the same gains caps the rotor at Omega / sqrt(cos alpha_max) when saturated
+    thesis = GroupedMNV(bern, [(0, bern.mass * GRAVITY, 0.5 / 0.083)], n).command(0.0, y, None)[0]
+    assert np.abs(thesis[wst["saturated"], 2] - want[wst["saturated"], 2]).max() > 10.0

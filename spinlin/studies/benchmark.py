@@ -410,16 +410,15 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
         raise BenchmarkError("vehicles", len(vehicles), f"run_batch needs one vehicle per draw ({n} draws)")
     vnom, h = plant.vehicle(), plant.hover()
     blocks = _controller_blocks(plant, specs, n, goal, controllers, m_bar)  # [(controller, [spec keys])]
-    parts, meters, order = [], [], []
+    parts, order = [], []
     for c, keys in blocks:
-        size = n * len(keys)
-        if psi is not None:
-            c = SpinErrorController(c, np.tile(np.broadcast_to(np.asarray(psi, float), (n,)), len(keys)), drift)
-        m = EffortMeter(c, vnom, f_bar=h.thrust, t_stop=duration)
-        meters.append(m)
-        parts.append((m, size))
+        parts.append((c, n * len(keys)))
         order += keys
     k = len(order)
+    ctrl = StackedController(parts) if len(parts) > 1 else parts[0][0]
+    if psi is not None:  # one wrapper and one meter for the whole batch (per-period overhead, not per block)
+        ctrl = SpinErrorController(ctrl, np.tile(np.broadcast_to(np.asarray(psi, float), (n,)), k), drift)
+    meter = EffortMeter(ctrl, vnom, f_bar=h.thrust, t_stop=duration)
     if disturbances.impulses:
         imps = []
         for t0, tq, d in disturbances.impulses:
@@ -429,11 +428,10 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
     vs = list(vehicles) * k if vehicles is not None else vnom
     opts = plant.sim_options(record_every=record_every, record_measured=False, exit_radius=exit_radius,
                              max_rate=max_rate)
-    res = simulate(vs, StackedController(parts), np.tile(X0, (k, 1)), duration, rng=rng, sensor=sensor,
+    res = simulate(vs, meter, np.tile(X0, (k, 1)), duration, rng=rng, sensor=sensor,
                    actuator=plant.actuator(actuator), disturbances=disturbances, options=opts, progress=progress)
     return BatchRun(res=res, plant=plant, hover=h, controller=np.repeat(order, n),
-                    case=np.tile(np.arange(n), k), effort=np.concatenate([m.effort for m in meters]),
-                    t_limit=np.concatenate([m.t_limit for m in meters]))
+                    case=np.tile(np.arange(n), k), effort=np.asarray(meter.effort), t_limit=np.asarray(meter.t_limit))
 
 
 def _controller_blocks(plant: Plant, specs, n: int, goal, overrides, m_bar=None):

@@ -30,6 +30,7 @@ from .base import Controller
 __all__ = ["MNVController", "GroupedMNV"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
+_Q, _W = QUATERNION.start, RATES.start  # plain ints for the compiled row loop
 
 
 def _unit_goal(m_bar, t: float) -> np.ndarray:
@@ -59,6 +60,60 @@ def _thesis_actuation(vehicle: Vehicle, Omega: float, Lambda: float, f_c: np.nda
     rotor = Omega * np.minimum(ratio, Lambda)
     sat = (alpha_raw > vehicle.alpha_max) | (ratio > Lambda)
     return np.stack([alpha, beta, rotor], axis=-1), sat
+
+
+def _grouped_rows(y, m_bar, kappa, P, K_p, f0, Omega, Lambda, alpha_max, code, mg, band_lo, band_hi, cmd, sat):
+    """:meth:`GroupedMNV.command` row by row: (54), (8.30), (8.32), (8.35)-(8.36), (9.6) written out.
+
+    Hand-written loop (compiled with numba when available) because the numpy form spends ~0.3 ms per
+    control period in per-call overhead for a benchmark batch; the numpy form stays the reference
+    (``_grouped_numpy``) and tests compare the two.
+    """
+    mb0, mb1, mb2 = m_bar[0], m_bar[1], m_bar[2]
+    for n in range(y.shape[0]):
+        qw, qx, qy, qz = y[n, _Q], y[n, _Q + 1], y[n, _Q + 2], y[n, _Q + 3]
+        q2 = qw * qw + qx * qx + qy * qy + qz * qz
+        nn = np.sqrt(qw * qw + qz * qz) * np.sqrt(q2)
+        m0 = (qx * qz + qw * qy) / nn  # (54), as attitude.middle_normal_vector
+        m1 = (qy * qz - qw * qx) / nn
+        m2 = (qw * qw + qz * qz) / nn
+        dot = m0 * mb0 + m1 * mb1 + m2 * mb2
+        den = np.abs(dot) ** kappa[n] * dot
+        e0 = (m1 * mb2 - m2 * mb1) / den
+        e1 = (m2 * mb0 - m0 * mb2) / den
+        e2 = (m0 * mb1 - m1 * mb0) / den
+        sc = 2.0 / q2  # R^EB of q (rotations.quat_to_rotmat); err_B = R^T e
+        b0 = (1 - sc * (qy * qy + qz * qz)) * e0 + sc * (qx * qy + qw * qz) * e1 + sc * (qx * qz - qw * qy) * e2
+        b1 = sc * (qx * qy - qw * qz) * e0 + (1 - sc * (qx * qx + qz * qz)) * e1 + sc * (qy * qz + qw * qx) * e2
+        tx = K_p[n] * (P[n] * b0 - y[n, _W])  # (8.30), (8.32); the z part drops out of f_c
+        ty = K_p[n] * (P[n] * b1 - y[n, _W + 1])
+        fx, fy = ty, -tx  # (8.35): f_c = tau x e_z
+        fn = np.sqrt(fx * fx + fy * fy)
+        cmd[n, 1] = np.arctan2(fy, fx)
+        if code[n]:  # the reference code's rotor rule (SPEC §7 item 4): sqrt(|f_c + m g e_z| / k_f) in the band
+            alpha_raw = np.arctan(fn / mg)  # = acos(f_z/|f|) of the code
+            rotor_raw = np.sqrt(np.sqrt(fn * fn + mg * mg) * Omega * Omega / f0)  # sqrt(|f|/k_f), f0 = k_f Omega^2
+            rotor = min(max(rotor_raw, band_lo), band_hi)
+            alpha = min(alpha_raw, alpha_max)
+            cmd[n, 0] = alpha
+            cmd[n, 2] = rotor
+            sat[n] = (alpha_raw > alpha_max) or (rotor != rotor_raw)
+            continue
+        alpha_raw = np.arctan(fn / f0)  # (8.36), (9.6)
+        alpha = min(alpha_raw, alpha_max)
+        ratio = 1.0 / np.sqrt(np.cos(alpha))
+        cmd[n, 0] = alpha
+        cmd[n, 2] = Omega * min(ratio, Lambda)
+        sat[n] = (alpha_raw > alpha_max) or (ratio > Lambda)
+
+
+try:  # compiled row loop; numpy fallback otherwise
+    import numba
+
+    _grouped_rows = numba.njit(cache=True)(_grouped_rows)
+    _HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    _HAVE_NUMBA = False
 
 
 @dataclass
@@ -186,10 +241,16 @@ class GroupedMNV(Controller):
         Members per group.
     Omega, Lambda, m_bar, period :
         As :class:`MNVController` (shared by the groups).
+    code_rotor : sequence of bool, optional
+        Per group: command the rotor speed as the reference code does (SPEC §7 item 4:
+        ``sqrt(|f_c + m g e_z|/k_f)`` clamped to ``rotor_speed_band`` times the hover speed, from the
+        unclamped ``alpha``) instead of (9.6).  With ``kappa = 0``, ``P = m g`` [1/s], ``K_p = 0.5/h_P``
+        [N s] such a group is :class:`~spinlin.sim.controllers.mnv_reference.ReferenceMNV` with its
+        defaults (the code's gains), up to the code's 1e-5 thresholds.
     """
 
     def __init__(self, vehicle: Vehicle, gains, per: int, *, Omega: float | None = None, Lambda: float = 1.2,
-                 m_bar=None, period: float = 1e-3):
+                 m_bar=None, period: float = 1e-3, code_rotor=None):
         if vehicle.kind != "swashplateless":
             raise ValueError(f"GroupedMNV needs a swashplateless vehicle, got kind={vehicle.kind!r} ({vehicle.name})")
         gains = [(int(k), float(P), float(K)) for k, P, K in gains]
@@ -209,6 +270,12 @@ class GroupedMNV(Controller):
         self.Omega = vehicle.hover_rotor_speed if Omega is None else float(Omega)
         self.Lambda = float(Lambda)
         self.m_bar = _EZ.copy() if m_bar is None else m_bar
+        code = [False] * len(gains) if code_rotor is None else [bool(c) for c in code_rotor]
+        if len(code) != len(gains):
+            raise ValueError(f"GroupedMNV: {len(code)} code_rotor flags for {len(gains)} groups")
+        self.code_rotor = np.repeat(code, per).astype(np.bool_)
+        self._band = (float(vehicle.rotor_speed_band[0] * vehicle.hover_rotor_speed),
+                      float(vehicle.rotor_speed_band[1] * vehicle.hover_rotor_speed))
 
     def initial_state(self, n: int):
         if n != self.P.size:
@@ -220,8 +287,19 @@ class GroupedMNV(Controller):
         return state["saturated"]
 
     def command(self, t: float, y: np.ndarray, state):
+        mb = _unit_goal(self.m_bar, t)
+        y = np.ascontiguousarray(y, dtype=float)
+        cmd = np.empty((y.shape[0], 3))
+        sat = np.empty(y.shape[0], dtype=np.bool_)
+        _grouped_rows(y, mb, self.kappa, self.P, self.K_p, self.vehicle.k_f * self.Omega**2, self.Omega,
+                      self.Lambda, float(self.vehicle.alpha_max), self.code_rotor, float(self.vehicle.mass * GRAVITY),
+                      self._band[0], self._band[1], cmd, sat)
+        return cmd, {"saturated": sat}
+
+    def _grouped_numpy(self, y: np.ndarray, mb: np.ndarray):
+        """The numpy form of :meth:`command` for thesis-rule groups (reference of the compiled row loop)."""
         q, w = y[:, QUATERNION], y[:, RATES]
-        err_B = _attitude_error_B(q, _unit_goal(self.m_bar, t), self.kappa)
+        err_B = _attitude_error_B(q, mb, self.kappa)
         tau_over_h = self.K_p[:, None] * (self.P[:, None] * err_B - w)  # (8.30), (8.32)
         f_c = cross(tau_over_h, _EZ)  # (8.35)
         cmd, sat = _thesis_actuation(self.vehicle, self.Omega, self.Lambda, f_c)  # (8.36), (9.6)

@@ -224,16 +224,19 @@ class EffortMeter(Controller):
         cmd = np.asarray(cmd, dtype=float).reshape(y.shape[0], -1)
         effort, t_lim = state["effort"], state["t_limit"]
         if t < self.t_stop - 1e-12:
+            # np.minimum/np.maximum instead of np.clip, np.where instead of np.nan_to_num: same values
+            # (f_c is finite or nan), a fraction of the per-call overhead (this runs every control period)
             if self.kind == "swashplateless":
-                alpha = np.clip(cmd[:, 0], 0.0, self.alpha_max)
-                rotor = np.clip(cmd[:, 2], *self._band)
+                alpha = np.minimum(np.maximum(cmd[:, 0], 0.0), self.alpha_max)
+                rotor = np.minimum(np.maximum(cmd[:, 2], self._band[0]), self._band[1])
                 f_c = self.k_f * rotor**2 * np.sin(alpha)
                 at = cmd[:, 0] >= self.alpha_max * (1 - 1e-12)
             else:
-                f = np.clip(cmd[:, 0], *self.f_lim)
+                f = np.minimum(np.maximum(cmd[:, 0], self.f_lim[0]), self.f_lim[1])
                 f_c = f - self.f_bar
                 at = (cmd[:, 0] <= self.f_lim[0]) | (cmd[:, 0] >= self.f_lim[1])
-            effort = effort + np.nan_to_num(f_c**2) * self.period
+            f2 = f_c * f_c
+            effort = effort + np.where(np.isnan(f2), 0.0, f2) * self.period
             t_lim = t_lim + at * self.period
         self.effort, self.t_limit = effort, t_lim  # the simulator does not return controller states
         return cmd, {"inner": inner, "effort": effort, "t_limit": t_lim}
