@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from spinlin.studies.benchmark import PLANTS, BenchmarkError, default_specs, open_loop_nutation
+from spinlin.studies.benchmark import PLANTS, BenchmarkError, default_specs, kappa_specs, open_loop_nutation
 from spinlin.report.plotting import plot_time_panels
-from spinlin.report.plotting_benchmark import plot_pareto, plot_psi_sweep, plot_rate_vs_level, plot_saturation_check, plot_strips
+from spinlin.report.plotting_benchmark import (plot_front_ratio, plot_pareto, plot_psi_sweep, plot_rate_vs_level,
+                                               plot_saturation_check, plot_strips)
 from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
 from spinlin.studies.scenarios import SCENARIOS, SIZES, pareto_front, run_scenarios
 from spinlin.studies.stats import Estimate
@@ -53,7 +54,9 @@ def cell(d, fmt=".3g", scale=1.0) -> str:
     return "—" if d is None else str(d)
 
 
-LABELS = {s.key: s.label for s in default_specs()}
+LABELS = {s.key: s.label for s in default_specs()[:2] + kappa_specs() + default_specs()[2:]}
+TABLE_MNV = ("mnv_k0", "mnv_k1")  # the tables' literal gains (SPEC §6: kappa 0 and 1)
+CODE_MNV = "mnv_code"  # the reference code's gains (SPEC §7 item 4)
 
 
 def _rows(sc: dict, **match) -> list[dict]:
@@ -66,41 +69,55 @@ def _v(d) -> float:
 
 # --------------------------------------------------------------------------- verdicts
 # One helper per verdict group, each ``data -> list of statements`` (empty when its scenario did not run).
+def better_mnv(rec: dict, plant: str = "complete", tilt: float = 30.0) -> str | None:
+    """The MNV baseline (tables' gains kappa 0 / 1 or the code's gains) with the lowest median settling time
+    from ``tilt`` on ``plant`` (the headline's comparison partner), None without recovery rows."""
+    r = {x["controller"]: x for x in _rows(rec, plant=plant) if x["tilt_deg"] == tilt}
+    cands = [k for k in TABLE_MNV + (CODE_MNV,) if k in r]
+    return min(cands, key=lambda k: (_v(r[k]["settle"]), k)) if cands else None
+
+
 def _verdict_bottom_line(data: dict) -> list[str]:
-    """Published gains, 30° recovery on the complete plant: MNV κ=1 against the two LQRs."""
+    """30° recovery on the complete plant: the better MNV baseline (tables' or code's gains, by median settling
+    time) against the two LQRs."""
     rec = data.get("recovery")
     out = []
     if not rec:
         return out
     r30 = {r["controller"]: r for r in _rows(rec, plant="complete") if r["tilt_deg"] == 30.0}
-    if {"mnv_k1", "lqr_att", "lqr_pos"} <= set(r30):
-        m, a, p = r30["mnv_k1"], r30["lqr_att"], r30["lqr_pos"]
+    best = better_mnv(rec)
+    if best is not None and {"lqr_att", "lqr_pos"} <= set(r30):
+        m, a, p = r30[best], r30["lqr_att"], r30["lqr_pos"]
+        others = [k for k in TABLE_MNV + (CODE_MNV,) if k in r30 and k != best]
+        why = (f"the better MNV baseline is {LABELS[best]} (median settling from 30° {_v(m['settle']):.2f} s against "
+               + ", ".join(f"{_v(r30[k]['settle']):.2f} s for {LABELS[k]}" for k in others) + ")")
         per_rows = _rows(data["perturbation"], plant="complete") if "perturbation" in data else []
         per_txt = ""
         if per_rows:
             fails = sorted({r["controller"] for r in per_rows if _v(r["success"]) < 1.0})
-            per_txt = (", ±20 % parameter errors (every controller recovers every perturbed vehicle)" if not fails
-                       else f", ±20 % parameter errors (failures: {', '.join(LABELS.get(k, k) for k in fails)})")
-        out.append(f"**Bottom line.** With the published gains, {_speed_clause(m, a, p)}, at "
-                   f"{_v(a['effort']) / _v(m['effort']):.0f}× and {_v(p['effort']) / _v(m['effort']):.0f}× its "
+            per_txt = (", ±20 % parameter errors (every controller recovers every perturbed vehicle by the spin-axis "
+                       "rule)" if not fails else
+                       f", ±20 % parameter errors (failures: {', '.join(LABELS.get(k, k) for k in fails)})")
+        out.append(f"**Bottom line.** {why[0].upper() + why[1:]}; against it, {_speed_clause(m, a, p, LABELS[best])}, "
+                   f"at {_v(a['effort']) / _v(m['effort']):.2g}× and {_v(p['effort']) / _v(m['effort']):.2g}× its "
                    "control effort, and only the position-holding LQR keeps the vehicle in place (drift "
-                   f"{cell(p['drift'], '.2g')} m against {cell(m['drift'], '.3g')} m). The gain sweep (7) shows "
-                   "whether the speed gap is tuning or structure; the structural comparisons are position "
-                   f"holding (LQR only){per_txt} and the spin-angle error margin (below).")
+                   f"{cell(p['drift'], '.2g')} m against {cell(m['drift'], '.3g')} m). The gain sweep (7) compares "
+                   "the families at equal effort; the structural comparisons are position holding (LQR only)"
+                   f"{per_txt} and the spin-angle error margin (below).")
     return out
 
 
-def _speed_clause(m: dict, a: dict, p: dict) -> str:
-    """30° settling of the two LQRs relative to MNV κ=1, worded by which side is faster."""
+def _speed_clause(m: dict, a: dict, p: dict, name: str = "MNV κ=1") -> str:
+    """30° settling of the two LQRs relative to the MNV baseline ``name``, worded by which side is faster."""
     ra, rp = _v(m["settle"]) / _v(a["settle"]), _v(m["settle"]) / _v(p["settle"])
 
     def rel(r):
-        return f"{r:.0f}× faster" if r >= 1.0 else f"{1.0 / r:.0f}× slower"
+        return f"{r:.2g}× faster" if r >= 1.0 else f"{1.0 / r:.2g}× slower"
 
     lead = ("the LQRs settle faster" if ra > 1.0 and rp > 1.0 else
-            "MNV κ=1 settles faster" if ra < 1.0 and rp < 1.0 else "neither family settles faster from every start")
+            "the MNV settles faster" if ra < 1.0 and rp < 1.0 else "neither family settles faster from every start")
     return (f"{lead}: from 30° the attitude-only LQR settles {rel(ra)} and the position-holding LQR {rel(rp)} "
-            "than MNV κ=1")
+            f"than {name}")
 
 
 def _recovery_on(rec: dict, plant: str) -> str | None:
@@ -137,10 +154,20 @@ def _verdicts_recovery(data: dict) -> list[str]:
     return [s for s in (_recovery_on(rec, p) for p in ("complete", "reference")) if s]
 
 
+def _turn_text(turns: dict) -> str:
+    """Which sweeps turn inside their grid (fastest gain not on an edge) and which do not."""
+    ok = [f for f, t in turns.items() if t["turns"]]
+    bad = [f"{f} (fastest {t['fastest']} on the {' and '.join(t['edges'])} edge)" if t["fastest"] else
+           f"{f} (no gain settles)" for f, t in turns.items() if not t["turns"]]
+    s = f"the fronts of {', '.join(ok)} turn inside the grid" if ok else "no sweep turns inside its grid"
+    return s + (f"; {', '.join(bad)} do not" if bad else "")
+
+
 def _fairness_on(gains: dict, plant: str) -> str | None:
-    """Fastest MNV and LQR gains of the sweep on ``plant``, and the best LQR at no more effort than that MNV gain."""
+    """Fastest MNV and LQR gains of the sweep on ``plant`` and whether each sweep turns inside its grid."""
     rr = _rows(gains, plant=plant)
-    if not rr:
+    an = gains.get("analysis", {}).get(plant)
+    if not rr or an is None:
         return None
     mnv = [r for r in rr if r["family"] == "mnv" and math.isfinite(_v(r["settle"]))]
     lqr = [r for r in rr if r["family"] != "mnv" and math.isfinite(_v(r["settle"]))]
@@ -148,32 +175,27 @@ def _fairness_on(gains: dict, plant: str) -> str | None:
         return None
     fm = min(mnv, key=lambda r: _v(r["settle"]))
     fl = min(lqr, key=lambda r: _v(r["settle"]))
-    # LQR settling at the effort of the fastest MNV gain (cheapest LQR point reaching it)
-    cheaper = [r for r in lqr if _v(r["effort"]) <= _v(fm["effort"])]
-    s = (f"**Fairness, {plant} plant** (60° recovery, gain sweeps): the fastest MNV gain "
-         f"({fm['controller']}) settles in {_v(fm['settle']):.2f} s with effort {_v(fm['effort']):.3g} N² s, "
-         f"the fastest LQR ({fl['controller']}) in {_v(fl['settle']):.2f} s with {_v(fl['effort']):.3g} N² s")
-    verdict = ""
-    if cheaper:
-        bc = min(cheaper, key=lambda r: _v(r["settle"]))
-        ratio = _v(bc["settle"]) / _v(fm["settle"])
-        s += (f"; at no more effort than that MNV gain the best LQR ({bc['controller']}) settles in "
-              f"{_v(bc['settle']):.2f} s ({ratio:.2f}× the MNV time)")
-        verdict = (" At matched effort the two families are within 25 %: the gap in the recovery tables "
-                   "is mostly tuning, not structure." if 0.8 <= ratio <= 1.25 else
-                   f" At matched effort the {'LQR' if ratio < 1 else 'MNV'} front is faster.")
-    tab = [r for r in mnv if r["controller"] in ("mnv_k0", "mnv_k1")]
+    s = (f"**Fairness, {plant} plant** ({gains['config']['initial_tilt_deg']:g}° recovery, gain sweeps): the "
+         f"fastest MNV gain ({fm['controller']}) settles in {cell(fm['settle'])} s with effort "
+         f"{cell(fm['effort'])} N² s, the fastest LQR ({fl['controller']}) in {cell(fl['settle'])} s with "
+         f"{cell(fl['effort'])} N² s; {_turn_text(an['turns'])}")
+    if an.get("extended"):
+        s += f" (grid extended by {len(an['extended'])} gains)"
+    tab = [r for r in rr if r["controller"] in TABLE_MNV + (CODE_MNV,)]
     if tab:
-        s += (f". The tables' MNV gains (P = 1, K_p = 0.7) settle in {min(_v(r['settle']) for r in tab):.2f} s, "
-              "the slow, cheap end of the MNV front")
-    return s + "." + verdict
+        s += ". Baselines: " + ", ".join(f"{LABELS[r['controller']]} {cell(r['settle'])} s at {cell(r['effort'])} N² s"
+                                         for r in tab)
+    return s + "."
 
 
 def _verdicts_fairness(data: dict) -> list[str]:
     gains = data.get("gains")
     if not gains:
         return []
-    return [s for s in (_fairness_on(gains, p) for p in ("complete", "reference")) if s]
+    out = [s for s in (_fairness_on(gains, p) for p in ("complete", "reference")) if s]
+    if gains.get("verdict"):
+        out.append(f"**Verdict (settling-time ratio along the effort axis).** {gains['verdict']}")
+    return out
 
 
 def _verdicts_disturbance(data: dict) -> list[str]:
@@ -263,28 +285,51 @@ def _verdicts_noise(data: dict) -> list[str]:
 
 
 def _perturbation_on(per: dict, plant: str) -> str | None:
-    """Lowest success over the perturbation groups per controller on ``plant``."""
+    """Lowest success over the perturbation groups per controller on ``plant``, by the spin-axis rule and, beside
+    it, by the old nominal-axis score."""
     parts = []
     for k in LABELS:
         rr = _rows(per, plant=plant, controller=k)
-        if rr:
-            worst = min(rr, key=lambda r: _v(r["success"]))
-            if _v(worst["success"]) == 1.0:
-                lo = min(Estimate.from_dict(r["success"]).low for r in rr)
-                parts.append(f"{LABELS[k]} recovers every perturbed vehicle in every group (Wilson lower "
-                             f"bound {lo:.2f})")
-            else:
-                parts.append(f"{LABELS[k]} lowest success {cell(worst['success'], '.2f')} ({worst['group']})")
-    if parts:
-        return f"**±20 % parameters, {plant}**: " + "; ".join(parts) + "."
-    return None
+        if not rr:
+            continue
+        worst = min(rr, key=lambda r: _v(r["success"]))
+        worst_nom = min(rr, key=lambda r: _v(r["success_nominal"]))
+        old = (f"nominal-axis score: lowest {cell(worst_nom['success_nominal'], '.2f')} ({worst_nom['group']})"
+               if _v(worst_nom["success_nominal"]) < 1.0 else "nominal-axis score: all")
+        if _v(worst["success"]) == 1.0:
+            lo = min(Estimate.from_dict(r["success"]).low for r in rr)
+            parts.append(f"{LABELS[k]} recovers every perturbed vehicle in every group (Wilson lower bound "
+                         f"{lo:.2f}; {old})")
+        else:
+            parts.append(f"{LABELS[k]} lowest success {cell(worst['success'], '.2f')} ({worst['group']}; {old})")
+    if not parts:
+        return None
+    no_h = sum(r["no_hover"] for r in _rows(per, plant=plant, controller=next(
+        k for k in LABELS if _rows(per, plant=plant, controller=k))))
+    tail = f" {no_h} perturbed vehicles have no relaxed hover (counted apart)." if no_h else ""
+    return f"**±20 % parameters, {plant}** (spin-axis rule): " + "; ".join(parts) + "." + tail
+
+
+def _issue_count(per: dict) -> str | None:
+    """The issue's count on the monospinner inertia group, under the old and the new score."""
+    r = [x for x in _rows(per, plant="monospinner", group="inertia") if x["controller"] == "lqr_pos"]
+    if not r:
+        return None
+    r = r[0]
+    n = r["success"]["n"] + r["no_hover"]
+    return (f"**Scoring change** (monospinner, ±20 % inertia, position-holding LQR): of {n} vehicles "
+            f"{r['within_1m']} stay within 1 m and {r['within_1m_nominal_above']} of those end above 2° of the "
+            f"nominal axis; the spin-axis rule scores {r['within_1m_nominal_above_spin_success']} of these "
+            f"{r['within_1m_nominal_above']} as recovered. Success {cell(r['success_nominal'], '.2f')} by the "
+            f"nominal axis, {cell(r['success'], '.2f')} by the spin axis, {cell(r['success_own'], '.2f')} by the "
+            f"own relaxed-hover axis (median axis offset {cell(r['axis_offset_deg'], '.2g')}°).")
 
 
 def _verdicts_perturbation(data: dict) -> list[str]:
     per = data.get("perturbation")
     if not per:
         return []
-    return [s for s in (_perturbation_on(per, p) for p in PLANT_KEYS) if s]
+    return [s for s in [_perturbation_on(per, p) for p in PLANT_KEYS] + [_issue_count(per)] if s]
 
 
 def _verdict_monospinner(data: dict) -> list[str]:
@@ -357,13 +402,19 @@ def _section_intro(rw: ReportWriter, mode: str, seed: int) -> None:
         "flies its position-holding LQR alone (MNV and the attitude-only LQR need three inputs). All controllers of "
         "a scenario fly the same seeded draws (paired comparison). Every entry is `median [95 % interval]` "
         "(distribution-free order-statistic interval), `rate [Wilson 95 %]` or `mean [t 95 %]`; ∞ = more than half "
-        "of the runs never reached the criterion; — = not defined.")
+        "of the runs never reached the criterion (the interval is then one-sided); — = not defined. At the quick "
+        "size the reference-code plant flies recovery, disturbances and the gain sweep (where the gyro term is "
+        "measured); tracking, noise, perturbations and the spin-angle error fly it at `--full`.")
     rw.bullets([
         "MNV κ = 0 and κ = 1: BernardesThesis (8.30), (8.32), (8.35)-(8.36), (9.6) with the thesis/Bernardes2023 "
         "Table 2 gains P = 1, K_p = 0.7, K_d = K_i = 0 (as the issue asks; SPEC §6: the tables' κ = 1 may be the "
-        "code's κ = 0, so both run), Ω = hover speed √(mg/k_f) (Table 2's 945 rad/s would give 1.14 mg). These "
-        "gains are ≈4× slower than the reference code's (P = mg, τ-gain 0.5): the gain sweep (7) shows the "
-        "whole front.",
+        "code's κ = 0, so both run), Ω = hover speed √(mg/k_f) (Table 2's 945 rad/s would give 1.14 mg). "
+        "Recovery (1) and the gain sweep (7) add the orders κ = 4 and 9 of BernardesThesis Fig. 8.1.",
+        "MNV (code gains: P = m g, K_p = 0.5, order 1): the reference code's law (SPEC §7 item 4, the gains that "
+        "produced the paper's figures): order 1 = thesis κ = 0, P = m g, τ_c = 0.5 (ω_r − ω), i.e. K_p = 0.5/h_P "
+        "on τ_c/h_P, and the code's rotor speed √(|f|/k_f) in [0.8, 1.2] Ω_h (flown as a grouped MNV equal to "
+        "`ReferenceMNV`, tested). The headline compares the LQRs with the better of the two MNV baselines (by "
+        "median settling time from 30°) and names it.",
         "Attitude-only LQR: continuous LQR on (φ, θ, p, q, r) of the reduced linearisation, Q = diag(10, 10, 0, 0, 0), "
         "R = I (Zhang2019 Sec. 4 weights), no position feedback.",
         "Position-holding LQR: continuous LQR on the reduced 11-state system (positions 1, roll/pitch 10, inputs 1); "
@@ -379,8 +430,8 @@ def _section_recovery(rw: ReportWriter, data: dict) -> None:
     rw.section("1. Recovery from large tilts with a ±30 % spin-rate error")
     rw.para(f"{sc['config']['draws_per_tilt']} draws per tilt (azimuth uniform, spin rate factor U(0.7, 1.3), "
             f"spin phase uniform), {sc['config']['duration']:g} s; success = ran to the end and the tilt stays "
-            f"below {sc['config']['settle_deg']:g}° from a settling time ≤ 90 % of the run. Drift, effort and "
-            "time at α_max are over the successful runs.")
+            f"below {sc['config']['settle_deg']:g}° from a settling time ≤ 90 % of the run. Peak tilt, drift, effort "
+            "and time at α_max are medians over all runs (a diverged run's drift counts as ∞).")
     rows = [[r["plant"], LABELS.get(r["controller"], r["controller"]), f"{r['tilt_deg']:g}", cell(r["success"], ".2f"),
              cell(r["settle"]), cell(r["peak_tilt"], ".3g"), cell(r["drift"]), cell(r["effort"]), cell(r["t_limit"])]
             for r in sc["rows"] if r["tilt_deg"] != "all"]
@@ -480,9 +531,20 @@ def _section_perturbation(rw: ReportWriter, data: dict) -> None:
             f"{sc['config']['draws']} vehicles per group, recovery from {sc['config']['initial_tilt_deg']:g}° in "
             f"{sc['config']['duration']:g} s; controllers keep the nominal model. Groups: " +
             "; ".join(f"{k}: {v}" for k, v in sc["config"]["groups"]) + ".")
-    rows = [[r["plant"], LABELS.get(r["controller"]), r["group"], cell(r["success"], ".2f"), cell(r["settle"])]
-            for r in sc["rows"]]
-    rw.table(["plant", "controller", "perturbed", "success", "settling [s]"], rows)
+    rw.para("Scoring (issue #12 §1): a perturbed vehicle hovers, if at all, about its *own* axis, so the tilt of the "
+            "nominal hover axis is the wrong score. **Success = spin-axis rule**, a convergence criterion: the run "
+            "completes and the angle between the angular velocity ω (in E) and the vertical stays below "
+            f"{sc['config']['settle_deg']:g}° from a settling time ≤ 90 % of the run on. In any steady hover ω is "
+            "constant and vertical (the averaged thrust balances gravity), so this is the tilt of the vehicle's own "
+            "hover axis, and at the nominal relaxed hover it equals the nominal-axis tilt. Beside it: the tilt of "
+            "the vehicle's own relaxed-hover axis n_a (solved per vehicle; vehicles without a relaxed hover are "
+            "counted apart, not as controller failures) and the old nominal-axis score. Axis offset = angle "
+            "between the perturbed and the nominal n_a.")
+    rows = [[r["plant"], LABELS.get(r["controller"]), r["group"], cell(r["success"], ".2f"), cell(r["settle"]),
+             cell(r["success_own"], ".2f"), cell(r["success_nominal"], ".2f"), cell(r["axis_offset_deg"], ".2g"),
+             str(r["no_hover"])] for r in sc["rows"]]
+    rw.table(["plant", "controller", "perturbed", "success (spin axis)", "settling [s] (spin axis)",
+              "success (own hover axis)", "success (nominal axis, old)", "axis offset [°]", "no relaxed hover"], rows)
 
 
 def _section_spin_error(rw: ReportWriter, data: dict) -> None:
@@ -519,34 +581,65 @@ def _section_spin_error(rw: ReportWriter, data: dict) -> None:
 def _section_gains(rw: ReportWriter, data: dict) -> None:
     sc = data["gains"]
     c = sc["config"]
-    rw.section("7. Fairness: gain sweeps and Pareto fronts")
-    rw.para(f"From a 60° tilt ({c['draws']} draws, spin rate U(0.7, 1.3)), {c['duration']:g} s. MNV: P ∈ {c['P']}, "
-            f"K_p ∈ {c['K_p']} for κ = 0 and 1; LQRs: roll/pitch weight ∈ {c['roll_pitch']} × input weight ∈ "
-            f"{c['input_weight']}. Points: median settling time (to 2°) against median effort; lines: Pareto "
-            "fronts; circles: the gains of the tables. The tables use the published MNV gains (the issue asks "
-            "for the BernardesThesis gains) and the published Zhang2019 LQR weights, so neither side is "
-            "re-tuned for the benchmark; the fronts show what tuning could change.")
-    fronts, front_rows = {}, []
+    rw.section("7. Fairness: gain sweeps, Pareto fronts and the ratio along the effort axis")
+    rw.para(f"From a {c['initial_tilt_deg']:g}° tilt ({c['draws']} draws, spin rate U(0.7, 1.3), the same draws "
+            f"for every gain), {c['duration']:g} s. MNV: κ ∈ {c['kappa']}, P ∈ {c['P']}, K_p ∈ {c['K_p']}; LQRs: "
+            f"roll/pitch weight ∈ {c['roll_pitch']} × input weight ∈ {c['input_weight']}. A sweep *turns* when its "
+            "fastest gain is not on the edge of its grid; one whose fastest gain lies on an edge is extended one "
+            f"grid step beyond it (×2 / ÷2 for P, K_p, ×10 / ÷10 for the weights; up to {c['extend_rounds']} "
+            "rounds). Per gain: median settling time to 2° (never: ∞) and median effort over all draws. The MNV "
+            "front takes every MNV gain (all orders, the tables' and the code's gains), the LQR front both LQR "
+            "grids; each front is interpolated linearly in (log effort, log settling time), and the ratio "
+            f"T_LQR/T_MNV is evaluated at {c['levels']} log-spaced efforts over the range both fronts cover, with a "
+            f"paired percentile bootstrap ({c['bootstrap']} resamples of the draws, every median, front and "
+            "interpolation recomputed).")
+    fronts, front_rows, turn_rows, ratio_rows = {}, [], [], []
     plants = [p for p in ("complete", "reference") if _rows(sc, plant=p)]
     for plant in plants:
         rr = _rows(sc, plant=plant)
+        an = sc["analysis"][plant]
         fronts[plant] = {}
-        fams = {"MNV κ=0": lambda r: r["family"] == "mnv" and r["kappa"] == 0,
-                "MNV κ=1": lambda r: r["family"] == "mnv" and r["kappa"] == 1,
-                "lqr_att": lambda r: r["family"] == "lqr_att", "lqr_pos": lambda r: r["family"] == "lqr_pos"}
-        for fam, pred in fams.items():
-            idx = [i for i, r in enumerate(rr) if pred(r) and r["controller"] not in LABELS]
+        fams = sorted({(r["family"], r["kappa"] if r["family"] == "mnv" else -1) for r in rr if r.get("grid")},
+                      key=lambda x: (x[0] != "mnv", x))
+        for fam, k in fams:
+            lab = f"MNV κ={k}" if fam == "mnv" else fam
+            idx = [i for i, r in enumerate(rr) if r.get("grid") and r["family"] == fam
+                   and (fam != "mnv" or r["kappa"] == k)]
             fr = pareto_front([_v(rr[i]["effort"]) for i in idx], [_v(rr[i]["settle"]) for i in idx])
-            fronts[plant][fam] = [idx[j] for j in fr]
+            fronts[plant][lab] = [idx[j] for j in fr]
             for j in fr:
                 r = rr[idx[j]]
-                front_rows.append([plant, fam, r["controller"], cell(r["settle"]), cell(r["effort"]),
+                front_rows.append([plant, lab, r["controller"], cell(r["settle"]), cell(r["effort"]),
                                    cell(r["success"], ".2f")])
+        for fam, t in an["turns"].items():
+            turn_rows.append([plant, fam, t["fastest"] or "—", "—" if t["fastest"] is None else f"{t['settle']:.3g}",
+                              ", ".join(t["edges"]) or "none", "yes" if t["turns"] else "no"])
+        ra = an["ratio"]
+        e = ra["effort"]
+        for j in sorted({0, len(e) // 4, len(e) // 2, (3 * len(e)) // 4, len(e) - 1}) if e else []:
+            ratio_rows.append([plant, f"{e[j]:.3g}", _band(ra["lqr"], j), _band(ra["mnv"], j), _band(ra["ratio"], j),
+                               f"{ra['coverage'][j]:.2f}"])
+    rw.table(["plant", "sweep", "fastest gain", "its settling [s]", "on grid edge", "turns inside the grid"],
+             turn_rows, caption="Does each sweep's front turn inside the grid?")
+    rw.table(["plant", "effort [N² s]", "LQR front [s]", "MNV front [s]", "T_LQR / T_MNV", "bootstrap coverage"],
+             ratio_rows, caption="Settling-time ratio along the effort axis (value [95 % interval]), five of the levels")
+    if sc.get("verdict"):
+        rw.para(f"**Verdict.** {sc['verdict']}")
     rw.table(["plant", "family", "gains", "settling [s]", "effort [N² s]", "success"], front_rows,
-             caption="Pareto-optimal gains")
+             caption="Pareto-optimal gains per sweep")
     rw.data["gains"]["fronts"] = fronts
     f = plot_pareto(sc["rows"], fronts, rw.figure_path("pareto.png"), plants=plants, table_keys=list(LABELS))
-    rw.figure(f, "Settling time against control effort for every gain; Pareto fronts per controller family.")
+    rw.figure(f, "Settling time against control effort for every gain; Pareto fronts per sweep; large markers: the "
+                 "baselines of the tables.")
+    f = plot_front_ratio({p: sc["analysis"][p]["ratio"] for p in plants if sc["analysis"][p]["ratio"]["effort"]},
+                         rw.figure_path("front_ratio.png"))
+    rw.figure(f, "Top: interpolated LQR and MNV fronts with 95 % bootstrap bands; bottom: T_LQR/T_MNV with its band "
+                 "(dashed: equal).")
+
+
+def _band(d: dict, j: int) -> str:
+    """``value [low, high]`` of level ``j`` of a ratio-dict band."""
+    return Estimate(d["value"][j], d["low"][j], d["high"][j], 0, "bootstrap").format(".3g")
 
 
 #: Scenario sections in report order.

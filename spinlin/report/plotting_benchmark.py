@@ -15,9 +15,11 @@ from matplotlib.figure import Figure
 from .plotting import _COLORS, _save
 from ..studies.stats import Estimate
 
-__all__ = ["plot_rate_vs_level", "plot_pareto", "plot_psi_sweep", "plot_saturation_check", "plot_strips"]
+__all__ = ["plot_rate_vs_level", "plot_pareto", "plot_front_ratio", "plot_psi_sweep", "plot_saturation_check",
+           "plot_strips"]
 
-_STYLE = {"mnv_k0": ("tab:blue", "o"), "mnv_k1": ("tab:cyan", "s"), "lqr_att": ("tab:orange", "^"),
+_STYLE = {"mnv_k0": ("tab:blue", "o"), "mnv_k1": ("tab:cyan", "s"), "mnv_k4": ("tab:purple", "v"),
+          "mnv_k9": ("tab:pink", "<"), "mnv_code": ("tab:green", "P"), "lqr_att": ("tab:orange", "^"),
           "lqr_pos": ("tab:red", "D")}
 
 
@@ -99,8 +101,8 @@ def plot_pareto(rows: Sequence[Mapping], fronts: Mapping[str, Mapping[str, Seque
     """
     fig = Figure(figsize=(5.4 * len(plants), 4.4), layout="constrained")
     axes = fig.subplots(1, len(plants), squeeze=False)[0]
-    fam_style = {"MNV κ=0": ("tab:blue", "o"), "MNV κ=1": ("tab:cyan", "s"), "lqr_att": ("tab:orange", "^"),
-                 "lqr_pos": ("tab:red", "D")}
+    fam_style = {"MNV κ=0": ("tab:blue", "o"), "MNV κ=1": ("tab:cyan", "s"), "MNV κ=4": ("tab:purple", "v"),
+                 "MNV κ=9": ("tab:pink", "<"), "lqr_att": ("tab:orange", "^"), "lqr_pos": ("tab:red", "D")}
     for ax, plant in zip(axes, plants):
         rr = [r for r in rows if r["plant"] == plant]
         for fam, idx in fronts[plant].items():
@@ -120,11 +122,50 @@ def plot_pareto(rows: Sequence[Mapping], fronts: Mapping[str, Mapping[str, Seque
                     ax.scatter([x], [y], s=110, facecolor="none", edgecolor=color, lw=2, marker=marker)
                     ax.annotate(r["controller"], (x, y), fontsize=7, xytext=(4, 4), textcoords="offset points")
         ax.set_xscale("log")
+        ax.set_yscale("log")
         ax.set_xlabel("median ∫|f_c|² dt  [N² s]", fontsize=9)
         ax.set_ylabel("median settling time to 2°  [s]", fontsize=9)
         ax.set_title(plant, fontsize=10)
         ax.grid(True, alpha=0.3, which="both")
         ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
+def plot_front_ratio(ratios: Mapping[str, Mapping], path, *, title: str | None = None) -> Path:
+    """The interpolated LQR and MNV fronts with their bootstrap bands (top) and the ratio T_LQR/T_MNV with
+    its band against effort (bottom), one column per plant.
+
+    Parameters
+    ----------
+    ratios : mapping plant -> the ``ratio`` dict of :func:`spinlin.studies.scenario_gains.front_ratio`
+        (``effort`` [N^2 s], ``lqr``/``mnv``/``ratio`` as ``{"value", "low", "high"}`` lists).
+    """
+    plants = list(ratios)
+    fig = Figure(figsize=(5.0 * max(1, len(plants)), 6.2), layout="constrained")
+    axes = fig.subplots(2, max(1, len(plants)), squeeze=False, sharex="col")
+    for j, plant in enumerate(plants):
+        r = ratios[plant]
+        e = np.asarray(r["effort"], dtype=float)
+        top, bot = axes[0, j], axes[1, j]
+        for key, color, lab in (("lqr", "tab:red", "LQR front"), ("mnv", "tab:blue", "MNV front")):
+            v, lo, hi = (np.asarray(r[key][k], dtype=float) for k in ("value", "low", "high"))
+            top.plot(e, v, color=color, lw=1.6, label=lab)
+            top.fill_between(e, lo, hi, color=color, alpha=0.2, lw=0)
+        v, lo, hi = (np.asarray(r["ratio"][k], dtype=float) for k in ("value", "low", "high"))
+        bot.plot(e, v, color="k", lw=1.6, label="T_LQR / T_MNV")
+        bot.fill_between(e, lo, hi, color="0.5", alpha=0.3, lw=0, label="95 % (paired bootstrap)")
+        bot.axhline(1.0, color="tab:green", lw=1, ls="--")
+        for ax in (top, bot):
+            ax.set_xscale("log")
+            ax.grid(True, alpha=0.3, which="both")
+            ax.legend(fontsize=7)
+        top.set_yscale("log")
+        top.set_ylabel("front settling time [s]", fontsize=9)
+        top.set_title(plant, fontsize=10)
+        bot.set_ylabel("settling-time ratio LQR / MNV", fontsize=9)
+        bot.set_xlabel("median ∫|f_c|² dt  [N² s]", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=11)
     return _save(fig, path)

@@ -13,13 +13,18 @@ Controllers (:func:`default_specs`):
 * ``mnv_k0`` / ``mnv_k1``: the MNV law (Bernardes2023 Sec. 6, BernardesThesis (8.30)-(8.36), (9.6))
   with the BernardesThesis/Bernardes2023 Table 2 gains ``P = 1``, ``K_p = 0.7``, ``K_d = K_i = 0``,
   for kappa = 0 and kappa = 1 (SPEC §6: the tables' "kappa = 1" may be the code's kappa = 0), and
-  ``Omega`` = the hover rotor speed ``sqrt(m g / k_f)`` (Table 2's 945 rad/s would give 1.14 m g).
+  ``Omega`` = the hover rotor speed ``sqrt(m g / k_f)`` (Table 2's 945 rad/s would give 1.14 m g);
+  :func:`kappa_specs` adds the orders kappa = 4 and 9 of BernardesThesis Fig. 8.1 with the same gains.
+* ``mnv_code``: the reference code's MNV (SPEC §7 item 4, the gains that produced the paper's figures:
+  ``order = 1`` = thesis kappa = 0, ``P = m g``, ``K_p = 0.5`` on ``tau_c``, i.e. ``0.5/h_P`` on
+  ``tau_c/h_P``, and the code's rotor-speed rule), flown as a :class:`GroupedMNV` group equal to
+  :class:`~spinlin.sim.controllers.mnv_reference.ReferenceMNV` (tested).
 * ``lqr_att``: LQR on the attitude sub-model ``(phi, theta, p, q, r)`` of the reduced linearisation
   (Zhang2019 Sec. 4 weights: roll/pitch 10, inputs 1), no position feedback.
 * ``lqr_pos``: LQR on the reduced 11-state system (positions 1, roll/pitch 10, inputs 1).
-Both LQRs are continuous designs applied at 1 kHz on the plant's own linearisation.  All four are
-built by :mod:`spinlin.sim.controllers.factory`, as ``spinlin simulate --controller mnv | lqr-attitude |
-lqr`` builds them.
+Both LQRs are continuous designs applied at 1 kHz on the plant's own linearisation.  The table-gain MNV
+and the LQRs are built by :mod:`spinlin.sim.controllers.factory`, as ``spinlin simulate --controller mnv |
+lqr-attitude | lqr`` builds them.
 """
 
 from __future__ import annotations
@@ -37,15 +42,17 @@ from ..sim.controllers import LQRController
 from ..sim.controllers.factory import MNV_GAINS, attitude_lqr_design, mnv_controller, position_lqr_design
 from ..sim.controllers.lqr_control import GroupedLQR
 from ..sim.controllers.mnv import GroupedMNV
+from ..sim.controllers.mnv_reference import ReferenceMNV
 from ..sim.controllers.wrappers import EffortMeter, GoalFrameController, SpinErrorController, StackedController
 from ..analysis.frames import tilted_states
 from ..analysis.hover import HoverSolution, solve_hover
 from ..model.rotations import quat_to_rotmat
 from ..model.state import QUATERNION
 from ..sim.simulation import ActuatorModel, Disturbances, ExitStatus, SensorModel, SimOptions, simulate
-from ..model.vehicle import Vehicle
+from ..model.vehicle import GRAVITY, Vehicle
 
-__all__ = ["Plant", "PLANTS", "ControllerSpec", "default_specs", "build_controller", "nominal_vehicle",
+__all__ = ["Plant", "PLANTS", "ControllerSpec", "default_specs", "kappa_specs", "code_gains", "build_controller",
+           "nominal_vehicle",
            "tilted_states", "attitude_error", "settling_time", "run_batch", "BatchRun", "BenchmarkError", "completed",
            "nutation_pair", "open_loop_nutation"]
 
@@ -177,6 +184,8 @@ class ControllerSpec:
         MNV rate gain of (8.32), ``tau_c/h_P`` per rad/s [N s].
     roll_pitch, position, input_weight : float
         LQR weights (Zhang2019 Sec. 4 form: Q = diag(position on s, roll_pitch on phi, theta), R = input_weight I).
+    code_rotor : bool
+        MNV only: the reference code's rotor-speed rule (SPEC §7 item 4) instead of (9.6).
     """
 
     key: str
@@ -188,6 +197,7 @@ class ControllerSpec:
     roll_pitch: float = 10.0
     position: float = 1.0
     input_weight: float = 1.0
+    code_rotor: bool = False
 
     def __post_init__(self):
         if self.family not in ("mnv", "lqr_att", "lqr_pos"):
@@ -200,6 +210,8 @@ class ControllerSpec:
         d = {"key": self.key, "label": self.label, "family": self.family}
         if self.family == "mnv":
             d.update(kappa=self.kappa, P=self.P, K_p=self.K_p)
+            if self.code_rotor:
+                d["code_rotor"] = True
         else:
             d.update(roll_pitch=self.roll_pitch, input_weight=self.input_weight)
             if self.family == "lqr_pos":
@@ -211,14 +223,33 @@ class ControllerSpec:
 THESIS_GAINS = MNV_GAINS
 
 
+#: The reference code's MNV gains (SPEC §7 item 4): ``tau_c = 0.5 (w_r - w)`` on ``tau_c``, propeller height
+#: [m] of (8.35) in the code and in :class:`~spinlin.sim.controllers.mnv.MNVController` (Bernardes2023 Table 1).
+CODE_TAU_GAIN, CODE_H_P = 0.5, 0.083
+
+
+def code_gains(vehicle_name: str = "bernardes2023") -> dict:
+    """The reference code's MNV gains in the thesis form of :class:`ControllerSpec`: ``kappa = 0`` (code
+    ``order = 1``), ``P = m g`` [1/s] (the code scales P = 1 by m g), ``K_p = 0.5/h_P`` [N s]."""
+    v = nominal_vehicle(vehicle_name)
+    return {"kappa": 0, "P": float(v.mass * GRAVITY), "K_p": CODE_TAU_GAIN / CODE_H_P, "code_rotor": True}
+
+
 def default_specs() -> list[ControllerSpec]:
-    """The four benchmark controllers (module docstring)."""
+    """The five benchmark controllers (module docstring): MNV with the tables' gains (kappa 0, 1) and with the
+    code's gains, the attitude-only and the position-holding LQR."""
     return [
         ControllerSpec("mnv_k0", "MNV κ=0 (P=1, K_p=0.7)", "mnv", kappa=0, **THESIS_GAINS),
         ControllerSpec("mnv_k1", "MNV κ=1 (P=1, K_p=0.7)", "mnv", kappa=1, **THESIS_GAINS),
+        ControllerSpec("mnv_code", "MNV (code gains: P = m g, K_p = 0.5, order 1)", "mnv", **code_gains()),
         ControllerSpec("lqr_att", "attitude-only LQR", "lqr_att"),
         ControllerSpec("lqr_pos", "position-holding LQR (11-state)", "lqr_pos"),
     ]
+
+
+def kappa_specs(kappas=(4, 9)) -> list[ControllerSpec]:
+    """MNV with the tables' gains at the further orders of BernardesThesis Fig. 8.1 (kappa 4 and 9)."""
+    return [ControllerSpec(f"mnv_k{k}", f"MNV κ={k} (P=1, K_p=0.7)", "mnv", kappa=k, **THESIS_GAINS) for k in kappas]
 
 
 @lru_cache(maxsize=None)
@@ -254,6 +285,10 @@ def build_controller(spec: ControllerSpec, plant: Plant, *, goal=None, period: f
         m_bar = None
         if goal is not None:
             m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
+        if spec.code_rotor:  # the code's law itself (GroupedMNV flies the same, tested)
+            return ReferenceMNV(v, order=spec.kappa + 1, P=(spec.P / (v.mass * GRAVITY),) * 3,
+                                K_p=spec.K_p * CODE_H_P, h_P=CODE_H_P, period=period,
+                                **({} if m_bar is None else {"m_bar": m_bar}))
         return mnv_controller(v, kappa=spec.kappa, P=spec.P, K_p=spec.K_p, period=period, m_bar=m_bar)
     design = _lqr_design(v.name, v.gyro, spec.family, spec.roll_pitch, spec.position, spec.input_weight)
     ctrl = LQRController(design, period=period)
@@ -353,7 +388,7 @@ class BatchRun:
 
 
 def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, duration: float, *,
-              vehicles: Sequence[Vehicle] | None = None, goal=None, m_bar=None, psi=None, drift: float = 0.0,
+              vehicles: Sequence[Vehicle] | None = None, goal=None, m_bar=None, psi=None, drift=0.0,
               rng=None,
               sensor: SensorModel = SensorModel(), actuator: ActuatorModel = ActuatorModel(),
               disturbances: Disturbances = Disturbances(), record_every: int = 10,
@@ -378,7 +413,7 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
         The MNV goal ``m_bar`` (default: from ``goal`` by Bernardes2023 (54); needed for an upside-down goal).
     psi : ndarray (n,), optional
         Per-draw spin-angle error of the measured attitude [rad] (BernardesThesis (9.21)); ``drift``
-        [rad/s] adds ``drift * t``.
+        [rad/s] (scalar or per draw, (n,)) adds ``drift * t``.
     rng : int or Generator, optional
         Noise/disturbance seed (one stream for the whole batch).
     sensor, actuator, disturbances :
@@ -417,7 +452,9 @@ def run_batch(plant: Plant, specs: Sequence[ControllerSpec], x0: np.ndarray, dur
     k = len(order)
     ctrl = StackedController(parts) if len(parts) > 1 else parts[0][0]
     if psi is not None:  # one wrapper and one meter for the whole batch (per-period overhead, not per block)
-        ctrl = SpinErrorController(ctrl, np.tile(np.broadcast_to(np.asarray(psi, float), (n,)), k), drift)
+        dr = np.asarray(drift, dtype=float)
+        ctrl = SpinErrorController(ctrl, np.tile(np.broadcast_to(np.asarray(psi, float), (n,)), k),
+                                   float(dr) if dr.ndim == 0 else np.tile(np.broadcast_to(dr, (n,)), k))
     meter = EffortMeter(ctrl, vnom, f_bar=h.thrust, t_stop=duration)
     if disturbances.impulses:
         imps = []
@@ -453,8 +490,8 @@ def _controller_blocks(plant: Plant, specs, n: int, goal, overrides, m_bar=None)
             raise BenchmarkError("plant", plant.key, f"flies {v.name!r}; MNV needs a swashplateless vehicle")
         if m_bar is None and goal is not None:
             m_bar = (lambda t: _mnv_goal(goal(t))) if callable(goal) else _mnv_goal(goal)
-        blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar, period=plant.ctrl_period),
-                       [s.key for s in mnv]))
+        blocks.append((GroupedMNV(v, [(s.kappa, s.P, s.K_p) for s in mnv], n, m_bar=m_bar, period=plant.ctrl_period,
+                                  code_rotor=[s.code_rotor for s in mnv]), [s.key for s in mnv]))
     if lqr:
         if goal is not None and any(s.family == "lqr_pos" for s in lqr):
             raise BenchmarkError("family", "lqr_pos", "the position-holding LQR regulates the hover; attitude "

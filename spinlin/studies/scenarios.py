@@ -18,19 +18,22 @@ import numpy as np
 from . import stats
 from ..model.attitude import angle_between, body_axis, goal_axis, goal_mnv, spin_drift_estimate
 from ..model.state import position
-from .benchmark import (PLANTS, BatchRun, BenchmarkError, ControllerSpec, Plant, completed, default_specs,
-                        run_batch, settling_time, tilted_states)
+from .benchmark import (PLANTS, BenchmarkError, ControllerSpec, Plant, build_controller, completed, default_specs,
+                        kappa_specs, run_batch, settling_time, tilted_states)
 from ..sim.controllers.factory import discrete_lqr_kalman, position_lqr_design
-from .perturb import PARAMETER_GROUPS, perturb_parameters
 from ..data.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
 from ..analysis.saturation import NoiseModel, saturation_analysis
 from ..sim.simulation import Disturbances
+from .scenario_common import (SETTLE_DEG, child as _child, est as _est, nanmean as _nanmean, recovery_metrics,
+                              scenario_doc as _scenario, specs_for as _specs_for, summary as _summary,
+                              swashplateless)
+from .scenario_gains import gain_specs, pareto_front, scenario_gains
+from .scenario_perturbation import scenario_perturbation
 
-__all__ = ["SIZES", "SCENARIOS", "run_scenarios", "recovery_metrics", "pareto_front", "scenario_recovery",
-           "scenario_tracking", "scenario_disturbance", "scenario_noise", "scenario_perturbation",
-           "scenario_spin_error", "scenario_gains"]
+__all__ = ["SIZES", "SCENARIOS", "run_scenarios", "recovery_metrics", "pareto_front", "gain_specs",
+           "scenario_recovery", "scenario_tracking", "scenario_disturbance", "scenario_noise",
+           "scenario_perturbation", "scenario_spin_error", "scenario_gains", "SETTLE_DEG"]
 
-SETTLE_DEG = 2.0  # issue #5: settling of the tilt to 2 deg
 TABLE3 = list(BERNARDES2023_TABLE3)  # (theta1, theta2) [deg]
 SIM2_TORQUE_MAX = BERNARDES2023_SIM2["torque_max"]  # N m
 SIM2_IMPULSE_MAX = BERNARDES2023_SIM2["impulse_max"]  # N m
@@ -38,125 +41,63 @@ SIM2_IMPULSE_DURATION = 1e-3  # s (not published: one control period)
 SPIN_DRIFT_DEG_S = 25.0  # BernardesThesis Sim. 4
 
 #: Monte Carlo sizes.  "quick" is what ``make report`` runs, "full" the paper-size run, "smoke" the tests.
+#: ``plants_<scenario>``: the plants a scenario flies at that size (default all); the quick size drops the
+#: reference-code plant where it repeats the complete plant (tracking, noise, perturbation, spin error:
+#: the gyro term's effect is measured by recovery and disturbance, which fly both).
 SIZES = {
     "smoke": {"recovery_n": 2, "recovery_tilts": [30, 120], "recovery_T": 1.0, "track_seg": 0.4, "track_n": 1,
               "step_n": 2, "step_T": 0.6, "dist_n": 2, "dist_T": 1.5, "noise_n": 2, "noise_T": 0.6,
-              "perturb_n": 2, "perturb_T": 1.0, "psi_step": 90, "psi_n": 1, "psi_T": 1.0, "drift_T": 1.0,
-              "gain_P": [1.0, 4.0], "gain_K": [0.7, 2.8], "gain_rp": [10.0], "gain_R": [1.0, 100.0], "gain_n": 1,
-              "gain_T": 1.0},
-    "quick": {"recovery_n": 8, "recovery_tilts": [10, 30, 60, 90, 120, 150], "recovery_T": 10.0, "track_seg": 8.0,
-              "track_n": 8, "step_n": 8, "step_T": 8.0, "dist_n": 16, "dist_T": 8.0, "noise_n": 16, "noise_T": 5.0,
-              "perturb_n": 12, "perturb_T": 8.0, "psi_step": 30, "psi_n": 4, "psi_T": 10.0, "drift_T": 10.0,
-              "gain_P": [1.0, 2.0, 4.0, 8.0, 16.0, 32.0], "gain_K": [0.7, 2.8, 11.2],
-              "gain_rp": [1.0, 10.0, 100.0], "gain_R": [0.1, 1.0, 10.0, 100.0, 1000.0], "gain_n": 4, "gain_T": 10.0},
+              "perturb_n": 2, "perturb_T": 1.0, "psi_step": 90, "psi_n": 1, "psi_T": 1.0,
+              "gain_kappa": [0, 1], "gain_P": [1.0, 4.0], "gain_K": [0.7, 2.8], "gain_rp": [10.0],
+              "gain_R": [1.0, 100.0], "gain_n": 2, "gain_T": 1.0, "gain_extend": 0, "bootstrap": 50,
+              "plants_tracking": ["complete"], "plants_noise": ["complete", "monospinner"],
+              "plants_spin_error": ["complete"]},
+    "quick": {"recovery_n": 16, "recovery_tilts": [10, 30, 60, 90, 120, 150], "recovery_T": 10.0, "track_seg": 8.0,
+              "track_n": 16, "step_n": 16, "step_T": 8.0, "dist_n": 16, "dist_T": 8.0, "noise_n": 16, "noise_T": 5.0,
+              "perturb_n": 16, "perturb_T": 8.0, "psi_step": 30, "psi_n": 8, "psi_T": 10.0,
+              "gain_kappa": [0, 1, 4, 9], "gain_P": [2.0, 4.0, 8.0, 16.0, 32.0, 64.0],
+              "gain_K": [0.175, 0.35, 0.7, 1.4, 2.8], "gain_rp": [1.0, 10.0, 100.0, 1000.0],
+              "gain_R": [0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0], "gain_n": 16, "gain_T": 8.0, "gain_extend": 2,
+              "bootstrap": 1000, "plants_tracking": ["complete"], "plants_noise": ["complete", "monospinner"],
+              "plants_perturbation": ["complete", "monospinner"], "plants_spin_error": ["complete"]},
     "full": {"recovery_n": 40, "recovery_tilts": [10, 30, 60, 90, 120, 150], "recovery_T": 12.0, "track_seg": 8.0,
-             "track_n": 10, "step_n": 40, "step_T": 8.0, "dist_n": 100, "dist_T": 10.0, "noise_n": 100, "noise_T": 10.0,
-             "perturb_n": 60, "perturb_T": 10.0, "psi_step": 15, "psi_n": 6, "psi_T": 10.0, "drift_T": 15.0,
-             "gain_P": [0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0], "gain_K": [0.35, 0.7, 1.4, 2.8, 5.6, 11.2, 22.4],
-             "gain_rp": [1.0, 10.0, 100.0, 1000.0], "gain_R": [0.03, 0.1, 1.0, 10.0, 100.0, 1000.0, 1e4],
-             "gain_n": 12, "gain_T": 12.0},
+             "track_n": 40, "step_n": 40, "step_T": 8.0, "dist_n": 100, "dist_T": 10.0, "noise_n": 100, "noise_T": 10.0,
+             "perturb_n": 40, "perturb_T": 10.0, "psi_step": 15, "psi_n": 20, "psi_T": 12.0,
+             "gain_kappa": [0, 1, 4, 9], "gain_P": [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0],
+             "gain_K": [0.175, 0.35, 0.7, 1.4, 2.8, 5.6], "gain_rp": [1.0, 10.0, 100.0, 1000.0],
+             "gain_R": [0.001, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0, 1e4], "gain_n": 40, "gain_T": 10.0,
+             "gain_extend": 3, "bootstrap": 2000},
 }
 
 
-_PARAMS_DOC = """
-
-    Parameters
-    ----------
-    size : dict
-        Monte Carlo sizes (an entry of :data:`SIZES`).
-    seed : int
-        Master seed; the draws come from a ``SeedSequence`` child per (scenario, plant).
-    plants : sequence of Plant
-        Plants to fly (:data:`spinlin.studies.benchmark.PLANTS`).
-    specs : sequence of ControllerSpec
-        Controllers (:func:`spinlin.studies.benchmark.default_specs`).{extra}
-
-    Returns
-    -------
-    dict
-        ``config`` (what was run, SI units / degrees as named), ``rows`` (summary rows, estimates as
-        ``{{"value", "low", "high", "n", "method"}}``) and ``raw`` (per-draw arrays for the figures).
-"""
-
-
-def _scenario(extra: str = ""):
-    """Append the shared numpydoc Parameters/Returns of the scenario functions to a docstring."""
-    def deco(f):
-        if f.__doc__ is not None:  # None under python -OO
-            f.__doc__ = f.__doc__.rstrip() + _PARAMS_DOC.format(extra=extra)
-        return f
-    return deco
-
-
-def _nanmean(a: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Mean over the finite entries along ``axis`` (nan where there are none; no warning)."""
-    a = np.asarray(a)
-    ok = np.isfinite(a)
-    cnt = ok.sum(axis=axis)
-    tot = np.where(ok, a, 0).sum(axis=axis)
-    return np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
-
-
-def _est(e: stats.Estimate) -> dict:
-    return e.as_dict()
-
-
-def _child(seed: int, scenario: str, plant: str) -> np.random.Generator:
-    """Independent, reproducible stream per (scenario, plant) (same stream for every controller)."""
-    key = [seed] + [ord(c) for c in f"{scenario}/{plant}"]
-    return np.random.default_rng(np.random.SeedSequence(key))
-
-
-def _specs_for(plant: Plant, specs: Sequence[ControllerSpec]) -> list[ControllerSpec]:
-    """The monospinner flies the position-holding LQR alone (MNV and attitude-only need three inputs)."""
-    if plant.vehicle().kind == "swashplateless":
-        return list(specs)
-    return [s for s in specs if s.family == "lqr_pos"]
-
-
-# --------------------------------------------------------------------------- metrics
-def recovery_metrics(run: BatchRun, tol_deg: float = SETTLE_DEG) -> dict:
-    """Per-member recovery metrics of a :class:`BatchRun`.
-
-    Parameters
-    ----------
-    run : BatchRun
-    tol_deg : float
-        Settling tolerance of the attitude error [deg].
-
-    Returns
-    -------
-    dict of ndarray (N,)
-        ``success`` (ran to the end and the tilt stays below ``tol_deg`` over the last 10 % of the run
-        and from the settling time on), ``settle`` [s] (nan: never), ``peak_tilt`` [deg], ``drift`` (max
-        horizontal distance from the start) [m], ``final_tilt`` [deg], ``effort`` [N^2 s], ``t_limit`` [s],
-        ``sat_frequency`` [-] (fraction of control periods with a saturated input).
-    """
-    t = run.res.t
-    err = np.degrees(run.attitude_error())
-    st = settling_time(t, err, tol_deg)
-    ok = completed(run.res) & np.isfinite(st) & (st <= 0.9 * t[-1])
-    s = run.res.position
-    d = np.hypot(s[:, :, 0] - s[:, :1, 0], s[:, :, 1] - s[:, :1, 1])
-    return {"success": ok, "settle": st, "peak_tilt": np.nanmax(err, axis=1), "final_tilt": err[:, -1],
-            "drift": np.nanmax(d, axis=1), "effort": run.effort, "t_limit": run.t_limit,
-            "sat_frequency": np.asarray(run.res.saturation_frequency, dtype=float)}
-
-
-def _summary(met: dict, sel: np.ndarray) -> dict:
-    """Estimates over the members ``sel`` (effort and drift over the successful ones)."""
-    ok = met["success"][sel]
-    good = sel[ok]
-    return {"success": _est(stats.proportion(ok)), "settle": _est(stats.median(met["settle"][sel])),
-            "peak_tilt": _est(stats.median(met["peak_tilt"][sel])), "drift": _est(stats.median(met["drift"][good])),
-            "effort": _est(stats.median(met["effort"][good])), "t_limit": _est(stats.median(met["t_limit"][good]))}
+def plants_of(size: dict, scenario: str, plants: Sequence[Plant]) -> list[Plant]:
+    """The plants of ``plants`` that ``scenario`` flies at ``size`` (key ``plants_<scenario>``, default all;
+    all of ``plants`` when none of them is kept, e.g. a run asked for the reference plant alone)."""
+    keep = size.get(f"plants_{scenario}")
+    kept = list(plants) if keep is None else [p for p in plants if p.key in keep]
+    return kept or list(plants)
 
 
 # --------------------------------------------------------------------------- 1. recovery
+def with_kappas(specs: Sequence[ControllerSpec]) -> list[ControllerSpec]:
+    """``specs`` with the kappa = 4, 9 MNV (tables' gains) after the last table-gain MNV, when ``specs`` has MNV."""
+    specs = list(specs)
+    keys = {s.key for s in specs}
+    extra = [s for s in kappa_specs() if s.key not in keys]
+    mnv = [i for i, s in enumerate(specs) if s.family == "mnv" and not s.code_rotor]
+    if not mnv or not extra:
+        return specs
+    return specs[:mnv[-1] + 1] + extra + specs[mnv[-1] + 1:]
+
+
 @_scenario()
 def scenario_recovery(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
     """Recovery from tilts 10..150 deg in random directions with a ±30 % spin-rate error (issue #5, 1).
+
+    Besides ``specs``, MNV with the tables' gains flies at the orders kappa = 4 and 9 of BernardesThesis
+    Fig. 8.1 (:func:`spinlin.studies.benchmark.kappa_specs`).
     """
+    specs = with_kappas(specs)
     tilts = np.asarray(size["recovery_tilts"], dtype=float)
     n = size["recovery_n"]
     T = size["recovery_T"]
@@ -219,8 +160,8 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
     def m_bar(t):
         return m_bars[min(int(t / seg + 1e-9), len(goals) - 1)]
 
-    for plant in plants:
-        if plant.vehicle().kind != "swashplateless":
+    for plant in plants_of(size, "tracking", plants):
+        if not swashplateless(plant):
             continue
         rng = _child(seed, "tracking", plant.key)
         h = plant.hover()
@@ -243,13 +184,21 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
                                     "error_rms": _est(stats.mean(np.sqrt(_nanmean(err[:, sel] ** 2, axis=1))))})
             out["raw"][f"{plant.key}/{s.key}/waypoint_error"] = err_all[idx[0]]
         out["raw"]["t_waypoints"] = t
-        # tilt step: goal axis 20 deg from vertical (azimuth 0; the dynamics are invariant under rotations of
-        # the world about e_z, so random spin phases cover the directions), from upright hover
+        # tilt step (attitude controllers): goal axis 20 deg from vertical (azimuth 0; the dynamics are
+        # invariant under rotations of the world about e_z, so random spin phases cover the directions), from
+        # upright hover; position step (position-holding LQR): start 1 m from the reference in a random
+        # direction.  One batch: every controller starts 1 m off, which the attitude controllers (no
+        # position feedback) do not see.
         m = size["step_n"]
+        d = rng.uniform(-math.pi, math.pi, m)
         x0 = tilted_states(h, np.zeros(m), np.zeros(m), np.ones(m), rng.uniform(0, 2 * math.pi, m))
+        s0 = position(x0)  # a view: moves the start
+        s0[:, 0] -= np.cos(d)
+        s0[:, 1] -= np.sin(d)
         step = math.radians(20.0)
         g = np.array([math.sin(step), 0.0, math.cos(step)])
-        r = run_batch(plant, att, x0, size["step_T"], goal=g)
+        r = run_batch(plant, att + pos, x0, size["step_T"], goal=g,
+                      controllers={s.key: (lambda p, s=s: build_controller(s, p, period=p.ctrl_period)) for s in pos})
         nE = body_axis(r.res.quaternion)
         prog_all = np.degrees(np.arctan2(nE[..., 0], nE[..., 2]))  # progress along the great circle e_z -> g
         for s in att:
@@ -260,14 +209,7 @@ def scenario_tracking(size: dict, seed: int, plants: Sequence[Plant], specs: Seq
                                 "overshoot_pct": _est(stats.median(over)), "settle": _est(stats.median(st2))})
             out["raw"][f"{plant.key}/{s.key}/step_progress"] = prog_all[i[0]]
         out["raw"]["t_step"] = r.res.t
-        # position step for the position-holding LQR: start 1 m away from the reference
         if pos:
-            d = rng.uniform(-math.pi, math.pi, m)
-            x0p = tilted_states(h, np.zeros(m), np.zeros(m), np.ones(m), rng.uniform(0, 2 * math.pi, m))
-            s0 = position(x0p)  # a view: moves the start
-            s0[:, 0] -= np.cos(d)
-            s0[:, 1] -= np.sin(d)
-            r = run_batch(plant, pos, x0p, size["step_T"])
             for s in pos:
                 i = r.select(s.key)
                 xy = r.res.position[i][:, :, 0:2]
@@ -355,7 +297,7 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
     n, T, t_skip = size["noise_n"], size["noise_T"], 0.5
     out = {"config": {"scales": list(scales), "base_noise": NoiseModel().as_dict(), "duration": T,
                       "draws": n, "rms_after": t_skip}, "rows": [], "raw": {}}
-    for plant in plants:
+    for plant in plants_of(size, "noise", plants):
         v = plant.vehicle()
         h = plant.hover()
         ss = _specs_for(plant, specs)
@@ -393,41 +335,6 @@ def scenario_noise(size: dict, seed: int, plants: Sequence[Plant], specs: Sequen
     return out
 
 
-# --------------------------------------------------------------------------- 5. parameter perturbations
-@_scenario("\n    rel : float\n        Relative half-width of the uniform perturbation factors [-] (0.2 = ±20 %).")
-def scenario_perturbation(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec],
-                          rel: float = 0.2) -> dict:
-    """Recovery from 30 deg with inertia, mass, drag, k_f, h_P perturbed by U(±20 %) (issue #5, 5).
-
-    Each group alone and all together; the controllers keep the nominal model.
-    """
-    n, T = size["perturb_n"], size["perturb_T"]
-    groups = list(PARAMETER_GROUPS) + ["all"]
-    out = {"config": {"relative": rel, "groups": [[k, v] for k, v in PARAMETER_GROUPS.items()]
-                      + [["all", "all of the above"]], "draws": n,
-                      "duration": T, "initial_tilt_deg": 30.0}, "rows": [], "raw": {}}
-    for plant in plants:
-        v = plant.vehicle()
-        h = plant.hover()
-        ss = _specs_for(plant, specs)
-        vs, x0s = [], []
-        for g in groups:  # one stream per group: a group's draws do not depend on the others
-            rng = _child(seed, f"perturb-{g}", plant.key)
-            vs += perturb_parameters(v, n, rel, rng, tuple(PARAMETER_GROUPS) if g == "all" else (g,))
-            x0s.append(tilted_states(h, np.full(n, math.radians(30.0)), rng.uniform(-math.pi, math.pi, n), np.ones(n),
-                                     rng.uniform(0, 2 * math.pi, n)))
-        run = run_batch(plant, ss, np.concatenate(x0s), T, vehicles=vs)  # all groups in one batch
-        met = recovery_metrics(run)
-        for s in ss:
-            idx = run.select(s.key)
-            for j, g in enumerate(groups):
-                i = idx[j * n:(j + 1) * n]
-                out["rows"].append({"plant": plant.key, "controller": s.key, "group": g,
-                                    "success": _est(stats.proportion(met["success"][i])),
-                                    "settle": _est(stats.median(met["settle"][i]))})
-    return out
-
-
 # --------------------------------------------------------------------------- 6. spin-angle error
 @_scenario()
 def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
@@ -442,9 +349,10 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
     step, n, T = size["psi_step"], size["psi_n"], size["psi_T"]
     psis = np.arange(-180.0, 180.0 + 1e-9, step)
     out = {"config": {"psi_deg": psis, "draws_per_psi": n, "duration": T, "initial_tilt_deg": 45.0,
-                      "drift_deg_s": SPIN_DRIFT_DEG_S, "drift_duration": size["drift_T"]}, "rows": [], "raw": {}}
-    for plant in plants:
-        if plant.vehicle().kind != "swashplateless":
+                      "drift_deg_s": SPIN_DRIFT_DEG_S, "drift_duration": T, "drift_draws": 2 * n},
+           "rows": [], "raw": {}}
+    for plant in plants_of(size, "spin_error", plants):
+        if not swashplateless(plant):
             continue
         rng = _child(seed, "spin", plant.key)
         h = plant.hover()
@@ -452,15 +360,22 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
         m = psi.size
         x0 = tilted_states(h, np.full(m, math.radians(45.0)), rng.uniform(-math.pi, math.pi, m), np.ones(m),
                            rng.uniform(0, 2 * math.pi, m))
-        run = run_batch(plant, specs, x0, T, psi=np.radians(psi))
+        # drift: psi = 25 deg/s * t from a 10 and a 45 deg tilt, in the same batch (per-draw drift rate)
+        m2 = 2 * n
+        x0d = tilted_states(h, np.r_[np.full(n, math.radians(10.0)), np.full(n, math.radians(45.0))],
+                            rng.uniform(-math.pi, math.pi, m2), np.ones(m2), rng.uniform(0, 2 * math.pi, m2))
+        run = run_batch(plant, specs, np.concatenate([x0, x0d]), T, psi=np.radians(np.r_[psi, np.zeros(m2)]),
+                        drift=np.r_[np.zeros(m), np.full(m2, math.radians(SPIN_DRIFT_DEG_S))])
         met = recovery_metrics(run)
         mvec = run.res.m()
         est = spin_drift_estimate(run.res.t, mvec, np.array([0.0, 0.0, 1.0]), r_min=1e-3)
         win = (run.res.t >= 0.5) & (run.res.t <= 3.0)
         final = met["final_tilt"]
         diverged = ~completed(run.res) | ~(final < 45.0)  # tilt grew: the loop is unstable for this psi
+        err = np.degrees(run.attitude_error())
         for s in specs:
-            i = run.select(s.key)
+            i_all = run.select(s.key)
+            i, idr = i_all[:m], i_all[m:]
             succ = np.array([stats.proportion(met["success"][i][psi == p]).value for p in psis])
             div = np.array([stats.proportion(diverged[i][psi == p]).value for p in psis])
             out["raw"][f"{plant.key}/{s.key}/success"] = succ
@@ -475,82 +390,15 @@ def scenario_spin_error(size: dict, seed: int, plants: Sequence[Plant], specs: S
                                 "smallest_diverging_abs_psi": float(bad.min()) if bad.size else None,
                                 "observer_error_deg": _est(stats.median(np.abs(((obs - psi + 180) % 360) - 180)[
                                     (np.abs(psi) <= 60) & np.isfinite(obs)]))})
-        out["raw"][f"{plant.key}/psi_deg"] = psi
-        # drift: psi = 25 deg/s * t from hover and from a 45 deg tilt
-        m2 = 2 * n
-        x0d = tilted_states(h, np.r_[np.full(n, math.radians(10.0)), np.full(n, math.radians(45.0))],
-                            rng.uniform(-math.pi, math.pi, m2),
-                            np.ones(m2), rng.uniform(0, 2 * math.pi, m2))
-        rd = run_batch(plant, specs, x0d, size["drift_T"], psi=np.zeros(m2), drift=math.radians(SPIN_DRIFT_DEG_S))
-        err = np.degrees(rd.attitude_error())
-        for s in specs:
-            i = rd.select(s.key)
             # time at which the tilt first exceeds 60 deg (lost), nan if never
-            lost = np.array([rd.res.t[np.argmax(e > 60)] if (e > 60).any() else np.nan for e in err[i]])
+            lost = np.array([run.res.t[np.argmax(e > 60)] if (e > 60).any() else np.nan for e in err[idr]])
             out["rows"].append({"plant": plant.key, "controller": s.key, "test": "drift 25°/s",
-                                "lost_fraction": _est(stats.proportion(np.isfinite(lost) | ~completed(rd.res)[i])),
+                                "lost_fraction": _est(stats.proportion(np.isfinite(lost) | ~completed(run.res)[idr])),
                                 "t_lost": _est(stats.median(lost)),
                                 "psi_at_loss_deg": _est(stats.median(lost * SPIN_DRIFT_DEG_S))})
-            out["raw"][f"{plant.key}/{s.key}/drift_tilt"] = err[i[0]]
-        out["raw"][f"{plant.key}/t_drift"] = rd.res.t
-    return out
-
-
-# --------------------------------------------------------------------------- 7. gain sweeps
-def gain_specs(size: dict) -> list[ControllerSpec]:
-    """The gain grid of the fairness sweep: MNV (kappa 0 and 1) over P [1/s] x K_p [N s], LQR over
-    roll/pitch [1/rad^2] x input weights [1/N^2] (keys ``gain_P``, ``gain_K``, ``gain_rp``, ``gain_R`` of ``size``)."""
-    out = []
-    for k in (0, 1):
-        for P in size["gain_P"]:
-            for K in size["gain_K"]:
-                out.append(ControllerSpec(f"mnv_k{k}_P{P:g}_K{K:g}", f"MNV κ={k} P={P:g} K_p={K:g}", "mnv",
-                                          kappa=k, P=P, K_p=K))
-    for fam in ("lqr_att", "lqr_pos"):
-        for rp in size["gain_rp"]:
-            for R in size["gain_R"]:
-                out.append(ControllerSpec(f"{fam}_q{rp:g}_r{R:g}", f"{fam} Q_φθ={rp:g} R={R:g}", fam,
-                                          roll_pitch=rp, input_weight=R))
-    return out
-
-
-def pareto_front(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Indices of the points not dominated in (x, y), both minimised, sorted by x (nan/inf excluded)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    idx = [i for i in np.lexsort((y, x)) if np.isfinite(x[i]) and np.isfinite(y[i])]  # ties in x: lowest y first
-    front, best = [], np.inf
-    for i in idx:
-        if y[i] < best:
-            front.append(int(i))
-            best = y[i]
-    return np.array(front, dtype=int)
-
-
-@_scenario()
-def scenario_gains(size: dict, seed: int, plants: Sequence[Plant], specs: Sequence[ControllerSpec]) -> dict:
-    """Fairness: every gain of :func:`gain_specs` from a 60 deg tilt; settling time vs effort (issue #5, 7).
-    """
-    grid = gain_specs(size)
-    n, T = size["gain_n"], size["gain_T"]
-    out = {"config": {"initial_tilt_deg": 60.0, "draws": n, "duration": T, "P": size["gain_P"],
-                      "K_p": size["gain_K"], "roll_pitch": size["gain_rp"], "input_weight": size["gain_R"],
-                      "table_gains": [s.as_dict() for s in specs]}, "rows": [], "raw": {}}
-    for plant in plants:
-        if plant.vehicle().kind != "swashplateless":
-            continue
-        rng = _child(seed, "gains", plant.key)
-        x0 = tilted_states(plant.hover(), np.full(n, math.radians(60.0)), rng.uniform(-math.pi, math.pi, n),
-                           rng.uniform(0.7, 1.3, n), rng.uniform(0, 2 * math.pi, n))
-        all_specs = grid + [s for s in specs if s.key not in {g.key for g in grid}]
-        run = run_batch(plant, all_specs, x0, T)
-        met = recovery_metrics(run)
-        for s in all_specs:
-            i = run.select(s.key)
-            out["rows"].append({"plant": plant.key, "controller": s.key, "family": s.family,
-                                "kappa": s.kappa if s.family == "mnv" else None, **s.as_dict(),
-                                "success": _est(stats.proportion(met["success"][i])),
-                                "settle": _est(stats.median(met["settle"][i])),
-                                "effort": _est(stats.median(met["effort"][i]))})
+            out["raw"][f"{plant.key}/{s.key}/drift_tilt"] = err[idr[0]]
+        out["raw"][f"{plant.key}/psi_deg"] = psi
+        out["raw"][f"{plant.key}/t_drift"] = run.res.t
     return out
 
 

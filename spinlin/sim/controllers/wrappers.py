@@ -82,14 +82,15 @@ class SpinErrorController(Controller):
     inner : Controller
     psi : array_like (n,)
         Constant spin-angle error per member [rad].
-    drift : float
-        Common drift rate of the error [rad/s] (thesis Sim. 4: 25 deg/s).
+    drift : float or array_like (n,)
+        Drift rate of the error [rad/s], common or per member (thesis Sim. 4: 25 deg/s).
     """
 
     def __init__(self, inner, psi, drift: float = 0.0):
         self.inner = inner
         self.psi = np.atleast_1d(np.asarray(psi, dtype=float))
-        self.drift = float(drift)
+        d = np.asarray(drift, dtype=float)
+        self.drift = float(d) if d.ndim == 0 else d  # a common rate or one per member
         self.period = inner.period
         self.kind = inner.kind
 
@@ -160,9 +161,13 @@ class GoalFrameController(Controller):
         return self.inner.initial_state(n)
 
     def command(self, t, y, state):
-        g = self.goal(t) if callable(self.goal) else self.goal
-        qg = goal_frame_quaternion(g)
-        Rg = quat_to_rotmat(qg)
+        g = np.asarray(self.goal(t) if callable(self.goal) else self.goal, dtype=float)
+        key = g.tobytes()
+        if getattr(self, "_key", None) != key:  # goals are piecewise constant: rotate once per goal
+            self._key = key
+            self._qg = goal_frame_quaternion(g)
+            self._Rg = quat_to_rotmat(self._qg)
+        qg, Rg = self._qg, self._Rg
         y = y.copy()
         y[:, POSITION] = y[:, POSITION] @ Rg.T
         y[:, VELOCITY] = y[:, VELOCITY] @ Rg.T
