@@ -156,6 +156,7 @@ def _verdicts_recovery(data: dict) -> list[str]:
 
 def _turn_text(turns: dict) -> str:
     """Which sweeps turn inside their grid (fastest gain not on an edge) and which do not."""
+    turns = dict(sorted(turns.items()))  # data.json sorts its keys: same text before and after a reload
     ok = [f for f, t in turns.items() if t["turns"]]
     bad = [f"{f} (fastest {t['fastest']} on the {' and '.join(t['edges'])} edge)" if t["fastest"] else
            f"{f} (no gain settles)" for f, t in turns.items() if not t["turns"]]
@@ -312,7 +313,8 @@ def _perturbation_on(per: dict, plant: str) -> str | None:
 
 def _issue_count(per: dict) -> str | None:
     """The issue's count on the monospinner inertia group, under the old and the new score."""
-    r = [x for x in _rows(per, plant="monospinner", group="inertia") if x["controller"] == "lqr_pos"]
+    r = [x for x in _rows(per, plant="monospinner", group="inertia") if x["controller"] == "lqr_pos"
+         and "within_1m" in x]
     if not r:
         return None
     r = r[0]
@@ -611,7 +613,7 @@ def _section_gains(rw: ReportWriter, data: dict) -> None:
                 r = rr[idx[j]]
                 front_rows.append([plant, lab, r["controller"], cell(r["settle"]), cell(r["effort"]),
                                    cell(r["success"], ".2f")])
-        for fam, t in an["turns"].items():
+        for fam, t in sorted(an["turns"].items()):
             turn_rows.append([plant, fam, t["fastest"] or "—", "—" if t["fastest"] is None else f"{t['settle']:.3g}",
                               ", ".join(t["edges"]) or "none", "yes" if t["turns"] else "no"])
         ra = an["ratio"]

@@ -198,10 +198,10 @@ def test_recovery_metrics_on_constructed_run():
     assert loose["success"].tolist() == [True, True, True, False, True]
 
 
-def test_summary_uses_successful_members_for_effort_and_drift():
-    """scenarios._summary: success = Wilson proportion over the selection; settle and peak_tilt =
-    medians over all selected members (a never-settled run counts as +inf, stats.median); drift,
-    effort and t_limit = medians over the successful members only."""
+def test_summary_medians_are_over_all_members():
+    """scenarios._summary (issue #12 §1: no cell "[—, —]" where an interval can be computed): success =
+    Wilson proportion over the selection; settle, peak_tilt, drift, effort and t_limit = medians over *all*
+    selected members (a never-settled run counts as +inf, stats.median), so they exist at any success rate."""
     run = _batch_run()
     met = S.recovery_metrics(run)
     sel = np.arange(5)
@@ -211,15 +211,15 @@ def test_summary_uses_successful_members_for_effort_and_drift():
     # settle: {2.0, 8.9, 9.5, 1.0, inf} -> median 8.9 s
     assert out["settle"]["value"] == pytest.approx(8.9, abs=1e-9) and out["settle"]["n"] == 5
     assert out["peak_tilt"]["value"] == pytest.approx(40.0, abs=1e-6)
-    # successful members 0, 1: drift {5, 0} -> 2.5 m; effort {1, 2} -> 1.5; t_limit {0, 0.1} -> 0.05
-    assert out["drift"]["value"] == pytest.approx(2.5, abs=1e-12) and out["drift"]["n"] == 2
-    assert out["effort"]["value"] == pytest.approx(1.5, abs=1e-12) and out["effort"]["n"] == 2
-    assert out["t_limit"]["value"] == pytest.approx(0.05, abs=1e-12)
-    # a block selection (controller 'b' = members 3, 4): no success, settle {1.0, inf} -> inf
+    # all members: drift {5, 0, 0, 0, 0} -> 0 m; effort {1, ..., 5} -> 3; t_limit {0, ..., 0.4} -> 0.2
+    assert out["drift"]["value"] == pytest.approx(0.0, abs=1e-12) and out["drift"]["n"] == 5
+    assert out["effort"]["value"] == pytest.approx(3.0, abs=1e-12) and out["effort"]["n"] == 5
+    assert out["t_limit"]["value"] == pytest.approx(0.2, abs=1e-12)
+    # a block selection (controller 'b' = members 3, 4): no success, settle {1.0, inf} -> inf, effort still defined
     ob = S._summary(met, run.select("b"))
     assert ob["success"]["value"] == 0.0 and ob["success"]["n"] == 2
     assert ob["settle"]["value"] == "inf"  # Estimate.as_dict writes +inf as the string "inf" (JSON)
-    assert ob["effort"]["n"] == 0  # no successful member: empty median
+    assert ob["effort"]["n"] == 2 and ob["effort"]["value"] == pytest.approx(4.5, abs=1e-12)
 
 
 # ----------------------------------------------------------------------------- rejection_time

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import math
 
-import pytest
 from analysis_helpers import load_analysis
 
 M = load_analysis("benchmark_lqr_vs_mnv")
-LAB = {"mnv_k0": "MNV κ=0 (P=1, K_p=0.7)", "mnv_k1": "MNV κ=1 (P=1, K_p=0.7)", "lqr_att": "attitude-only LQR",
-       "lqr_pos": "position-holding LQR (11-state)"}
+LAB = {"mnv_k0": "MNV κ=0 (P=1, K_p=0.7)", "mnv_k1": "MNV κ=1 (P=1, K_p=0.7)", "mnv_k4": "MNV κ=4 (P=1, K_p=0.7)",
+       "mnv_k9": "MNV κ=9 (P=1, K_p=0.7)", "mnv_code": "MNV (code gains: P = m g, K_p = 0.5, order 1)",
+       "lqr_att": "attitude-only LQR", "lqr_pos": "position-holding LQR (11-state)"}
 
 
 def est(value, low=None, high=None, n=8, method="order-statistic"):
@@ -40,8 +40,9 @@ def test_labels_match_the_default_specs():
 
 
 # ----------------------------------------------------------------------------- bottom line
-def _bottom_data(m_settle, a_settle, p_settle, per_success=None):
+def _bottom_data(m_settle, a_settle, p_settle, per_success=None, code_settle=50.0):
     rows = [rec_row("complete", "mnv_k1", 30.0, settle=m_settle, effort=0.002, drift=83.1),
+            rec_row("complete", "mnv_code", 30.0, settle=code_settle, effort=0.004, drift=20.0),
             rec_row("complete", "lqr_att", 30.0, settle=a_settle, effort=0.02, drift=40.0),
             rec_row("complete", "lqr_pos", 30.0, settle=p_settle, effort=0.01, drift=0.012),
             rec_row("reference", "mnv_k1", 30.0, settle=99.0)]  # other plant: ignored
@@ -49,6 +50,7 @@ def _bottom_data(m_settle, a_settle, p_settle, per_success=None):
     if per_success is not None:
         data["perturbation"] = {"config": {}, "rows": [
             {"plant": "complete", "controller": k, "group": g, "success": est(s, 0.7, 1.0, 12, "wilson"),
+             "success_nominal": est(s, 0.7, 1.0, 12, "wilson"), "no_hover": 0,
              "settle": est(5.0)} for (k, g), s in per_success.items()], "raw": {}}
     return data
 
@@ -59,11 +61,22 @@ def test_bottom_line_lqr_faster():
     vehicle recovered -> '(every controller recovers every perturbed vehicle)'."""
     per = {(k, g): 1.0 for k in LAB for g in ("mass", "inertia")}
     (s,) = M._verdict_bottom_line(_bottom_data(6.0, 0.5, 1.5, per))
+    assert s.startswith(f"**Bottom line.** The better MNV baseline is {LAB['mnv_k1']} (median settling from 30° "
+                        f"6.00 s against 50.00 s for {LAB['mnv_code']})")
     assert ("the LQRs settle faster: from 30° the attitude-only LQR settles 12× faster and the position-holding "
-            "LQR 4× faster than MNV κ=1") in s
+            f"LQR 4× faster than {LAB['mnv_k1']}") in s
     assert "at 10× and 5× its control effort" in s
     assert "drift 0.012 [0.012, 0.012] m against 83.1 [83.1, 83.1] m" in s
     assert "every controller recovers every perturbed vehicle" in s
+
+
+def test_bottom_line_compares_with_the_better_mnv_baseline():
+    """issue #12 §2: the headline's MNV is the faster of the tables' and the code's gains (median settling from
+    30°): code gains 3.0 s < tables 6.0 s -> 3/0.5 = 6x and 3/1.5 = 2x; efforts 0.02/0.004 = 5x, 0.01/0.004 = 2.5x."""
+    (s,) = M._verdict_bottom_line(_bottom_data(6.0, 0.5, 1.5, code_settle=3.0))
+    assert f"The better MNV baseline is {LAB['mnv_code']} (median settling from 30° 3.00 s against 6.00 s" in s
+    assert f"attitude-only LQR settles 6× faster and the position-holding LQR 2× faster than {LAB['mnv_code']}" in s
+    assert "at 5× and 2.5× its control effort" in s
 
 
 def test_bottom_line_names_the_perturbation_failures():
@@ -85,8 +98,8 @@ def test_bottom_line_mnv_faster_does_not_claim_lqr_wins():
     they win the speed metrics nor print a '0×' speed-up."""
     (s,) = M._verdict_bottom_line(_bottom_data(0.5, 6.0, 1.5))
     assert "LQRs settle faster" not in s and "0× faster" not in s
-    assert ("MNV κ=1 settles faster: from 30° the attitude-only LQR settles 12× slower and the "
-            "position-holding LQR 3× slower than MNV κ=1") in s
+    assert ("the MNV settles faster: from 30° the attitude-only LQR settles 12× slower and the "
+            f"position-holding LQR 3× slower than {LAB['mnv_k1']}") in s
     (s2,) = M._verdict_bottom_line(_bottom_data(1.0, 0.5, 2.0))  # one LQR faster, the other slower
     assert "neither family settles faster from every start" in s2 and "2× faster" in s2 and "2× slower" in s2
 
@@ -95,7 +108,7 @@ def test_bottom_line_mnv_faster_does_not_claim_lqr_wins():
 def _recovery_data(success, settle30, plant="complete"):
     """Rows for the three tilts per controller: ``success[k]`` = (s10, s30, s60), ``settle30[k]`` at 30 deg."""
     rows = []
-    for k in LAB:
+    for k in success:  # controllers without rows (kappa 4, 9, code gains here) are simply absent
         for tilt, s in zip((10.0, 30.0, 60.0), success[k]):
             rows.append(rec_row(plant, k, tilt, success=s, settle=settle30[k] if tilt == 30.0 else 0.1))
         rows.append({**rec_row(plant, k, "all", success=0.0), "spin": "slow_spin"})  # summary rows: ignored
@@ -126,11 +139,11 @@ def test_recovery_verdict_mnv_faster_and_reference_plant():
     reference plant; a never-settled controller (inf) drops the settling clause."""
     ok = (1.0, 1.0, 1.0)
     settle = {"mnv_k0": 0.8, "mnv_k1": 0.4, "lqr_att": 2.0, "lqr_pos": 3.2}
-    (s,) = M._verdicts_recovery(_recovery_data({k: ok for k in LAB}, settle, plant="reference"))
+    (s,) = M._verdicts_recovery(_recovery_data({k: ok for k in settle}, settle, plant="reference"))
     assert s.startswith("**Recovery, reference plant**")
     assert (f"is 0.40 s ({LAB['mnv_k1']}) against 3.20 s ({LAB['lqr_pos']}), 8× slower") in s
     settle["lqr_att"] = "inf"
-    (s2,) = M._verdicts_recovery(_recovery_data({k: ok for k in LAB}, settle))
+    (s2,) = M._verdicts_recovery(_recovery_data({k: ok for k in settle}, settle))
     assert "median settling time" not in s2
 
 
@@ -145,44 +158,39 @@ def test_recovery_verdict_up_to_means_every_smaller_tilt():
 
 
 # ----------------------------------------------------------------------------- fairness (gain sweep)
-def _gains(lqr_cheap_settle):
-    """Gain-sweep rows on the complete plant.  Fastest MNV: mnv_k1_P8_K2.8 (2.00 s, effort 0.05); fastest
-    LQR: lqr_att_q10_r1 (0.50 s, effort 0.2 > 0.05); of the LQRs at no more effort than 0.05 (effort 0.04
-    and 0.01), the faster is lqr_att_q1_r100 with the given settling time (<= 4 s, against 9 s).  Table gains
-    mnv_k0 7.20 s, mnv_k1 7.00 s."""
-    def row(ctrl, fam, settle, effort):
-        return {"plant": "complete", "controller": ctrl, "family": fam, "settle": est(settle),
-                "effort": est(effort), "success": est(1.0, method="wilson")}
-    rows = [row("mnv_k1_P1_K0.7", "mnv", 7.5, 0.002), row("mnv_k1_P8_K2.8", "mnv", 2.0, 0.05),
-            row("mnv_k0", "mnv", 7.2, 0.0019), row("mnv_k1", "mnv", 7.0, 0.002),
-            row("mnv_k0_P32_K11.2", "mnv", "inf", 0.5),  # never settles: not a candidate
-            row("lqr_att_q10_r1", "lqr_att", 0.5, 0.2), row("lqr_att_q1_r100", "lqr_att", lqr_cheap_settle, 0.04),
-            row("lqr_pos_q1_r1000", "lqr_pos", 9.0, 0.01)]  # also cheap enough, but slower
-    return {"gains": {"config": {}, "rows": rows, "raw": {}}}
+def _gains(lqr_cheap_settle=4.0):
+    """Gain-sweep rows on the complete plant (fastest MNV mnv_k1_P8_K2.8 2.00 s at 0.05 N² s, fastest LQR
+    lqr_att_q10_r1 0.50 s at 0.2 N² s), an analysis where every sweep but lqr_att turns, and a verdict."""
+    def row(ctrl, fam, settle, effort, kappa=None):
+        return {"plant": "complete", "controller": ctrl, "family": fam, "kappa": kappa, "settle": est(settle),
+                "effort": est(effort), "success": est(1.0, method="wilson"), "grid": ctrl not in LAB}
+    rows = [row("mnv_k1_P1_K0.7", "mnv", 7.5, 0.002, 1), row("mnv_k1_P8_K2.8", "mnv", 2.0, 0.05, 1),
+            row("mnv_k1", "mnv", 7.0, 0.002, 1), row("mnv_code", "mnv", 3.0, 0.01, 0),
+            row("mnv_k0_P32_K11.2", "mnv", "inf", 0.5, 0),  # never settles: not a candidate
+            row("lqr_att_q10_r1", "lqr_att", 0.5, 0.2), row("lqr_att_q1_r100", "lqr_att", lqr_cheap_settle, 0.04)]
+    turns = {"mnv_k1": {"fastest": "mnv_k1_P8_K2.8", "settle": 2.0, "edges": [], "turns": True},
+             "lqr_att": {"fastest": "lqr_att_q10_r1", "settle": 0.5, "edges": ["Q/R max"], "turns": False}}
+    return {"gains": {"config": {"initial_tilt_deg": 60.0}, "rows": rows, "raw": {}, "verdict": "V.",
+                      "analysis": {"complete": {"turns": turns, "extended": ["a", "b"], "ratio": {}}}}}
 
 
-@pytest.mark.parametrize("cheap, ratio, verdict", [
-    (1.0, "0.50", "At matched effort the LQR front is faster."),  # 1.0 / 2.0
-    (2.2, "1.10", "At matched effort the two families are within 25 %"),  # 2.2 / 2.0
-    (4.0, "2.00", "At matched effort the MNV front is faster."),  # 4.0 / 2.0
-])
-def test_fairness_verdict(cheap, ratio, verdict):
-    (s,) = M._verdicts_fairness(_gains(cheap))
-    assert "the fastest MNV gain (mnv_k1_P8_K2.8) settles in 2.00 s with effort 0.05 N² s" in s
-    assert "the fastest LQR (lqr_att_q10_r1) in 0.50 s with 0.2 N² s" in s
-    assert (f"at no more effort than that MNV gain the best LQR (lqr_att_q1_r100) settles in {cheap:.2f} s "
-            f"({ratio}× the MNV time)") in s
-    assert verdict in s
-    assert "The tables' MNV gains (P = 1, K_p = 0.7) settle in 7.00 s" in s  # min(7.2, 7.0)
+def test_fairness_verdict_names_fastest_gains_turns_and_baselines():
+    """issue #12 §2: fastest gains per family, which sweeps turn inside the grid (and where the others sit), the
+    extension count, the baselines (tables' and code's gains), then the ratio verdict sentence verbatim."""
+    s, v = M._verdicts_fairness(_gains())
+    assert "the fastest MNV gain (mnv_k1_P8_K2.8) settles in 2 [2, 2] s with effort 0.05 [0.05, 0.05] N² s" in s
+    assert "the fastest LQR (lqr_att_q10_r1) in 0.5 [0.5, 0.5] s" in s
+    assert "the fronts of mnv_k1 turn inside the grid; lqr_att (fastest lqr_att_q10_r1 on the Q/R max edge) do not" in s
+    assert "(grid extended by 2 gains)" in s
+    assert f"Baselines: {LAB['mnv_k1']} 7 [7, 7] s at 0.002 [0.002, 0.002] N² s, {LAB['mnv_code']} 3 [3, 3] s" in s
+    assert v == "**Verdict (settling-time ratio along the effort axis).** V."
 
 
-def test_fairness_without_a_cheaper_lqr_gives_no_matched_effort_verdict():
-    data = _gains(1.0)
-    for r in data["gains"]["rows"]:
-        if r["family"] != "mnv":
-            r["effort"] = est(10.0)
-    (s,) = M._verdicts_fairness(data)
-    assert "At matched effort" not in s and "at no more effort" not in s
+def test_fairness_without_analysis_gives_nothing():
+    data = _gains()
+    del data["gains"]["analysis"]
+    del data["gains"]["verdict"]
+    assert M._verdicts_fairness(data) == []
 
 
 # ----------------------------------------------------------------------------- disturbance, noise, saturation
@@ -238,22 +246,25 @@ def test_spin_error_verdict():
                  f"|ψ| = 90°; {LAB['lqr_att']}: diverges from |ψ| = —°.")
 
 
-def _per(success_by_group, plant="complete", ctrl="mnv_k1"):
+def _per(success_by_group, plant="complete", ctrl="mnv_k1", nominal=None):
     return [{"plant": plant, "controller": ctrl, "group": g, "success": est(s, lo, 1.0, 12, "wilson"),
+             "success_nominal": est((nominal or {}).get(g, s), lo, 1.0, 12, "wilson"), "no_hover": 0,
              "settle": est(5.0)} for g, (s, lo) in success_by_group.items()]
 
 
 def test_perturbation_verdict_all_recovered_and_some_failed():
-    """All groups 100 %: 'recovers every perturbed vehicle in every group (Wilson lower bound 0.76)' with
-    the smallest lower bound (0.757 -> 0.76); a group at 75 % on the monospinner: 'lowest success 0.75
-    [0.47, 1.00] (mass)'."""
-    rows = _per({"inertia": (1.0, 0.80), "mass": (1.0, 0.757)})
+    """All groups 100 % by the spin-axis rule: 'recovers every perturbed vehicle in every group (Wilson lower bound
+    0.76; ...)' with the smallest lower bound (0.757 -> 0.76); the old nominal-axis score beside it (issue #12
+    §1: 0.25 in the inertia group); on the monospinner 75 %: 'lowest success 0.75 [0.47, 1.00] (mass; ...)'."""
+    rows = _per({"inertia": (1.0, 0.80), "mass": (1.0, 0.757)}, nominal={"inertia": 0.25})
     rows += _per({"inertia": (1.0, 0.8), "mass": (0.75, 0.468), "drag": (0.9, 0.6)}, plant="monospinner", ctrl="lqr_pos")
     out = M._verdicts_perturbation({"perturbation": {"config": {}, "rows": rows, "raw": {}}})
     assert len(out) == 2
-    assert out[0] == (f"**±20 % parameters, complete**: {LAB['mnv_k1']} recovers every perturbed vehicle in every "
-                      "group (Wilson lower bound 0.76).")
-    assert out[1] == f"**±20 % parameters, monospinner**: {LAB['lqr_pos']} lowest success 0.75 [0.47, 1.00] (mass)."
+    assert out[0] == (f"**±20 % parameters, complete** (spin-axis rule): {LAB['mnv_k1']} recovers every perturbed "
+                      "vehicle in every group (Wilson lower bound 0.76; nominal-axis score: lowest 0.25 [0.80, 1.00] "
+                      "(inertia)).")
+    assert out[1] == (f"**±20 % parameters, monospinner** (spin-axis rule): {LAB['lqr_pos']} lowest success 0.75 "
+                      "[0.47, 1.00] (mass; nominal-axis score: lowest 0.75 [0.47, 1.00] (mass)).")
 
 
 # ----------------------------------------------------------------------------- monospinner, gyro, whole list
@@ -284,7 +295,7 @@ def test_verdicts_concatenates_the_groups_in_order():
     """verdicts = bottom line, recovery, fairness, disturbance, ... (the _VERDICT_GROUPS order); empty data
     (no scenario ran) -> no statement."""
     assert M.verdicts({}) == []
-    data = {**_bottom_data(6.0, 0.5, 1.5), **_gains(1.0)}
+    data = {**_bottom_data(6.0, 0.5, 1.5), **_gains()}
     out = M.verdicts(data)
     assert out[0].startswith("**Bottom line.**")
     assert out[1].startswith("**Recovery, complete plant**")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -30,7 +31,8 @@ def test_report_has_every_scenario_and_figure(smoke_report, mplcleanup):
         assert head in md
     data = json.loads((out / "data.json").read_text(encoding="utf-8"))
     assert set(data) >= {"recovery", "tracking", "disturbance", "noise", "perturbation", "spin_error", "gains", "meta"}
-    for png in ("recovery.png", "waypoints.png", "disturbance_t90.png", "saturation.png", "spin_error.png", "pareto.png"):
+    for png in ("recovery.png", "waypoints.png", "disturbance_t90.png", "saturation.png", "spin_error.png", "pareto.png",
+                "front_ratio.png"):
         assert (out / png).stat().st_size > 5000
     # every success-rate cell is an estimate with a Wilson interval
     rates = [r["success"] for r in data["recovery"]["rows"] if r["success"]["n"] > 0]
@@ -71,9 +73,31 @@ def test_cli_benchmark(capsys):
     assert code == 0, err
     obj = json.loads(out)
     rows = obj["disturbance"]["rows"]
-    assert {r["controller"] for r in rows} == {"mnv_k0", "mnv_k1", "lqr_att", "lqr_pos"}
+    assert {r["controller"] for r in rows} == {"mnv_k0", "mnv_k1", "mnv_code", "lqr_att", "lqr_pos"}
     assert all(r["plant"] == "complete" for r in rows)
     code, out, err = run(capsys, "benchmark", "--seed", "-3")
     assert code == 2 and err.strip().startswith("spinlin: error:") and "seed" in err
     code, out, err = run(capsys, "benchmark", "--scenario", "recovery", "--plant", "monospinner")
     assert code == 0 and "lqr_pos" in out and "mnv" not in out
+
+
+REPORT = Path(__file__).resolve().parents[1] / "reports" / "benchmark_lqr_vs_mnv"
+
+
+def test_committed_report_prints_an_interval_in_every_cell():
+    """issue #12 §1: at the default size no table cell of the committed report prints "[—, —]" (an interval that
+    could not be computed: >= 16 draws per cell, and the medians run over all draws)."""
+    md = (REPORT / "report.md").read_text(encoding="utf-8")
+    assert "Size **quick**" in md
+    bad = [ln for ln in md.splitlines() if "[—, —]" in ln]
+    assert not bad, bad[:3]
+
+
+def test_readme_row_carries_the_data_json_verdict_verbatim():
+    """issue #12 §2: the index row states the gain-sweep verdict generated from data.json, word for word (the
+    index and the report can no longer drift apart)."""
+    verdict = json.loads((REPORT / "data.json").read_text(encoding="utf-8"))["gains"]["verdict"]
+    assert verdict.startswith("Along the common effort range")
+    rows = [ln for ln in (REPORT.parent / "README.md").read_text(encoding="utf-8").splitlines()
+            if ln.startswith("| [benchmark_lqr_vs_mnv]")]
+    assert len(rows) == 1 and verdict in rows[0]
