@@ -82,14 +82,15 @@ class SpinErrorController(Controller):
     inner : Controller
     psi : array_like (n,)
         Constant spin-angle error per member [rad].
-    drift : float
-        Common drift rate of the error [rad/s] (thesis Sim. 4: 25 deg/s).
+    drift : float or array_like (n,)
+        Drift rate of the error [rad/s], common or per member (thesis Sim. 4: 25 deg/s).
     """
 
     def __init__(self, inner, psi, drift: float = 0.0):
         self.inner = inner
         self.psi = np.atleast_1d(np.asarray(psi, dtype=float))
-        self.drift = float(drift)
+        d = np.asarray(drift, dtype=float)
+        self.drift = float(d) if d.ndim == 0 else d  # a common rate or one per member
         self.period = inner.period
         self.kind = inner.kind
 
@@ -160,9 +161,13 @@ class GoalFrameController(Controller):
         return self.inner.initial_state(n)
 
     def command(self, t, y, state):
-        g = self.goal(t) if callable(self.goal) else self.goal
-        qg = goal_frame_quaternion(g)
-        Rg = quat_to_rotmat(qg)
+        g = np.asarray(self.goal(t) if callable(self.goal) else self.goal, dtype=float)
+        key = g.tobytes()
+        if getattr(self, "_key", None) != key:  # goals are piecewise constant: rotate once per goal
+            self._key = key
+            self._qg = goal_frame_quaternion(g)
+            self._Rg = quat_to_rotmat(self._qg)
+        qg, Rg = self._qg, self._Rg
         y = y.copy()
         y[:, POSITION] = y[:, POSITION] @ Rg.T
         y[:, VELOCITY] = y[:, VELOCITY] @ Rg.T
@@ -224,16 +229,19 @@ class EffortMeter(Controller):
         cmd = np.asarray(cmd, dtype=float).reshape(y.shape[0], -1)
         effort, t_lim = state["effort"], state["t_limit"]
         if t < self.t_stop - 1e-12:
+            # np.minimum/np.maximum instead of np.clip, np.where instead of np.nan_to_num: same values
+            # (f_c is finite or nan), a fraction of the per-call overhead (this runs every control period)
             if self.kind == "swashplateless":
-                alpha = np.clip(cmd[:, 0], 0.0, self.alpha_max)
-                rotor = np.clip(cmd[:, 2], *self._band)
+                alpha = np.minimum(np.maximum(cmd[:, 0], 0.0), self.alpha_max)
+                rotor = np.minimum(np.maximum(cmd[:, 2], self._band[0]), self._band[1])
                 f_c = self.k_f * rotor**2 * np.sin(alpha)
                 at = cmd[:, 0] >= self.alpha_max * (1 - 1e-12)
             else:
-                f = np.clip(cmd[:, 0], *self.f_lim)
+                f = np.minimum(np.maximum(cmd[:, 0], self.f_lim[0]), self.f_lim[1])
                 f_c = f - self.f_bar
                 at = (cmd[:, 0] <= self.f_lim[0]) | (cmd[:, 0] >= self.f_lim[1])
-            effort = effort + np.nan_to_num(f_c**2) * self.period
+            f2 = f_c * f_c
+            effort = effort + np.where(np.isnan(f2), 0.0, f2) * self.period
             t_lim = t_lim + at * self.period
         self.effort, self.t_limit = effort, t_lim  # the simulator does not return controller states
         return cmd, {"inner": inner, "effort": effort, "t_limit": t_lim}
