@@ -285,6 +285,7 @@ def test_script_smoke_writes_report(smoke_run):
         assert val is not None and val["successes"] == val["n"] > 0, k
 
 
+@pytest.mark.slow  # a second smoke run (12 s); the other studies' determinism re-runs are slow too
 def test_script_same_seed_same_data(script, smoke_run, tmp_path):
     # data.json holds no timings: same seed -> identical bytes
     assert script.main(["--smoke", "--out", str(tmp_path), "--seed", "3"]) == 0

@@ -44,7 +44,7 @@ LOG10E = np.log10(np.e)
 # ~2 % (measured over 20 seeds: rms 1.6 %, max 3.0 %) -- the 3 % bound would be a coin toss.
 MC_CHAINS = 2000
 MC_STEPS = 6000
-MC_BURN = 5000
+MC_BURN = 3000  # slowest mode |z| = 0.99907: the zero start leaves |z|^(2 MC_BURN) = 0.4 % of P (tolerance 3 %)
 MC_SIGMA_ACT = 0.3  # [N]: predicted per-step probability 9.5e-3 (>= 1e-3)
 COV_RTOL = 0.03
 

@@ -229,7 +229,8 @@ def test_hover_holds_monospinner_discrete_lqr_kalman(mono, mono_hover):
     assert pos <= 2e-4 and att <= 5e-5, (pos, att)
 
 
-@pytest.mark.parametrize("kw", [dict(), dict(kappa=0), dict(reference_code=True)], ids=["kappa1", "kappa0", "code"])
+@pytest.mark.parametrize("kw", [dict(), pytest.param(dict(kappa=0), marks=pytest.mark.slow), dict(reference_code=True)],
+                         ids=["kappa1", "kappa0", "code"])  # kappa 0 decays like kappa 1 (-0.469 1/s): slow
 def test_hover_holds_bernardes_mnv(bern, bern_hover, kw):
     """Bernardes2023 Sec. 6 / BernardesThesis (8.30)-(8.36): upright spin at hover, MNV (Table 2 gains,
     or the reference code's), no noise, 10 s.  (a) From the hover: within 1 mm / 1e-4 rad (observed 9e-14 m,
