@@ -46,7 +46,7 @@ DEFAULT_OUT = "reports/reference_code_defects"
 #: the gyro comparison, "smoke" is the test-suite size).
 SIZES = {
     "smoke": {"csv_duration": 0.3, "gyro_duration": 1.0, "gyro_exact": False, "mirror_duration": 1.0,
-              "euler_duration": 2.0, "torque_free_duration": 2.0},
+              "euler_duration": 0.5, "torque_free_duration": 1.0},
     "quick": {"csv_duration": 4.0, "gyro_duration": 6.0, "gyro_exact": False, "mirror_duration": 4.0,
               "euler_duration": 5.0, "torque_free_duration": 5.0},
     "full": {"csv_duration": 4.0, "gyro_duration": 6.0, "gyro_exact": True, "mirror_duration": 4.0,
