@@ -105,11 +105,11 @@ def test_text_output_and_figure(capsys, tmp_path, mplcleanup):
                          "--initial", "roll_deg=5", "--figure", str(fig))
     assert code == 0 and err == ""
     assert "status" in out and "completed" in out and "max_position_error" in out and "saturation_frequency" in out
-    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and fig.stat().st_size > 10_000
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and fig.stat().st_size > 3000
     fig2 = tmp_path / "g.png"
     assert run(capsys, "simulate", "bernardes2023", "--controller", "mnv", "--duration", "0.2",
                "--initial", "tilt_deg=10", "--figure", str(fig2))[0] == 0
-    assert fig2.stat().st_size > 10_000
+    assert fig2.stat().st_size > 3000
 
 
 @pytest.mark.parametrize("vehicle,ctrl", [("monospinner", "lqr-discrete"), ("bernardes2023", "lqr-discrete"),

@@ -198,15 +198,15 @@ def test_plots(tmp_path, mgrid):
     from spinlin.report.plotting_margins import plot_failures_vs_margin, plot_margin_maps
 
     out = plot_margin_maps(mgrid, tmp_path / "maps.png", chosen=(-0.265, 0.205), labels={"lqg": "LQR + Kalman"})
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 3000
     above = dataclasses.replace(mgrid, thrust_fraction=np.where(mgrid.ok, 1.5, np.nan))  # outlined cells
     out = plot_margin_maps(above, tmp_path / "above.png", markers={"battery": (-0.265, 0.2)})
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 3000
     fails = {n: np.array([[np.nan, 1.0], [3.0, 2.0]]) for n in mgrid.loops}
     corr = failures_vs_margins(mgrid, fails)
     out = plot_failures_vs_margin({n: mgrid.loop(n) for n in mgrid.loops}, fails, corr, tmp_path / "sc.png",
                                   n_vehicles=50)
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 3000
     with pytest.raises(InputError, match="field 'grid' "):
         plot_margin_maps(object(), tmp_path / "bad.png")
     bad = types.SimpleNamespace(xs=mgrid.xs, ys=mgrid.ys, loops=mgrid.loops, status=mgrid.status,

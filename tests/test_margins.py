@@ -289,7 +289,7 @@ def test_plot_loop_margins(tmp_path, mono_m1):
 
     labels = {"LQR state feedback": "state_feedback", "LQR + Kalman": "lqg", "LQR + Kalman, Q_w": "lqg_process_noise"}
     out = plot_loop_margins({k: mono_m1[v][0] for k, v in labels.items()}, tmp_path / "m.png", title="monospinner")
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 3000
     for bad in ({}, {"x": object()}, [1]):
         with pytest.raises(InputError, match="field 'loops' "):
             plot_loop_margins(bad, tmp_path / "bad.png")

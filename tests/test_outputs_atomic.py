@@ -181,8 +181,32 @@ def test_save_figure_bytes_as_a_direct_savefig(tmp_path, mplcleanup):
     fig = Figure(figsize=(3, 2))
     fig.add_subplot().plot([0, 1, 2], [1, 0, 1])
     fig.savefig(tmp_path / "direct.png", dpi=130, bbox_inches="tight", metadata={"Software": None})
-    save_figure(fig, tmp_path / "atomic.png")
+    save_figure(fig, tmp_path / "atomic.png", dpi=130)
     assert (tmp_path / "atomic.png").read_bytes() == (tmp_path / "direct.png").read_bytes()
+
+
+def test_figure_dpi_from_the_environment(tmp_path, monkeypatch, mplcleanup):
+    """SPINLIN_FIGURE_DPI sets the default resolution (the suite draws at 40 dpi); bad values are one error."""
+    from matplotlib.figure import Figure
+
+    from spinlin.errors import InputError
+    from spinlin.report.plotting import save_figure
+
+    fig = Figure(figsize=(3, 2))
+    fig.add_subplot().plot([0, 1, 2], [1, 0, 1])
+    sizes = {}
+    for dpi in ("40", "130"):
+        monkeypatch.setenv("SPINLIN_FIGURE_DPI", dpi)
+        sizes[dpi] = len(save_figure(fig, tmp_path / f"f{dpi}.png").read_bytes())
+    assert sizes["40"] < sizes["130"] / 3  # ~(130/40)^2 fewer pixels
+    monkeypatch.delenv("SPINLIN_FIGURE_DPI")
+    direct = save_figure(fig, tmp_path / "default.png").read_bytes()
+    assert direct == save_figure(fig, tmp_path / "d130.png", dpi=130).read_bytes()  # default 130
+    for bad in ("0", "x", "5000"):
+        monkeypatch.setenv("SPINLIN_FIGURE_DPI", bad)
+        with pytest.raises(InputError, match="SPINLIN_FIGURE_DPI"):
+            save_figure(fig, tmp_path / "bad.png")
+    assert not (tmp_path / "bad.png").exists()
 
 
 # ---------------------------------------------------------------------------- spinlin simulate

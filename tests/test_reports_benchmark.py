@@ -33,7 +33,7 @@ def test_report_has_every_scenario_and_figure(smoke_report, mplcleanup):
     assert set(data) >= {"recovery", "tracking", "disturbance", "noise", "perturbation", "spin_error", "gains", "meta"}
     for png in ("recovery.png", "waypoints.png", "disturbance_t90.png", "saturation.png", "spin_error.png", "pareto.png",
                 "front_ratio.png"):
-        assert (out / png).stat().st_size > 5000
+        assert (out / png).stat().st_size > 3000
     # every success-rate cell is an estimate with a Wilson interval
     rates = [r["success"] for r in data["recovery"]["rows"] if r["success"]["n"] > 0]
     assert rates and all(e["method"] == "wilson" and e["low"] <= e["value"] <= e["high"] for e in rates)

@@ -41,7 +41,7 @@ def test_files_and_sections(smoke_out, mplcleanup):
                          "fig9_state_feedback.png", "fig9_lqr_kalman.png", "fig9_tilt.png"}
     for f in figs:
         p = smoke_out / f
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 3000
 
 
 def test_key_numbers(smoke_out, mplcleanup):

@@ -40,7 +40,7 @@ def test_saturation_report_files_and_key_numbers(smoke, mplcleanup):
     assert len(figs) == 3
     for f in figs:
         p = out / f
-        assert p.is_file() and p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert p.is_file() and p.stat().st_size > 3000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     d = _strict_json(out / "data.json")
     assert d["settings"]["mode"] == "smoke" and d["settings"]["process_noise"] == 1e-3
     rows = d["sigma_u_table"]["paper_filter"]

@@ -39,7 +39,7 @@ def _check_files(out: Path, n_min: int) -> None:
     assert len(figs) >= n_min, f"report.md references {len(figs)} figures"
     for f in figs:
         p = out / f
-        assert p.is_file() and p.stat().st_size > 10_000, f"figure {f} missing or empty"
+        assert p.is_file() and p.stat().st_size > 3000, f"figure {f} missing or empty"
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "data.json").is_file()
 

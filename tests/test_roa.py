@@ -271,7 +271,7 @@ def test_script_smoke_writes_report(smoke_run):
     for name in ("roa_phi_theta.png", "roa_tilt_spin.png", "roa_ratio.png", "roa_certificate.png", "hand_launch.png"):
         p = smoke_run / name
         assert f"]({name})" in md
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 3000
     import json
 
     data = json.loads((smoke_run / "data.json").read_text(encoding="utf-8"))

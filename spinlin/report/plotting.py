@@ -12,6 +12,7 @@ Inputs are plain arrays or the ``as_dict()``/dataclass objects of :mod:`spinlin.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -20,6 +21,7 @@ from matplotlib.colors import SymLogNorm, TwoSlopeNorm
 from matplotlib.figure import Figure
 
 from .._io import atomic_open
+from ..errors import InputError
 from ..model.state import MOTOR, RATES
 
 __all__ = [
@@ -42,7 +44,21 @@ _MARKERS = ("o", "s", "^", "D", "v", "p")
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
 
 
-def save_figure(fig: Figure, path, *, dpi: int = _DPI):
+def _default_dpi() -> int:
+    """``SPINLIN_FIGURE_DPI`` when set (the test suite draws at 40 dpi: a third of its render time), else 130."""
+    raw = os.environ.get("SPINLIN_FIGURE_DPI")
+    if raw is None:
+        return _DPI
+    try:
+        dpi = int(raw)
+    except ValueError:
+        dpi = 0
+    if not 10 <= dpi <= 1200:
+        raise InputError("SPINLIN_FIGURE_DPI", raw, "must be an integer from 10 to 1200 [dots per inch]")
+    return dpi
+
+
+def save_figure(fig: Figure, path, *, dpi: int | None = None):
     """Save ``fig`` (tight bounding box, no ``Software`` metadata) atomically.
 
     Parameters
@@ -52,8 +68,8 @@ def save_figure(fig: Figure, path, *, dpi: int = _DPI):
         A path: the format is its suffix (``.png`` when none), the figure is rendered into a
         temporary file in the same directory (parents created) that then replaces ``path``; a
         render or write error leaves ``path`` as it was.  A file object: written as PNG.
-    dpi : int
-        Resolution [dots per inch] (default 130).
+    dpi : int, optional
+        Resolution [dots per inch]; default 130, or the environment variable ``SPINLIN_FIGURE_DPI``.
 
     Returns
     -------
@@ -63,7 +79,7 @@ def save_figure(fig: Figure, path, *, dpi: int = _DPI):
     # A figure with a layout engine (constrained layout) already fits its artists: "tight" would only draw
     # it a second time to measure it (about 40 % of the render time of the reports).
     tight = None if fig.get_layout_engine() is not None else "tight"
-    kw = {"dpi": dpi, "bbox_inches": tight, "metadata": {"Software": None}}
+    kw = {"dpi": _default_dpi() if dpi is None else dpi, "bbox_inches": tight, "metadata": {"Software": None}}
     if hasattr(path, "write"):
         fig.savefig(path, format="png", **kw)
         return path
