@@ -1,0 +1,157 @@
+"""Figures of the Mueller2016 multicopter study (``analyses/mueller2016_multicopters.py``).
+
+Like :mod:`spinlin.report.plotting`: each function builds a :class:`matplotlib.figure.Figure` directly (no
+``pyplot``), saves a PNG to ``path`` atomically and returns the path.  Inputs are plain arrays (from data.json).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .plotting import _COLORS, _save
+
+__all__ = ["plot_family_power", "plot_eccentric", "plot_rank_scan", "plot_closed_loop"]
+
+
+def _arr(v) -> np.ndarray:
+    return np.array([np.nan if x is None else x for x in v], dtype=float)
+
+
+def plot_family_power(ratio: Sequence[float], power: Sequence[float | None], feasible: Sequence[bool], path, *,
+                      xlabel: str, title: str | None = None) -> Path:
+    """Power along a one-parameter hover family (Mueller2016 Fig. 5), feasible points filled.
+
+    Parameters
+    ----------
+    ratio : sequence of float
+        Abscissa, a propeller-speed ratio [-].
+    power : sequence of float or None
+        Total mechanical power [W] (None: no hover).
+    feasible : sequence of bool
+        Thrusts within limits.
+    path : path-like
+        PNG file.
+    xlabel : str
+    title : str, optional
+    """
+    x, p, ok = np.asarray(ratio, float), _arr(power), np.asarray(feasible, bool)
+    fig = Figure(figsize=(6.0, 4.0))
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(x, p, "-", color=_COLORS[0], lw=1.2)
+    ax.plot(x[ok], p[ok], "o", color=_COLORS[0], ms=5, label="thrusts within 0.2-3.8 N")
+    ax.plot(x[~ok], p[~ok], "o", mfc="white", color=_COLORS[3], ms=5, label="a thrust outside the range")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("total mechanical power P [W]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_eccentric(x: Sequence[float], curves: Mapping[str, Mapping[str, Sequence]], marks: Sequence[tuple[float, str]],
+                   path, *, title: str | None = None) -> Path:
+    """Eccentric CoM (Mueller2016 Fig. 10): normalised power (top) and propeller speeds (bottom) vs ``rho / l``.
+
+    Parameters
+    ----------
+    x : sequence of float
+        ``rho / l`` [-].
+    curves : mapping
+        Label -> ``{"power": (K,), "speeds": (K, N), "style": "-"}``: power and speeds normalised by the CoM-centred
+        hover [-]; a negative speed is a reversed propeller.
+    marks : sequence of (float, str)
+        Vertical lines at ``rho / l`` with labels.
+    path : path-like
+    title : str, optional
+    """
+    x = np.asarray(x, float)
+    fig = Figure(figsize=(7.0, 6.4))
+    ax1 = fig.add_subplot(2, 1, 1)
+    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
+    for k, (label, c) in enumerate(curves.items()):
+        st = c.get("style", "-")
+        ax1.plot(x, _arr(c["power"]), st, color=_COLORS[k], lw=1.4, label=label)
+        S = np.array([_arr(r) for r in c["speeds"]])
+        for j in range(S.shape[1]):
+            ax2.plot(x, S[:, j], st, color=_COLORS[k], lw=1.0, marker="os^v"[j % 4], ms=3,
+                     label=f"{label}: propeller {j + 1}")
+    for ax in (ax1, ax2):
+        for xv, lab in marks:
+            ax.axvline(xv, color="k", ls=":", lw=0.9)
+            ax.text(xv, 1.0, " " + lab, transform=ax.get_xaxis_transform(), fontsize=7, va="top", rotation=90)
+        ax.grid(alpha=0.3)
+    ax1.axhline(1.05, color=_COLORS[2], ls="--", lw=0.8, label="nominal power + 5 %")
+    ax1.set_ylabel("power / centred-CoM power [-]")
+    ax2.axhline(0.0, color="k", lw=0.6)
+    ax2.set_ylabel("speed / centred-CoM speed [-]")
+    ax2.set_xlabel("point-mass distance / arm length  ρ/l [-]")
+    ax1.legend(fontsize=7)
+    ax2.legend(fontsize=6, ncol=2)
+    if title:
+        ax1.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_rank_scan(izz: Sequence[float], sigma: Mapping[str, Sequence[float]], marks: Sequence[tuple[float, str]],
+                   tol: float, path, *, title: str | None = None) -> Path:
+    """Smallest PBH ``sigma_min`` vs ``I_zz`` (rank drops of (67) and (68)+(69)), log scale.
+
+    Parameters
+    ----------
+    izz : sequence of float
+        ``I_zz`` [kg m^2].
+    sigma : mapping
+        Label -> smallest relative ``sigma_min`` of the modes at each ``I_zz`` [-].
+    marks : sequence of (float, str)
+        Closed-form ``I_zz`` of the conditions [kg m^2].
+    tol : float
+        PBH threshold [-] (drawn).
+    path : path-like
+    title : str, optional
+    """
+    x = np.asarray(izz, float) * 1e3
+    fig = Figure(figsize=(6.4, 4.0))
+    ax = fig.add_subplot(1, 1, 1)
+    for k, (label, s) in enumerate(sigma.items()):
+        ax.semilogy(x, np.maximum(_arr(s), 1e-18), "-", color=_COLORS[k], lw=1.2, label=label)
+    for xv, lab in marks:
+        ax.axvline(xv * 1e3, color="k", ls=":", lw=0.9)
+        ax.text(xv * 1e3, 0.02, " " + lab, transform=ax.get_xaxis_transform(), fontsize=7, rotation=90)
+    ax.axhline(tol, color=_COLORS[3], ls="--", lw=0.8, label=f"PBH threshold {tol:g}")
+    ax.set_xlabel("I_zz [10^-3 kg m^2]")
+    ax.set_ylabel("smallest sigma_min of (27) without α3 [-]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_closed_loop(eigs: Mapping[str, Sequence[Sequence[float]]], path, *, title: str | None = None) -> Path:
+    """Closed-loop eigenvalues per vehicle in the complex plane.
+
+    Parameters
+    ----------
+    eigs : mapping
+        Label -> list of ``[re, im]`` [1/s].
+    path : path-like
+    title : str, optional
+    """
+    fig = Figure(figsize=(6.4, 4.4))
+    ax = fig.add_subplot(1, 1, 1)
+    for k, (label, ev) in enumerate(eigs.items()):
+        e = np.asarray(ev, float).reshape(-1, 2)
+        ax.plot(e[:, 0], e[:, 1], "xos^v+Dp"[k % 8], color=_COLORS[k % len(_COLORS)], ms=6, mfc="none", label=label)
+    ax.axvline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("Re λ [1/s]")
+    ax.set_ylabel("Im λ [rad/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _save(fig, path)
