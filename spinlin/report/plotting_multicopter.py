@@ -97,16 +97,14 @@ def plot_eccentric(x: Sequence[float], curves: Mapping[str, Mapping[str, Sequenc
     return _save(fig, path)
 
 
-def plot_rank_scan(izz: Sequence[float], sigma: Mapping[str, Sequence[float]], marks: Sequence[tuple[float, str]],
+def plot_rank_scan(curves: Mapping[str, tuple[Sequence[float], Sequence[float]]], marks: Sequence[tuple[float, str]],
                    tol: float, path, *, title: str | None = None) -> Path:
     """Smallest PBH ``sigma_min`` vs ``I_zz`` (rank drops of (67) and (68)+(69)), log scale.
 
     Parameters
     ----------
-    izz : sequence of float
-        ``I_zz`` [kg m^2].
-    sigma : mapping
-        Label -> smallest relative ``sigma_min`` of the modes at each ``I_zz`` [-].
+    curves : mapping
+        Label -> ``(I_zz [kg m^2], smallest relative sigma_min [-])``, sorted by ``I_zz``.
     marks : sequence of (float, str)
         Closed-form ``I_zz`` of the conditions [kg m^2].
     tol : float
@@ -114,11 +112,11 @@ def plot_rank_scan(izz: Sequence[float], sigma: Mapping[str, Sequence[float]], m
     path : path-like
     title : str, optional
     """
-    x = np.asarray(izz, float) * 1e3
     fig = Figure(figsize=(6.4, 4.0))
     ax = fig.add_subplot(1, 1, 1)
-    for k, (label, s) in enumerate(sigma.items()):
-        ax.semilogy(x, np.maximum(_arr(s), 1e-18), "-", color=_COLORS[k], lw=1.2, label=label)
+    for k, (label, (x, s)) in enumerate(curves.items()):
+        ax.semilogy(np.asarray(x, float) * 1e3, np.maximum(_arr(s), 1e-18), "-", color=_COLORS[k], lw=1.2,
+                    label=label)
     for xv, lab in marks:
         ax.axvline(xv * 1e3, color="k", ls=":", lw=0.9)
         ax.text(xv * 1e3, 0.02, " " + lab, transform=ax.get_xaxis_transform(), fontsize=7, rotation=90)
