@@ -21,7 +21,7 @@ install: $(STAMP)
 # core, the two design-map studies use two worker processes each; on 2 cores this halves the wall time.
 REPORTS := benchmark_lqr_vs_mnv zhang2019_fig7 bernardes2023_simulations region_of_attraction \
            zhang2019_design_maps reference_code_defects zhang2019_saturation zhang2019_experiments \
-           special_cases zhang2019_monospinner
+           mueller2016_multicopters special_cases zhang2019_monospinner
 REPORT_JOBS ?= 2
 .PHONY: $(addprefix report-,$(REPORTS))
 
@@ -45,6 +45,7 @@ report-full: $(STAMP)
 	MPLBACKEND=Agg $(PY) analyses/benchmark_lqr_vs_mnv.py --full --out reports/benchmark_lqr_vs_mnv
 	MPLBACKEND=Agg $(PY) analyses/region_of_attraction.py --full --out reports/region_of_attraction
 	MPLBACKEND=Agg $(PY) analyses/zhang2019_experiments.py --full --out reports/zhang2019_experiments
+	MPLBACKEND=Agg $(PY) analyses/mueller2016_multicopters.py --full --out reports/mueller2016_multicopters
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -m "not slow" -q

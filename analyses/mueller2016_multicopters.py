@@ -207,11 +207,16 @@ def _f(x, fmt=".4g") -> str:
     return fmt_num(x, fmt)
 
 
+def _cases(data: dict) -> list[tuple[str, dict]]:
+    """The cases in report order (data.json sorts its keys; ``case_order`` keeps the paper's order)."""
+    return [(k, data["cases"][k]) for k in data["case_order"]]
+
+
 def hover_sentences(data: dict) -> list[str]:
     """One sentence per published case: agreement class and, where outside the printed precision, why."""
     out = []
     b = data["rounding_bands"]
-    for name, c in data["cases"].items():
+    for name, c in _cases(data):
         if "compare" not in c:
             continue
         cmp = c["compare"]
@@ -244,20 +249,20 @@ def hover_sentences(data: dict) -> list[str]:
                   f"[0.495, 0.505] kg of the printed 0.50 kg" if 0.495 <= m <= 0.505 else
                   f"; the printed 438 rad/s needs m = {_f(m, '.4g')} kg, outside the rounding of the printed 0.50 kg")
         out.append(s + ".")
-    feas = [c["label"] for c in data["cases"].values() if not c["hover"]["feasible"]]
-    mx = {c["label"]: c["max_thrust"] for c in data["cases"].values() if not c["hover"]["feasible"]}
+    feas = [c["label"] for _, c in _cases(data) if not c["hover"]["feasible"]]
+    mx = {c["label"]: c["max_thrust"] for _, c in _cases(data) if not c["hover"]["feasible"]}
     out.append("Thrust range 0.2-3.8 N exceeded by: " + (", ".join(f"{k} ({_f(v, '.3g')} N)" for k, v in mx.items())
                                                          if feas else "none") + ".")
     return out
 
 
 def controllability_sentence(data: dict) -> str:
-    agree = [c["label"] for c in data["cases"].values()
+    agree = [c["label"] for _, c in _cases(data)
              if (c["attitude"]["pbh"]["controllable"], c["attitude"]["pbh"]["stabilizable"])
              == (c["attitude"]["published_controllable"], c["attitude"]["published_stabilizable"])]
-    unc = [c["label"] for c in data["cases"].values() if not c["attitude"]["pbh"]["controllable"]]
-    nstab = [c["label"] for c in data["cases"].values() if not c["attitude"]["pbh"]["stabilizable"]]
-    low = min(data["cases"].values(), key=lambda c: c["attitude"]["pbh"]["margin_decades"] or np.inf)
+    unc = [c["label"] for _, c in _cases(data) if not c["attitude"]["pbh"]["controllable"]]
+    nstab = [c["label"] for _, c in _cases(data) if not c["attitude"]["pbh"]["stabilizable"]]
+    low = min((c for _, c in _cases(data)), key=lambda c: c["attitude"]["pbh"]["margin_decades"] or np.inf)
     return (f"The PBH verdicts of (27) agree with the paper's statements for {len(agree)} of {len(data['cases'])} "
             f"vehicles. Not controllable: {', '.join(unc) or 'none'}; not stabilisable: {', '.join(nstab) or 'none'}. "
             f"The smallest margin of the marginal or unstable modes is {_f(low['attitude']['pbh']['margin'], '.3g')} "
@@ -309,17 +314,18 @@ def family_sentence(fam: dict) -> str:
 
 
 def lqr_sentence(data: dict) -> str:
-    fixed = [c["label"] for c in data["cases"].values() if c["lqr"]["rate_fix"]]
-    hur = [c["label"] for c in data["cases"].values() if c["lqr"]["hurwitz"]]
-    slow = min(data["cases"].values(), key=lambda c: c["lqr"]["decay_rate"])
+    fixed_cases = [(k, c) for k, c in _cases(data) if c["lqr"]["rate_fix"]]
+    fixed = [c["label"] for _, c in fixed_cases]
+    hur = [c["label"] for _, c in _cases(data) if c["lqr"]["hurwitz"]]
+    slow = min((c for _, c in _cases(data)), key=lambda c: c["lqr"]["decay_rate"])
     s = (f"Closed loop Hurwitz for {len(hur)} of {len(data['cases'])} vehicles. The paper's weights left a "
          f"closed-loop eigenvalue with Re λ ≥ −{data['settings']['hurwitz_tol']:g} |A| for: {', '.join(fixed) or 'none'}")
     if fixed:
         s += (f"; there the rates carry the stated weight {data['settings']['rate_fix_weight']:g} s²/rad² "
-              f"(largest Re λ before the fix: {_f(max(data['cases'][k]['lqr']['unfixed_max_real'] for k in data['cases'] if data['cases'][k]['lqr']['rate_fix']), '.2g')} 1/s)")
+              f"(largest Re λ before the fix: {_f(max(c['lqr']['unfixed_max_real'] for _, c in fixed_cases), '.2g')} 1/s)")
     s += f". Slowest closed-loop mode: {slow['label']}, decay rate {_f(slow['lqr']['decay_rate'], '.3g')} 1/s"
     moved = []
-    for c in data["cases"].values():
+    for _, c in _cases(data):
         cl = [complex(*e) for e in c["lqr"]["closed_loop_eigenvalues"]]
         for m in c["attitude"]["uncontrollable"]:
             lam = complex(*m["eigenvalue"])
@@ -344,7 +350,7 @@ def render(data: dict, out: Path) -> ReportWriter:
             f"g = {GRAVITY} m/s²; speeds body-relative in the intended sense (SPEC-multicopter §2.4).")
     rw.section("Hover solutions beside the published values")
     rows = []
-    for c in data["cases"].values():
+    for _, c in _cases(data):
         h = c["hover"]
         pub = c.get("compare")
         rows.append([c["label"], _fmt_vec(h["rotor_speeds"], ".5g"), _fmt_vec(h["omega_B"], ".4g"), h["power"],
@@ -383,7 +389,7 @@ def render(data: dict, out: Path) -> ReportWriter:
             "exchanged) of practically equal power; the speed curves then jump while the power does not.")
     rw.section("Controllability of (27) (PBH with margins)")
     rows = []
-    for c in data["cases"].values():
+    for _, c in _cases(data):
         a = c["attitude"]
         pb = a["pbh"]
         unc = "; ".join(f"{m['eigenvalue'][0]:.4g}{m['eigenvalue'][1]:+.4g}j (σ {m['sigma_min']:.1e})"
@@ -407,7 +413,7 @@ def render(data: dict, out: Path) -> ReportWriter:
             "condition only. The sharpness of the drops on the grid depends on its spacing, the located minima do not.")
     rw.section("LQR on (27) with the paper's weights")
     rows = []
-    for c in data["cases"].values():
+    for _, c in _cases(data):
         lq = c["lqr"]
         ev = "; ".join(f"{re:.4g}{im:+.4g}j" if abs(im) > 0 else f"{re:.4g}" for re, im in lq["closed_loop_eigenvalues"])
         rows.append([c["label"], lq["rate_weight"], ev, lq["decay_rate"], lq["min_damping"]])
@@ -415,7 +421,7 @@ def render(data: dict, out: Path) -> ReportWriter:
              floatfmt=".3g")
     rw.para("Weights (Mueller2016 Sec. 4, SPEC-multicopter §4.5): Q = diag(20, 20, q, q, q) with q = 0 (the paper's) "
             "unless the closed loop is then not Hurwitz, R = I [N⁻²]; python-control `lqr`. " + lqr_sentence(data))
-    p = plot_closed_loop({c["label"]: c["lqr"]["closed_loop_eigenvalues"] for c in data["cases"].values()},
+    p = plot_closed_loop({c["label"]: c["lqr"]["closed_loop_eigenvalues"] for _, c in _cases(data)},
                          rw.figure_path("lqr_closed_loop.png"), title="Closed-loop eigenvalues of (27) under LQR")
     rw.figure(p, "Closed-loop eigenvalues of (27) with the LQR, every vehicle")
     rw.section("Not done yet")
@@ -436,7 +442,7 @@ def compute(mode: str, seed: int) -> dict:
     return {"settings": {"mode": mode, "seed": seed, "sizes": sz, "pbh_tol": PBH_TOL,
                          "rate_fix_weight": RATE_FIX_WEIGHT, "hurwitz_tol": HURWITZ_TOL, "g": GRAVITY},
             "rounding_bands": rounding_bands(), "mass_for_printed_speed": nominal_mass_for_printed_speed(),
-            "cases": cases, "family": study_family(sz["family"], sz["n_starts"], seeds[1]),
+            "case_order": list(CASES), "cases": cases, "family": study_family(sz["family"], sz["n_starts"], seeds[1]),
             "eccentric": study_eccentric(sz["rho_max_over_l"], sz["rho_points"], sz["n_starts"], seeds[2]),
             "rank_scan": study_rank_scan(sz["scan"], sz["refine"], sz["n_starts"], seeds[0])}
 
