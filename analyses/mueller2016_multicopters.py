@@ -237,8 +237,13 @@ def hover_sentences(data: dict) -> list[str]:
         s += (f". The printed point leaves a moment residual of {_f(mres, '.3g')} N m in (17) "
               f"(our hover: {_f(max(abs(x) for x in res['ours_moment_Nm']), '.1g')} N m)")
         if name == "quadrotor-fail34":
-            s += (", so with the printed parameters it is not an exact hover (SPEC-multicopter §8.3); our optimum has "
-                  f"P = {_f(cmp['power']['ours'], '.4g')} W against the printed {_f(cmp['power']['printed'])} W")
+            others = [max(abs(x) for x in c2["printed_point_residual"]["moment_Nm"]) for k2, c2 in _cases(data)
+                      if k2 != name and "printed_point_residual" in c2]
+            rank = "the largest of the five" if all(mres > o for o in others) else "not the largest of the five"
+            s += (f", {rank}; SPEC-multicopter §8.3 finds at least 0.0087 N m anywhere inside the printed rounding box "
+                  "(not recomputed here), so the printed point is not an exact hover with the printed parameters and "
+                  f"our optimum differs: P = {_f(cmp['power']['ours'], '.4g')} W against the printed "
+                  f"{_f(cmp['power']['printed'])} W")
         if name == "quadrotor-fail4":
             s += (f"; (19) applied to the printed ω̄ gives r_hvr = {_f(c['printed_r_hvr_mm'], '.2g')} mm and our hover "
                   f"{_f(cmp['r_hvr_mm']['ours'], '.2g')} mm, so the printed {_f(cmp['r_hvr_mm']['printed'])} mm is at the "

@@ -1,8 +1,12 @@
 """LQR on the reduced-attitude model (27) with the Mueller2016 weights and the yaw-rate fix (SPEC-multicopter §4.5)."""
 
+import json
+
 import numpy as np
 import pytest
 from multicopter_helpers import catalogue_hover
+
+from spinlin import cli
 
 from spinlin.analysis.multicopter_attitude import attitude_model
 from spinlin.analysis.multicopter_lqr import mueller_costs, multicopter_lqr
@@ -66,3 +70,14 @@ def test_bad_weights_are_refused():
         mueller_costs(m, input_weight=0.0)
     with pytest.raises(InputError, match="fix_weight"):
         multicopter_lqr(m, fix_weight=0.0)
+
+
+def test_cli_lqr_multicopter(capsys):
+    # `spinlin lqr VEHICLE --json` for a multicopter: the (27) design with the paper's weights; --dt refused in one line
+    assert cli.main(["--json", "lqr", "quadrotor-fail24"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["model"] == "attitude" and d["Q_diag"] == [20.0, 20.0, 0.0, 0.0, 0.0] and d["R_diag"] == [1.0]
+    assert not d["rate_fix"] and min(abs(complex(*e) - (-1.320)) for e in d["closed_loop_eigenvalues"]) <= 5e-4
+    assert cli.main(["lqr", "quadrotor-fail24", "--dt", "0.001"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--dt" in err

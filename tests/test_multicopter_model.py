@@ -188,6 +188,6 @@ def test_cli_toml_and_unsupported_commands(capsys, tmp_path):
     p.write_text(capsys.readouterr().out)
     assert load_multicopter_toml(p) == get_vehicle("quadrotor-fail4")
     # commands not yet extended to multicopters refuse them in one line (no traceback)
-    assert cli.main(["lqr", "quadrotor"]) == 2
+    assert cli.main(["simulate", "quadrotor", "--controller", "lqr"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "multicopter" in err

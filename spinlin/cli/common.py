@@ -86,7 +86,7 @@ def load_vehicle(args: argparse.Namespace, *, multicopter: bool = False) -> Vehi
     vehicle = get_vehicle(args.vehicle)
     if isinstance(vehicle, Multicopter) and not multicopter:
         raise OptionError("VEHICLE", args.vehicle, "is a multicopter; this command handles single-rotor vehicles only "
-                          "so far (multicopters: hover, linearize --attitude, controllability)")
+                          "so far (multicopters: hover, linearize --attitude, controllability, lqr)")
     if isinstance(vehicle, Multicopter):
         for opt, key in (("--gyro", "gyro"), ("--thrust-speed", "thrust_speed")):
             if getattr(args, key, None) is not None:

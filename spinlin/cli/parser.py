@@ -111,7 +111,7 @@ def _add_analysis_parsers(sub) -> None:
     _vehicle_args(p)
     _common_flags(p, argparse.SUPPRESS)
 
-    p = sub.add_parser("lqr", help="LQR gain with Zhang2019 Sec. 4 costs",
+    p = sub.add_parser("lqr", help="LQR gain with Zhang2019 Sec. 4 costs (multicopters: on (27), Mueller2016 Sec. 4 weights)",
                        description="LQR on the reduced (motor-augmented when tau_mot > 0) model.")
     _vehicle_args(p)
     p.add_argument("--dt", type=float, default=None, metavar="DT",

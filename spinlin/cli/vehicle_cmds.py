@@ -16,6 +16,7 @@ from ..analysis.hover import HoverSolution, solve_hover
 from ..analysis.multicopter_hover import MulticopterHover
 from ..analysis.linearize import discretize, linearize
 from ..analysis.lqr import lqr_for_vehicle
+from ..analysis.multicopter_lqr import multicopter_lqr
 from ..model.catalogue import CATALOGUE, get_vehicle
 from ..model.multicopter import Multicopter, dump_multicopter_toml
 from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
@@ -293,10 +294,38 @@ def _eigen_table(d, dt: float | None) -> str:
                       erows, indent="  ")
 
 
+def _run_mc_lqr(args: argparse.Namespace, v: Multicopter, dt: float | None) -> tuple[dict, str]:
+    """LQR on the reduced-attitude model (27) with the Mueller2016 weights (SPEC-multicopter §4.5)."""
+    if dt is not None:
+        raise OptionError("--dt", dt, f"is not available for multicopters ({v.name}: continuous LQR on (27) only)")
+    lq = multicopter_lqr(v)
+    model = lq.design.model
+    out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "model": "attitude", "hover": model.hover.as_dict()}
+    out.update(lq.as_dict())
+    out["states"] = list(model.states)
+    fix = (f"the rates carry {num(lq.rate_weight)} s^2/rad^2: with 0 a closed-loop eigenvalue had Re = "
+           f"{num(lq.unfixed_max_real)} 1/s (SPEC-multicopter §4.5)" if lq.rate_fix else "rates 0 (the paper's)")
+    Kc = display_clean(lq.design.K)
+    krows = [[s, su] + [num(k, 5) for k in Kc[:, j]] for j, (s, su) in enumerate(zip(model.states, model.state_units))]
+    ev = display_clean(lq.closed_loop_eigenvalues)
+    text = "\n".join([
+        f"LQR of {v.name} (multicopter) on the reduced-attitude model (27) about its {model.hover.rule} hover "
+        f"(5 states, {len(model.inputs)} thrust input(s); {model.notes[0]})",
+        f"  weights (Mueller2016 Sec. 4): Q = diag(20 on eta1, eta2; {fix}), R = I [N^-2]",
+        "gain K [N per state unit] (u = -K xi), one column per input:",
+        text_table(["state", "unit"] + [f"K[{u}]" for u in model.inputs], krows, indent="  "),
+        f"closed-loop eigenvalues (decay rate {num(lq.decay_rate)} 1/s, min damping {num(lq.min_damping)}):",
+        text_table(["Re lambda [1/s]", "Im lambda [rad/s]"], [[num(e.real), num(e.imag)] for e in ev], indent="  "),
+    ])
+    return out, text
+
+
 def run_lqr(args: argparse.Namespace) -> tuple[dict, str]:
     """LQR gain with the Zhang2019 Sec. 4 weights (continuous, or discrete with ``--dt``)."""
     dt = check_dt(args.dt)
-    v = load_vehicle(args)
+    v = load_vehicle(args, multicopter=True)
+    if isinstance(v, Multicopter):
+        return _run_mc_lqr(args, v, dt)
     with as_options({"dt": "--dt"}):
         d = lqr_for_vehicle(v, dt=dt)
     model = d.model
