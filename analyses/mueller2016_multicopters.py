@@ -298,13 +298,13 @@ def eccentric_sentences(ecc: dict) -> list[str]:
     inside = x <= 1.2 + 1e-12
     worst = float(np.max(P[inside]))
     s1 = (f"Min-power relaxed hover: the power stays within {100 * (worst - 1):.2g} % of the centred-CoM power for "
-          f"ρ ≤ 1.2 m ({int(np.sum(inside))} grid points); the paper's 'within 5 % up to 1.2 m' is "
-          + ("reproduced." if worst <= 1.05 else "not reproduced."))
+          f"ρ ≤ 1.2 m (largest on the {int(np.sum(inside))} grid points; between them it is not bounded); the "
+          "paper's 'within 5 % up to 1.2 m' is " + ("reproduced." if worst <= 1.05 else "not reproduced."))
     s2 = (f"The conventional hover's far propeller needs zero thrust at ρ = {_f(ecc['rho_reverse'], '.4g')} m "
           f"(= {_f(ecc['rho_reverse'] / ecc['arm'], '.4g')} l; the paper: reversal beyond 0.51 m) and the CoM leaves the "
           f"propellers' hull at ρ = {_f(ecc['rho_hull'], '.4g')} m (paper: 1.02 m); at the last grid point "
-          f"ρ = {_f(x[-1], '.3g')} m the conventional hover needs {_f(Pc[-1], '.3g')} × and the relaxed "
-          f"{_f(P[-1], '.3g')} × the centred power.")
+          f"ρ = {_f(x[-1], '.3g')} m the conventional hover needs {_f(Pc[-1], '.4g')} × and the relaxed "
+          f"{_f(P[-1], '.4g')} × the centred power.")
     return [s1, s2]
 
 
@@ -366,7 +366,10 @@ def render(data: dict, out: Path) -> ReportWriter:
     rw.table(["case", "Ω̄ [rad/s]", "ω̄ (p,q,r) [rad/s]", "P [W]", "r_hvr [mm]", "max f [N]", "feasible",
               "printed Ω̄", "printed ω̄", "printed P", "printed r_hvr"], rows, floatfmt=".4g")
     rw.bullets(hover_sentences(data))
-    rw.para("The spinners' printed hover results are not in the SPEC (they are kept back as external checks of the "
+    rw.para("The rounding band is a first-order estimate from the scalings of (60)-(61) with the half units of the "
+            "printed m, κ_f, κ_τ and K_zz; it is not a re-solve over the rounding box, so a value just outside it is "
+            "not proof of a discrepancy, and the comparison cannot decide which of the rounded parameters the paper "
+            "used. The spinners' printed hover results are not in the SPEC (they are kept back as external checks of the "
             "finished implementation), so they are not compared here.")
     fam = data["family"]
     p = plot_family_power(fam["values"], fam["power"], fam["feasible"], rw.figure_path("fig5_family_power.png"),
