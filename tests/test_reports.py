@@ -236,3 +236,16 @@ def test_only_plotting_imports_matplotlib(tmp_path):
     (copy / "analysis" / "_probe.py").write_text("def f():\n    import matplotlib.pyplot as plt\n")
     (copy / "cli" / "_probe.py").write_text("from ..report.plotting import plot_simulation\n")
     assert sorted(_plot_import_offenders(copy)) == ["analysis/_probe.py:2", "cli/_probe.py:1"]
+
+
+def test_reports_index_rows_have_two_cells():
+    # reports/README.md is a two-column table (report, finding): a "|" inside a finding (|ψ|, |Re λ|) must be
+    # escaped or it splits the row (seen twice)
+    import re
+    from pathlib import Path
+
+    rows = [ln for ln in (Path(__file__).parents[1] / "reports" / "README.md").read_text(encoding="utf-8").splitlines()
+            if ln.startswith("| [")]
+    assert len(rows) >= 11
+    bad = [ln[:60] for ln in rows if len(re.findall(r"(?<!\\)\|", ln)) != 3]
+    assert not bad, bad
