@@ -30,7 +30,7 @@ from spinlin.analysis.multicopter_lqr import HURWITZ_TOL, RATE_FIX_WEIGHT, multi
 from spinlin.model.catalogue import get_vehicle
 from spinlin.model.multicopter_catalogue import ARM_LENGTH, QUAD_PROPELLER, eccentric_quadrotor
 from spinlin.model.vehicle import GRAVITY
-from spinlin.report import OneLineParser, ReportWriter, add_size_modes, fmt_num, size_mode
+from spinlin.report import ReportWriter, fmt_num, parse_study_args, study_parser
 from spinlin.report.plotting_multicopter import plot_closed_loop, plot_eccentric, plot_family_power, plot_rank_scan
 
 PROG = "mueller2016_multicopters"
@@ -457,18 +457,9 @@ def compute(mode: str, seed: int) -> dict:
 
 def parse_args(argv=None):
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``)."""
-    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    add_size_modes(p, quick_help="default sizes for `make report`", full_help="finer grids, more starts")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the hover multistarts (default {DEFAULT_SEED})")
-    args = p.parse_args(argv)
-    args.mode = size_mode(args)
-    if args.seed < 0:
-        p.error(f"--seed must be >= 0, got {args.seed}")
-    if args.out.exists() and not args.out.is_dir():
-        p.error(f"--out {args.out} exists and is not a directory")
-    return args
+    p = study_parser(PROG, __doc__, DEFAULT_OUT, DEFAULT_SEED, quick_help="default sizes for `make report`",
+                     full_help="finer grids, more starts", seed_help="seed of the hover multistarts")
+    return parse_study_args(p, argv)
 
 
 def main(argv=None) -> int:

@@ -25,7 +25,7 @@ import numpy as np
 
 from spinlin.analysis.lqr import lqr_for_vehicle
 from spinlin.model.catalogue import bernardes2023, monospinner
-from spinlin.report import OneLineParser, ReportWriter, add_size_modes, size_mode
+from spinlin.report import ReportWriter, parse_study_args, study_parser
 from spinlin.report.plotting_roa import plot_certificate, plot_hand_launch, plot_radius_ratios, plot_roa_planes
 from spinlin.studies import roa
 from spinlin.studies.experiment_flights import LAUNCH_LOOPS as LOOP_LABELS
@@ -480,18 +480,9 @@ def render(results: dict, hl: dict | None, out: Path, mode: str, sizes: dict, se
 # --------------------------------------------------------------------------- CLI
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``)."""
-    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    add_size_modes(p, quick_help="default sizes for `make report`", full_help="larger samples (>= 1e5 certificate samples)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of every random draw (default {DEFAULT_SEED})")
-    args = p.parse_args(argv)
-    args.mode = size_mode(args)
-    if args.seed < 0:
-        p.error(f"--seed must be >= 0, got {args.seed}")
-    if args.out.exists() and not args.out.is_dir():
-        p.error(f"--out {args.out} exists and is not a directory")
-    return args
+    p = study_parser(PROG, __doc__, DEFAULT_OUT, DEFAULT_SEED, quick_help="default sizes for `make report`",
+                     full_help="larger samples (>= 1e5 certificate samples)", seed_help="seed of every random draw")
+    return parse_study_args(p, argv)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,7 @@
 modules of spinlin that import matplotlib, and only when imported themselves)."""
 
 from .tables import (OneLineParser, ReportWriter, add_size_modes, dumps_json, fmt_complex, fmt_num, md_matrix, md_table,
-                     size_mode, to_jsonable, write_json)
+                     parse_study_args, size_mode, study_parser, to_jsonable, write_json)
 
 __all__ = ["fmt_num", "fmt_complex", "md_table", "md_matrix", "to_jsonable", "dumps_json", "write_json",
-           "ReportWriter", "add_size_modes", "size_mode", "OneLineParser"]
+           "ReportWriter", "add_size_modes", "size_mode", "OneLineParser", "study_parser", "parse_study_args"]

@@ -399,3 +399,43 @@ def size_mode(args) -> str:
     """The size mode chosen with :func:`add_size_modes` ('quick' when none was given)."""
     return args.mode or "quick"
 
+
+def study_parser(prog: str, doc: str, default_out, default_seed: int, *, quick_help: str, full_help: str,
+                 seed_help: str = "seed of every random draw") -> OneLineParser:
+    """The common options of a study script: ``--out`` (directory), the size modes and ``--seed``.
+
+    Parameters
+    ----------
+    prog, doc : str
+        Program name of the error lines; the script's docstring (its first line is the description).
+    default_out : path-like
+        Default output directory.
+    default_seed : int
+        Default of ``--seed``.
+    quick_help, full_help, seed_help : str
+        Help texts.
+
+    Returns
+    -------
+    OneLineParser
+        Add the script's own options, then read them with :func:`parse_study_args`.
+    """
+    p = OneLineParser(prog=prog, description=doc.splitlines()[0])
+    p.add_argument("--out", default=Path(default_out), type=Path,
+                   help=f"output directory for report.md, data.json and figures (default {default_out})")
+    add_size_modes(p, quick_help=quick_help, full_help=full_help)
+    p.add_argument("--seed", type=int, default=default_seed, help=f"{seed_help} (default {default_seed})")
+    return p
+
+
+def parse_study_args(p: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
+    """Parse with a :func:`study_parser`; ``mode`` set, ``--seed >= 0`` and ``--out`` not a file checked
+    (one error line and exit status 2 otherwise)."""
+    args = p.parse_args(argv)
+    args.mode = size_mode(args)
+    if args.seed < 0:
+        p.error(f"--seed must be >= 0, got {args.seed}")
+    if args.out.exists() and not args.out.is_dir():
+        p.error(f"--out {args.out} exists and is not a directory")
+    return args
+
