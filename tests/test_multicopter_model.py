@@ -191,3 +191,10 @@ def test_cli_toml_and_unsupported_commands(capsys, tmp_path):
     assert cli.main(["simulate", "quadrotor", "--controller", "lqr"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "multicopter" in err
+    # ... also the sweep, before anything is written (it tracebacked in vehicle_fingerprint)
+    out = tmp_path / "sweep"
+    assert cli.main(["sweep", "--study", "saturation", "--vehicle", "quadrotor", "--param", "sigma_actuator=0.1,0.2",
+                     "--seed", "1", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "multicopter" in err and "Traceback" not in err
+    assert not out.exists()

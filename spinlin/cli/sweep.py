@@ -21,7 +21,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..model.catalogue import CATALOGUE, get_vehicle
-from .common import PROG
+from ..model.multicopter import Multicopter
+from .common import PROG, OptionError
 
 __all__ = ["STRING_PARAMS", "BYTES_PER_POINT", "parse_sweep_param", "sweep_from_args", "run_sweep_cmd"]
 
@@ -119,7 +120,11 @@ def sweep_from_args(args: argparse.Namespace):
 
     _check_text_options(args)
     vehicle = args.vehicle
-    vehicle_sha256 = vehicle_fingerprint(get_vehicle(vehicle))  # unknown / invalid -> error before writing
+    resolved = get_vehicle(vehicle)  # unknown / invalid -> error before writing
+    if isinstance(resolved, Multicopter):
+        raise OptionError("--vehicle", vehicle, "is a multicopter; the sweep studies handle single-rotor vehicles "
+                          "only so far (multicopters: hover, linearize --attitude, controllability, lqr)")
+    vehicle_sha256 = vehicle_fingerprint(resolved)
     is_file = vehicle not in CATALOGUE
     if is_file:
         vehicle = os.path.abspath(vehicle)  # workers may run elsewhere
