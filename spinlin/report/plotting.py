@@ -59,7 +59,7 @@ def _default_dpi() -> int:
 
 
 def save_figure(fig: Figure, path, *, dpi: int | None = None):
-    """Save ``fig`` (tight bounding box, no ``Software`` metadata) atomically.
+    """Save ``fig`` (tight bounding box unless it has a layout engine, no ``Software`` metadata) atomically.
 
     Parameters
     ----------
@@ -76,8 +76,8 @@ def save_figure(fig: Figure, path, *, dpi: int | None = None):
     Path or file object
         ``Path(path)``, or the file object that was given.
     """
-    # A figure with a layout engine (constrained layout) already fits its artists: "tight" would only draw
-    # it a second time to measure it (about 40 % of the render time of the reports).
+    # A figure with a layout engine (constrained layout) already fits its artists: "tight" would draw it
+    # once more only to measure it (measured: 19.4 -> 17.1 s of savefig in the bernardes smoke run).
     tight = None if fig.get_layout_engine() is not None else "tight"
     kw = {"dpi": _default_dpi() if dpi is None else dpi, "bbox_inches": tight, "metadata": {"Software": None}}
     if hasattr(path, "write"):
