@@ -31,7 +31,11 @@ G = 9.81  # SPEC-multicopter §9
 HYP = settings(max_examples=40, derandomize=True, deadline=None, database=None,
                suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 SIGMA_DROP = 1e-7  # brief of issue #13: PBH sigma_min (relative, spinlin.analysis.controllability.pbh) at (67)/(69)
-SIGMA_CLEAR = 1e-5  # 100x SIGMA_DROP: "clearly larger" 5 % away from the condition (smallest seen: see the tests)
+SIGMA_CLEAR = 1e-5  # 100x SIGMA_DROP: "clearly larger" 5 % away from (67)/(69) (smallest in a seeded scan while
+#                     writing, numpy default_rng(1), 150 draws of quad_params' ranges: 4.0e-3 at (67) +-5 %,
+#                     2.8e-4 at (69) +-5 %)
+SIGMA_SAFE = 1e-6  # controllable with 3 decades to spinlin's 1e-9 decision: (69) alone with K_xx > 0 and the single
+#                    failure scale with the drag (same scan: smallest 1.5e-5 and 4.5e-5 at K_xx = 2e-5)
 
 
 def _logu(lo, hi):
@@ -222,7 +226,7 @@ def test_rank_drop_67_many(p):
 def test_rank_drop_68_69(p):
     """(68)+(69): with K_xx = 0 and I_zz of (69) the 4-state sigma_min <= 1e-7 (a12 = -r: two uncontrollable
     modes); at I_zz x (1 +- 5 %) with K_xx = 0, and at I_zz of (69) with the drawn K_xx > 0 ((69) alone), it is
-    > 1e-5 (SPEC §5.3; §10 gives 6.157e-3 for §5.1)."""
+    > 1e-5 resp. > 1e-6 (SPEC §5.3; §10 gives 6.157e-3 for §5.1)."""
     mc = make_quad(p)
     hv = solve_multicopter_hover(mc, "symmetric")
     I0 = izz_69(p)
@@ -239,7 +243,7 @@ def test_rank_drop_68_69(p):
         assert sv[-1] <= SIGMA_DROP < SIGMA_CLEAR < sv[-2]
     for f in (0.95, 1.05):
         assert sigma4(with_inertia(mc, p["Ixx"], f * I0, Kxx=0.0), hv) > SIGMA_CLEAR
-    assert sigma4(with_inertia(mc, p["Ixx"], I0), hv) > SIGMA_CLEAR
+    assert sigma4(with_inertia(mc, p["Ixx"], I0), hv) > SIGMA_SAFE
 
 
 @pytest.mark.slow
@@ -277,7 +281,7 @@ def test_single_failure_controllable(p, which):
     two-opposing case loses controllability ((67); (69) with K_xx = 0).  B's f2 column (T = [I; -1^T]: u2 = df2,
     df3 = -u1 - u2) is the closed form I^-1 (r2 x z_B - r3 x z_B - 2 kappa z_B) (reaction torques -spin kappa f; gyro term zero at
     omega || z_B)
-    to 1e-9 relative; PBH controllable with every sigma_min > 1e-5."""
+    to 1e-9 relative; PBH controllable with every sigma_min > 1e-6."""
     mc, hv = single_failure_pq0(p)
     Kxx = None
     Izz = p["Izz"]
@@ -293,7 +297,7 @@ def test_single_failure_controllable(p, which):
     np.testing.assert_allclose(m.B[2:, 1], col, rtol=0, atol=1e-9 * np.abs(col).max())
     np.testing.assert_allclose(m.B[:2], 0, atol=0)
     rep = pbh(m.A, m.B)
-    assert rep.controllable and min(md.sigma_min for md in rep.modes) > SIGMA_CLEAR
+    assert rep.controllable and min(md.sigma_min for md in rep.modes) > SIGMA_SAFE
 
 
 @pytest.mark.slow
@@ -301,3 +305,23 @@ def test_single_failure_controllable(p, which):
 @given(p=quad_params(), which=st.sampled_from(["drawn", "67", "69"]))
 def test_single_failure_controllable_many(p, which):
     test_single_failure_controllable.hypothesis.inner_test(p, which)
+
+
+@pytest.mark.slow
+@settings(HYP, max_examples=40)
+@given(p=quad_params())
+def test_single_failure_min_power_hover_controllable(p):
+    """SPEC §5.2/§10 (prop 4 failed: controllable) over random quadrotors, at the solver's min-power hover (which
+    is not the p = q = 0 point: omega_bar has p, q != 0), when the solver finds one: PBH controllable with every
+    sigma_min > 1e-6.  Slow: ~1 s CPU per draw."""
+    from hypothesis import assume
+
+    from spinlin.errors import NoHoverSolution
+    mc = make_quad(p, failed=(4,))
+    try:
+        hv = solve_multicopter_hover(mc)
+    except NoHoverSolution:
+        assume(False)
+    m = attitude_model(mc, hv)
+    rep = pbh(m.A, m.B)
+    assert rep.controllable and min(md.sigma_min for md in rep.modes) > SIGMA_SAFE
