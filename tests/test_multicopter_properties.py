@@ -14,7 +14,6 @@ twin with more examples.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -279,9 +278,11 @@ def test_single_failure_controllable(p, which):
     """SPEC §5.3: with one failed propeller (4) and the p = q = 0 solution the extra input (f2) acts on p
     directly and (27) is controllable for all mass distributions -- drawn inertias and the ones where the
     two-opposing case loses controllability ((67); (69) with K_xx = 0).  B's f2 column (T = [I; -1^T]: u2 = df2,
-    df3 = -u1 - u2) is the closed form I^-1 (r2 x z_B - r3 x z_B - 2 kappa z_B) (reaction torques -spin kappa f; gyro term zero at
-    omega || z_B)
-    to 1e-9 relative; PBH controllable with every sigma_min > 1e-6."""
+    df3 = -u1 - u2) is the closed form I^-1 (r2 x z_B - r3 x z_B - 2 kappa z_B) (reaction torques -spin kappa f;
+    the gyro term vanishes at omega || z_B) to 1e-9 relative; PBH controllable with every sigma_min > 1e-6.
+
+    Note: f2 = 0 is where w2 = sqrt(f2/kappa_f) is not differentiable; the thrust-input model (27) stays finite only
+    because omega_bar x z_B = 0 multiplies d h/d f2.  In speed inputs d f2/d Omega2 = 0 there."""
     mc, hv = single_failure_pq0(p)
     Kxx = None
     Izz = p["Izz"]
