@@ -31,7 +31,9 @@ from spinlin.model.catalogue import get_vehicle
 from spinlin.model.multicopter_catalogue import ARM_LENGTH, QUAD_PROPELLER, eccentric_quadrotor
 from spinlin.model.vehicle import GRAVITY
 from spinlin.report import ReportWriter, fmt_num, parse_study_args, study_parser
+from spinlin.report.plotting import plot_time_panels
 from spinlin.report.plotting_multicopter import plot_closed_loop, plot_eccentric, plot_family_power, plot_rank_scan
+from spinlin.sim.multicopter_sim import MulticopterSim, failsafe_flight, hover_controller, rate_components
 
 PROG = "mueller2016_multicopters"
 DEFAULT_OUT = "reports/mueller2016_multicopters"
@@ -42,9 +44,12 @@ PBH_TOL = 1e-9
 DROP_TOL = 1e-6
 
 SIZES = {
-    "smoke": {"n_starts": 3, "family": 5, "rho_max_over_l": 7.0, "rho_points": 3, "scan": 5, "refine": False},
-    "quick": {"n_starts": 8, "family": 21, "rho_max_over_l": 8.0, "rho_points": 33, "scan": 41, "refine": True},
-    "full": {"n_starts": 16, "family": 41, "rho_max_over_l": 8.0, "rho_points": 65, "scan": 121, "refine": True},
+    "smoke": {"n_starts": 3, "family": 5, "rho_max_over_l": 7.0, "rho_points": 3, "scan": 5, "refine": False,
+              "fs_dt": 0.005, "fs_T": 3.0},
+    "quick": {"n_starts": 8, "family": 21, "rho_max_over_l": 8.0, "rho_points": 33, "scan": 41, "refine": True,
+              "fs_dt": 0.005, "fs_T": 10.0},
+    "full": {"n_starts": 16, "family": 41, "rho_max_over_l": 8.0, "rho_points": 65, "scan": 121, "refine": True,
+             "fs_dt": 0.002, "fs_T": 10.0},
 }
 
 CASES = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadrotor-fail34", "quadrotor-fail234",
@@ -203,6 +208,80 @@ def study_rank_scan(k: int, refine: bool, n_starts: int, seed: int) -> dict:
 
 
 # --------------------------------------------------------------------------- sentences (data only)
+FS_T_FAIL = 1.0  # s: propeller loss (Mueller2016 Sec. 5.4: in hover)
+FS_DELAYS = (0.0, 0.05)  # s: detection delay of the failsafe switch (not published; 0 and 50 ms)
+FS_CASES = (("quadrotor-fail4", (4,)), ("quadrotor-fail24", (2, 4)))
+FS_BAND = 0.02  # recovered spin: within 2 % of the failed vehicle's |omega_bar|
+
+
+def study_failsafe(dt: float, T: float) -> dict:
+    """Sec. 5.4 in simulation (spinlin.sim.multicopter_sim): hover on four propellers, the failure at FS_T_FAIL, the
+    switch to the failed vehicle's min-power hover and LQR after each of FS_DELAYS; per flight the recovery time of
+    the spin rate about n, the largest position error, the lowest height and the settled rates of the last second."""
+    quad = get_vehicle("quadrotor")
+    nominal = hover_controller(quad, rule="conventional")
+    modes = {name: hover_controller(quad.with_failed(f)) for name, f in FS_CASES}
+    flights, keys = [], []
+    for name, failed in FS_CASES:
+        for d in FS_DELAYS:
+            flights.append(failsafe_flight(failed, t_fail=FS_T_FAIL, delay=d, nominal=nominal, failed_mode=modes[name]))
+            keys.append((name, d))
+    run = MulticopterSim(flights, dt=dt).run(T, record_every=max(1, int(round(0.01 / dt))))
+    out = {"dt": dt, "duration": T, "t_fail": FS_T_FAIL, "band": FS_BAND, "t": run.t, "flights": []}
+    for b, (name, d) in enumerate(keys):
+        h = modes[name].hover
+        target = float(np.linalg.norm(h.omega_B))
+        along, _ = rate_components(run, h.n)
+        along = along[b]
+        pq = np.linalg.norm(run.rates[b, :, :2], axis=-1)
+        err = np.linalg.norm(run.position[b], axis=-1)
+        after = run.t > FS_T_FAIL
+        outside = after & ~(np.abs(along - target) <= FS_BAND * target)
+        last = run.t >= T - 1.0 - 1e-9
+        working = [i for i, pr in enumerate(h.thrusts) if pr > 0]
+        at_max = np.any(run.thrusts[b][:, working] >= QUAD_PROPELLER["f_max"] - 0.01, axis=-1) & after
+        out["flights"].append({
+            "case": name, "delay": d, "diverged": bool(run.diverged[b]), "target_spin": target,
+            "hover_pq": float(np.linalg.norm(h.omega_B[:2])),
+            "t_recover": float(run.t[outside].max() - FS_T_FAIL) if outside.any() else 0.0,
+            "max_position_error": float(np.nanmax(err)), "min_z": float(np.nanmin(run.position[b, :, 2])),
+            "final_spin": [float(np.nanmin(along[last])), float(np.nanmax(along[last]))],
+            "final_pq": [float(np.nanmin(pq[last])), float(np.nanmax(pq[last]))],
+            "final_error": float(np.nanmax(err[last])),
+            "time_at_thrust_limit": float(at_max.sum() * (run.t[1] - run.t[0])),
+            "recovered": bool(not run.diverged[b] and np.all(np.abs(along[last] - target) <= FS_BAND * target)
+                              and np.nanmax(err[last]) < 0.1),
+            "spin": along, "position_error": err, "z": run.position[b, :, 2]})
+    return out
+
+
+def paper_comparison_sentence(fs: dict) -> str:
+    """The single-failure flights against Sec. 5.4's statements (19.9 rad/s simulated, 15.8 measured, ~0.8 m)."""
+    one = [f for f in fs["flights"] if f["case"] == "quadrotor-fail4"]
+    lo = min(f["final_spin"][0] for f in one)
+    hi = max(f["final_spin"][1] for f in one)
+    rec = all(f["recovered"] for f in one)
+    drops = ", ".join(f"{-f['min_z']:.2f} m ({1e3 * f['delay']:g} ms)" for f in one)
+    return ("Sec. 5.4 reports a rate about n of 19.9 rad/s in the paper's simulation, about 15.8 rad/s in the "
+            "experiment, and about 0.8 m of vertical offset. Here the single-failure flights "
+            + ("settle" if rec else "do not all settle") + f" at {lo:.4g}–{hi:.4g} rad/s in the last second "
+            f"(the hover's ‖ω̄‖ = {one[0]['target_spin']:.4g} rad/s) and lose {drops} of height in the transient.")
+
+
+def failsafe_sentence(fs: dict) -> str:
+    """The verdict of the failsafe flights, from the data."""
+    fl = fs["flights"]
+    ok = [f for f in fl if f["recovered"]]
+    parts = []
+    for f in fl:
+        parts.append(f"{LABEL[f['case']]}, {1e3 * f['delay']:g} ms: spin back within "
+                     f"{100 * fs['band']:g} % of {f['target_spin']:.4g} rad/s {f['t_recover']:.2f} s after the loss, "
+                     f"largest position error {f['max_position_error']:.2f} m (lowest z {f['min_z']:.2f} m), "
+                     f"{f['time_at_thrust_limit']:.2f} s with a thrust at f_max")
+    return (f"{len(ok)} of {len(fl)} flights recover (last second: spin within {100 * fs['band']:g} % of the failed "
+            f"vehicle's ‖ω̄‖, within 0.1 m of the reference): " + "; ".join(parts) + ".")
+
+
 def _f(x, fmt=".4g") -> str:
     return fmt_num(x, fmt)
 
@@ -432,11 +511,27 @@ def render(data: dict, out: Path) -> ReportWriter:
     p = plot_closed_loop({c["label"]: c["lqr"]["closed_loop_eigenvalues"] for _, c in _cases(data)},
                          rw.figure_path("lqr_closed_loop.png"), title="Closed-loop eigenvalues of (27) under LQR")
     rw.figure(p, "Closed-loop eigenvalues of (27) with the LQR, every vehicle")
-    rw.section("Not done yet")
-    rw.para("The nonlinear failsafe simulation of Sec. 5.4 (first-order motors with 15 ms time constant, outer position "
-            "loop at 1.5 rad/s with damping ratio 0.7, the switch to the failure controller after a propeller loss in "
-            "hover, the single-failure and two-opposing flights) is not done here: it is the next session's work. "
-            "The LQR above is designed on the linear model only; nothing in this report says how it flies.")
+    rw.section("Failsafe flights (Sec. 5.4) in simulation")
+    fs = data["failsafe"]
+    rw.para(f"Nonlinear plant of SPEC-multicopter §2 (thrust and torque at the air-relative speed, propeller momentum, "
+            f"drag (8)) with first-order motors (15 ms), RK4 at {1e3 * fs['dt']:g} ms; the paper's cascade: outer "
+            "position loop (second order, 1.5 rad/s, ζ = 0.7) on the revolution-averaged position, (20) for n_des and "
+            "f_Σ, the LQR above on (27), thrusts clipped to [0.2, 3.8] N and commanded as speeds. The quadrotor hovers "
+            f"conventionally (ω̄ = 0, LQR with the rate weight of the table above) until propellers fail at "
+            f"t = {fs['t_fail']:g} s; the failsafe switch to the failed vehicle's min-power hover and LQR comes after "
+            "a detection delay (not published: 0 and 50 ms). No sensor noise, exact state. "
+            + failsafe_sentence(fs))
+    t = np.asarray(fs["t"])
+    panels = [{"series": {f"{LABEL[f['case']]}, {1e3 * f['delay']:g} ms": np.asarray(f[key])
+                          for f in fs["flights"]}, "ylabel": lab}
+              for key, lab in (("spin", "rate about n  [rad/s]"), ("position_error", "|d − d_ref|  [m]"),
+                               ("z", "z  [m]"))]
+    p = plot_time_panels(t, panels, rw.figure_path("failsafe.png"), vlines=[fs["t_fail"]],
+                         title="Propeller loss in hover and the failsafe switch")
+    rw.figure(p, "Failsafe flights: rate about the failed vehicle's n, position error and height (loss at the dotted line)")
+    rw.para(paper_comparison_sentence(fs) + " What this cannot decide: the experiment's lower rate (unmodelled "
+            "aerodynamics), sensor noise and estimation, and the single-working-propeller case (where f_Σ is not "
+            "held); the detection delay is a free parameter.")
     rw.data.update(data)
     return rw
 
@@ -452,7 +547,8 @@ def compute(mode: str, seed: int) -> dict:
             "rounding_bands": rounding_bands(), "mass_for_printed_speed": nominal_mass_for_printed_speed(),
             "case_order": list(CASES), "cases": cases, "family": study_family(sz["family"], sz["n_starts"], seeds[1]),
             "eccentric": study_eccentric(sz["rho_max_over_l"], sz["rho_points"], sz["n_starts"], seeds[2]),
-            "rank_scan": study_rank_scan(sz["scan"], sz["refine"], sz["n_starts"], seeds[0])}
+            "rank_scan": study_rank_scan(sz["scan"], sz["refine"], sz["n_starts"], seeds[0]),
+            "failsafe": study_failsafe(sz["fs_dt"], sz["fs_T"])}
 
 
 def parse_args(argv=None):

@@ -21,11 +21,33 @@ def test_files(run, mplcleanup):
     _, out, data = run
     md = (out / "report.md").read_text(encoding="utf-8")
     figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
-    assert len(figs) == 4
+    assert len(figs) == 5
     for f in figs:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert data["settings"]["mode"] == "smoke"
-    assert "## Not done yet" in md and "next session" in md
+    assert "## Failsafe flights (Sec. 5.4) in simulation" in md
+
+
+def test_failsafe_section_from_data(run):
+    # issue #13: the Sec. 5.4 flights in the report; smoke size (3 s) is too short to settle, the numbers are the
+    # targets (SPEC-multicopter §8.5 |omega_bar| = 19.86, §10 24.52 rad/s) and the sentences' dependence on the data
+    mod, out, data = run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    fs = data["failsafe"]
+    assert [(f["case"], f["delay"]) for f in fs["flights"]] == [("quadrotor-fail4", 0.0), ("quadrotor-fail4", 0.05),
+                                                               ("quadrotor-fail24", 0.0), ("quadrotor-fail24", 0.05)]
+    assert not any(f["diverged"] for f in fs["flights"])
+    assert fs["flights"][0]["target_spin"] == pytest.approx(19.86, abs=0.005)
+    assert fs["flights"][2]["target_spin"] == pytest.approx(24.52, abs=0.005)
+    assert mod.failsafe_sentence(fs) in md and mod.paper_comparison_sentence(fs) in md
+    n_ok = sum(f["recovered"] for f in fs["flights"])
+    assert mod.failsafe_sentence(fs).startswith(f"{n_ok} of 4 flights recover")
+    good = copy.deepcopy(fs)
+    for f in good["flights"]:
+        f["recovered"] = True
+    assert mod.failsafe_sentence(good).startswith("4 of 4") and "settle at" in mod.paper_comparison_sentence(good)
+    good["flights"][1]["recovered"] = False
+    assert "do not all settle" in mod.paper_comparison_sentence(good)
 
 
 # SPEC-multicopter §10, independent values: (speeds, omega, P, r_hvr [mm]) and the printed decimals of each
