@@ -38,6 +38,18 @@ def ellipse_boundary(M: np.ndarray, n: int = 361) -> np.ndarray:
     return u * r[:, None]
 
 
+
+def _finish(fig, axes, path, title: str | None) -> Path:
+    """One legend below the panels (union of the labels, first occurrence wins), the title, atomic save."""
+    seen: dict = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)
+    fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncol=min(3, len(seen)), fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
 def plot_roa_planes(panels: Sequence[Mapping[str, Any]], path, *, xlabel: str, ylabel: str,
                     title: str | None = None, panel_size: tuple[float, float] = (5.0, 4.6)) -> Path:
     """Ellipsoid slices and empirical boundary points in a plane, one panel per vehicle.
@@ -101,15 +113,7 @@ def plot_roa_planes(panels: Sequence[Mapping[str, Any]], path, *, xlabel: str, y
         ax.set_ylabel(ylabel)
         ax.set_title(pan.get("title", ""), fontsize=10)
         ax.grid(True, alpha=0.3)
-    # one legend below the panels (union of the labels, first occurrence wins)
-    seen: dict = {}
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            seen.setdefault(lab, h)
-    fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncol=min(3, len(seen)), fontsize=8)
-    if title:
-        fig.suptitle(title, fontsize=11)
-    return _save(fig, path)
+    return _finish(fig, axes, path, title)
 
 
 def plot_radius_ratios(groups: Mapping[str, Mapping[str, Any]], path, *, title: str | None = None) -> Path:
@@ -188,14 +192,7 @@ def plot_certificate(panels: Sequence[Mapping[str, Any]], path, *, title: str | 
         ax.set_ylabel("(dV/dt) / V  [1/s]")
         ax.set_title(pan.get("title", ""), fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-    seen: dict = {}
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            seen.setdefault(lab, h)
-    fig.legend(list(seen.values()), list(seen), loc="outside lower center", ncol=min(3, len(seen)), fontsize=8)
-    if title:
-        fig.suptitle(title, fontsize=11)
-    return _save(fig, path)
+    return _finish(fig, axes, path, title)
 
 
 def plot_hand_launch(mc_panels: Sequence[Mapping[str, Any]], tilt_panels: Sequence[Mapping[str, Any]], path, *,
