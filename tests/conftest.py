@@ -5,7 +5,7 @@ import os
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as `import spinlin` does (numpy is imported first here)
 os.environ.setdefault("MKL_NUM_THREADS", "1")
-os.environ.setdefault("SPINLIN_FIGURE_DPI", "40")  # figures are checked for existence and content, not pixels
+os.environ.setdefault("SPINLIN_FIGURE_DPI", "40")  # the tests check that figures exist and are not blank, not pixels
 
 import numpy as np
 import pytest
