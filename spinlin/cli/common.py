@@ -77,6 +77,18 @@ def cplx(z, sig: int = 5) -> str:
     return fmt_complex(complex(z), f".{sig}g")
 
 
+#: what the one-line refusal of a multicopter lists as the commands that handle one
+MULTICOPTER_COMMANDS = "hover, linearize --attitude, controllability, lqr"
+
+
+def refuse_multicopter(vehicle, option: str, given: str, what: str = "this command handles") -> None:
+    """Raise :class:`OptionError` naming ``option`` = ``given`` when ``vehicle`` is a multicopter (the commands
+    not yet extended to them); return otherwise."""
+    if isinstance(vehicle, Multicopter):
+        raise OptionError(option, given, f"is a multicopter; {what} single-rotor vehicles only so far "
+                          f"(multicopters: {MULTICOPTER_COMMANDS})")
+
+
 def load_vehicle(args: argparse.Namespace, *, multicopter: bool = False) -> Vehicle | Multicopter:
     """Resolve ``args.vehicle`` and apply the ``--gyro`` / ``--thrust-speed`` overrides (single-rotor only).
 
@@ -84,9 +96,8 @@ def load_vehicle(args: argparse.Namespace, *, multicopter: bool = False) -> Vehi
     ``linearize --attitude``, ``controllability``); other commands refuse them with a one-line error.
     """
     vehicle = get_vehicle(args.vehicle)
-    if isinstance(vehicle, Multicopter) and not multicopter:
-        raise OptionError("VEHICLE", args.vehicle, "is a multicopter; this command handles single-rotor vehicles only "
-                          "so far (multicopters: hover, linearize --attitude, controllability, lqr)")
+    if not multicopter:
+        refuse_multicopter(vehicle, "VEHICLE", args.vehicle)
     if isinstance(vehicle, Multicopter):
         for opt, key in (("--gyro", "gyro"), ("--thrust-speed", "thrust_speed")):
             if getattr(args, key, None) is not None:

@@ -21,8 +21,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..model.catalogue import CATALOGUE, get_vehicle
-from ..model.multicopter import Multicopter
-from .common import PROG, OptionError
+from .common import PROG, refuse_multicopter
 
 __all__ = ["STRING_PARAMS", "BYTES_PER_POINT", "parse_sweep_param", "sweep_from_args", "run_sweep_cmd"]
 
@@ -121,9 +120,7 @@ def sweep_from_args(args: argparse.Namespace):
     _check_text_options(args)
     vehicle = args.vehicle
     resolved = get_vehicle(vehicle)  # unknown / invalid -> error before writing
-    if isinstance(resolved, Multicopter):
-        raise OptionError("--vehicle", vehicle, "is a multicopter; the sweep studies handle single-rotor vehicles "
-                          "only so far (multicopters: hover, linearize --attitude, controllability, lqr)")
+    refuse_multicopter(resolved, "--vehicle", vehicle, what="the sweep studies handle")
     vehicle_sha256 = vehicle_fingerprint(resolved)
     is_file = vehicle not in CATALOGUE
     if is_file:
