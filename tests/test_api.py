@@ -51,8 +51,9 @@ def test_quick_start_names():
     m = spinlin.linearize(v, h, reduced=True)
     rep = spinlin.analyze(m)
     assert rep.controllable and rep.margin == pytest.approx(spinlin.pbh(m.A, m.B).margin, rel=0, abs=0)
-    # SPEC §2.1: 5.15e-3 PBH margin of the reduced monospinner (README), to the printed 3 digits
-    assert rep.margin == pytest.approx(5.15e-3, abs=5e-6)
+    # the verdict is far from the threshold (the printed margin itself is checked against the README's output
+    # by test_readme_quick_start_prints_what_it_says)
+    assert rep.margin > 1e6 * rep.tol
 
 
 def test_analyze_of_a_discrete_model_uses_the_unit_disc(mono, mono_hover):

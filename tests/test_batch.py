@@ -181,8 +181,11 @@ def test_pbh_batch_verdicts_on_catalogue(name):
         assert (rb.controllable[0], rb.stabilizable[0]) == (r.controllable, r.stabilizable), (name, reduced, motor)
         if r.margin > 1e-12:
             assert abs(rb.margin[0] - r.margin) <= 1e-6 * r.margin
-        _, (scale, _) = scipy.linalg.matrix_balance(m.A, permute=False, separate=True)
-        np.testing.assert_array_equal(batch.balance_batch(m.A[None])[0], scale)
+        n, k = m.B.shape
+        M = np.zeros((n + k, n + k))
+        M[:n, :n], M[:n, n:] = m.A, m.B  # the system matrix balanced by controllability._balance
+        _, (scale, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+        np.testing.assert_array_equal(batch.balance_batch(M[None])[0], scale)
 
 
 def test_balance_batch_random_matrices():

@@ -159,7 +159,7 @@ def test_monospinner_rate_block_equals_zhang_model():
 
 def test_errors_and_cli(capsys):
     with pytest.raises(InputError):
-        linearize(get_vehicle("quadrotor"))  # the L-frame model is for single-rotor vehicles (for now)
+        linearize(get_vehicle("quadrotor"), model="attitude", reduced=True)  # (27) has no reduced variant
     with pytest.raises(InputError):
         linearize(monospinner(), model="attitude")
     with pytest.raises(InputError):
@@ -168,5 +168,5 @@ def test_errors_and_cli(capsys):
     d = json.loads(capsys.readouterr().out)
     att = d["attitude"]
     assert (att["controllable"], att["stabilizable"]) == (False, True) and att["n_states"] == 5
-    assert cli.main(["linearize", "quadrotor", "--json"]) == 2  # --attitude is required for multicopters
-    assert "--attitude" in capsys.readouterr().err
+    assert cli.main(["linearize", "quadrotor", "--attitude", "--motor", "--json"]) == 2  # no motor variant of (27)
+    assert "--motor" in capsys.readouterr().err

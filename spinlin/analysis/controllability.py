@@ -1,7 +1,8 @@
 """PBH controllability / stabilisability with margins (SPEC §4; Zhang2019 Sec. 3.2).
 
-Decisions are made on a balanced copy of the pair: ``A_b = D^-1 A D`` (LAPACK
-``gebal`` through :func:`scipy.linalg.matrix_balance`), ``B_b = D^-1 B`` with each
+Decisions are made on a balanced copy of the pair: ``A_b = D^-1 A D`` with ``D`` balancing the system
+matrix ``[[A, B], [0, 0]]`` (LAPACK ``gebal`` through :func:`scipy.linalg.matrix_balance`, as MATLAB's
+``ssbal``; balancing ``A`` alone misjudged pairs with input-only chains, see ``_balance``), ``B_b = D^-1 B`` with each
 input column scaled to ``|A_b|``.  A diagonal rescaling of the states (m -> mm,
 rad -> deg) changes ``D`` but not the balanced pair, so verdicts do not depend on
 units.  For each eigenvalue (clusters of numerically repeated eigenvalues are
@@ -114,7 +115,19 @@ class ControllabilityReport:
 
 
 def _balance(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    _, (scale, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    """``A_b = D^-1 A D``, ``B_b = D^-1 B`` (each input column then scaled to ``|A_b|_2``).
+
+    ``D`` balances the system matrix ``[[A, B], [0, 0]]`` (as MATLAB's ``ssbal`` does), not ``A`` alone: for an
+    ``A`` with a chain that only the inputs reach (a multicopter's vertical double integrator ``s_z <- v_z`` when
+    its yaw rate decouples), balancing ``A`` alone scales the chain apart and reports ``sigma_min ~ 1e-10`` for a
+    pair whose controllability matrix has full rank (issue #13: bispinner, trispinner, quadspinner, quadrotor with
+    props 2, 4 failed).
+    """
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    _, (scale_all, _) = scipy.linalg.matrix_balance(M, permute=False, separate=True)
+    scale = scale_all[:n]
     Ab = A * (scale[None, :] / scale[:, None])
     Bb = B / scale[:, None]
     nA = np.linalg.norm(Ab, 2)

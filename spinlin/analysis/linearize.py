@@ -24,7 +24,7 @@ from ..model.state import CL
 from ..model.multicopter import Multicopter
 from ..model.vehicle import GRAVITY, Vehicle
 
-__all__ = ["LinearModel", "linearize", "cl_vector_field", "discretize", "max_sample_time", "hover_residual",
+__all__ = ["LinearModel", "linearize", "cl_vector_field", "cl_rates", "cl_kinematics", "discretize", "max_sample_time", "hover_residual",
            "FULL_STATES", "HOVER_RESIDUAL_TOL"]
 
 #: Largest relative equilibrium residual :func:`linearize` accepts (see :func:`hover_residual`) [-].
@@ -132,18 +132,11 @@ def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, mo
 
     Notes
     -----
-    (21) ``s' = v - w x s``; (23) ``v' = F^C/m + R^CL g^E - w x v`` (``R^LE g^E = g^E``);
-    (31) Euler rates ``= W(phi, theta) (w - R^CL (0, 0, omega_bar))``; (2) for ``w'``.
+    Kinematics :func:`cl_kinematics` ((21), (23), (31)); (2) for ``w'``.
     """
     R_CB = np.asarray(hover.R_CB)
-    wbar = np.asarray(hover.omega_bar, dtype=float)
     fbar = np.asarray(hover.thrust, dtype=float)
-    s = x[..., CL.POSITION] + hover.s_C
-    v = x[..., CL.VELOCITY] + hover.v_C
-    phi, th, psi = x[..., CL.PHI], x[..., CL.THETA], x[..., CL.PSI]
-    w_C = x[..., CL.RATES] + wbar[..., None] * np.array([0.0, 0.0, 1.0])
-    R_CL = rotmat_from_euler_xyz_passive(phi, th, psi)
-    w_B = np.einsum("...ji,...j->...i", R_CB, w_C)
+    w_C, w_B, R_CL = cl_rates(hover, x)
     if params.kind == "fixed-axis":
         if motor:
             f = x[..., CL.MOTOR] + fbar
@@ -159,20 +152,79 @@ def cl_vector_field(params: ModelParams, hover, x: np.ndarray, u: np.ndarray, mo
         f = np.sqrt(np.sum(F_B * F_B, axis=-1))
         a_B = F_B / f[..., None]
     wdot_B = body_angular_acceleration(params, w_B, f, a_B)
-    wdot_C = np.einsum("...ij,...j->...i", R_CB, wdot_B)
     F_C_act = np.einsum("...ij,...j->...i", R_CB, f[..., None] * a_B)
+    d = cl_kinematics(hover, x, w_C, R_CL, F_C_act / params.mass[..., None], wdot_B)
+    if motor:
+        d = np.concatenate([d, ((f_com - f) / params.tau_mot)[..., None]], axis=-1)
+    return d
+
+
+def cl_rates(hover, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Body rates and attitude of the C/L deviation ``x`` (shared by every vehicle kind).
+
+    Parameters
+    ----------
+    hover : HoverSolution or HoverArrays
+        Gives ``R_CB`` and ``omega_bar`` [rad/s] (``z_C`` turns at ``omega_bar`` about ``z_L`` at hover).
+    x : ndarray, shape (..., >= 12)
+        C/L deviation (:class:`~spinlin.model.state.CL` layout).
+
+    Returns
+    -------
+    w_C, w_B : ndarray, shape (..., 3)
+        Body rates in C and in B [rad/s].
+    R_CL : ndarray, shape (..., 3, 3)
+        ``R_x(phi) R_y(theta) R_z(psi)`` (passive).
+    """
+    R_CB = np.asarray(hover.R_CB)
+    wbar = np.asarray(hover.omega_bar, dtype=float)
+    w_C = x[..., CL.RATES] + wbar[..., None] * np.array([0.0, 0.0, 1.0])
+    R_CL = rotmat_from_euler_xyz_passive(x[..., CL.PHI], x[..., CL.THETA], x[..., CL.PSI])
+    w_B = np.einsum("...ji,...j->...i", R_CB, w_C)
+    return w_C, w_B, R_CL
+
+
+def cl_kinematics(hover, x: np.ndarray, w_C: np.ndarray, R_CL: np.ndarray, accel_C: np.ndarray,
+                  wdot_B: np.ndarray) -> np.ndarray:
+    """The 12 entries of ``dx/dt`` in C/L coordinates from the force and the body angular acceleration.
+
+    Parameters
+    ----------
+    hover : HoverSolution or HoverArrays
+        Gives ``R_CB``, ``s_C`` [m], ``v_C`` [m/s] and ``omega_bar`` [rad/s].
+    x : ndarray, shape (..., >= 12)
+        C/L deviation.
+    w_C, R_CL : ndarray
+        From :func:`cl_rates`.
+    accel_C : ndarray, shape (..., 3)
+        Specific propeller force ``F^C / m`` in C [m/s^2].
+    wdot_B : ndarray, shape (..., 3)
+        Body angular acceleration in B [rad/s^2].
+
+    Returns
+    -------
+    ndarray, shape (..., 12)
+
+    Notes
+    -----
+    (21) ``s' = v - w x s``; (23) ``v' = F^C/m + R^CL g^E - w x v`` (``R^LE g^E = g^E``);
+    (31) Euler rates ``= W(phi, theta) (w - R^CL (0, 0, omega_bar))``; ``w^C' = R^CB w^B'``.
+    """
+    R_CB = np.asarray(hover.R_CB)
+    wbar = np.asarray(hover.omega_bar, dtype=float)
+    s = x[..., CL.POSITION] + hover.s_C
+    v = x[..., CL.VELOCITY] + hover.v_C
+    phi, th = x[..., CL.PHI], x[..., CL.THETA]
+    wdot_C = np.einsum("...ij,...j->...i", R_CB, wdot_B)
     sdot = v - np.cross(w_C, s)
     g_C = np.einsum("...ij,j->...i", R_CL, G_E)
-    vdot = F_C_act / params.mass[..., None] + g_C - np.cross(w_C, v)
+    vdot = accel_C + g_C - np.cross(w_C, v)
     w_CL = w_C - wbar[..., None] * R_CL[..., :, 2]
     sp, cp, tt, ct = np.sin(phi), np.cos(phi), np.tan(th), np.cos(th)
     phidot = w_CL[..., 0] + sp * tt * w_CL[..., 1] + cp * tt * w_CL[..., 2]
     thdot = cp * w_CL[..., 1] - sp * w_CL[..., 2]
     psidot = (sp * w_CL[..., 1] + cp * w_CL[..., 2]) / ct
-    parts = [sdot, vdot, np.stack([phidot, thdot, psidot], axis=-1), wdot_C]
-    if motor:
-        parts.append(((f_com - f) / params.tau_mot)[..., None])
-    return np.concatenate(parts, axis=-1)
+    return np.concatenate([sdot, vdot, np.stack([phidot, thdot, psidot], axis=-1), wdot_C], axis=-1)
 
 
 def hover_residual(vehicle: Vehicle, hover: HoverSolution) -> tuple[float, str]:
@@ -249,18 +301,19 @@ def linearize(
     Parameters
     ----------
     vehicle : Vehicle or Multicopter
-        A multicopter needs ``model="attitude"``.
+        A multicopter has both models (:func:`spinlin.analysis.multicopter_lframe.lframe_model` for ``"lframe"``:
+        one thrust input per working propeller, one thrust-lag state each with ``motor``).
     hover : HoverSolution or MulticopterHover, optional
         Solved with :func:`spinlin.analysis.hover.solve_hover` when omitted.
     reduced : bool
         Remove the yaw state ``psi`` (Zhang2019 (36)): 11 states (12 with ``motor``).
     motor : bool
         Append the motor-force state and use ``u = f_com - f_bar`` (Zhang2019 (42)-(43), (58)).
-        Requires a fixed-axis vehicle with ``tau_mot > 0``.
+        Requires a fixed-axis vehicle or a multicopter with ``tau_mot > 0``.
     h : float
         Complex-step size [-].
     model : {'lframe', 'attitude'}
-        ``"lframe"``: the C/L-frame model of Zhang2019 (32) (single-rotor vehicles); ``"attitude"``: the
+        ``"lframe"``: the C/L-frame model of Zhang2019 (32) (any vehicle); ``"attitude"``: the
         reduced-attitude model (27) of a multicopter (Mueller2016; :func:`spinlin.analysis.multicopter_attitude.
         attitude_model`, 5 states, N - 1 thrust inputs).
 
@@ -280,11 +333,14 @@ def linearize(
     if model not in ("lframe", "attitude"):
         raise InputError("model", model, "must be 'lframe' or 'attitude'")
     if isinstance(vehicle, Multicopter):
-        if model != "attitude" or reduced or motor:
-            raise InputError("model", model, "multicopters have the reduced-attitude model (27) only "
-                             "(model='attitude', no reduced/motor); the L-frame models are not implemented yet")
-        from .multicopter_attitude import attitude_model  # deferred: that module imports LinearModel from here
-        return attitude_model(vehicle, hover, h=h)
+        if model == "attitude":
+            if reduced or motor:
+                raise InputError("reduced" if reduced else "motor", True, "the reduced-attitude model (27) has no "
+                                 "reduced or motor variant (use model='lframe')")
+            from .multicopter_attitude import attitude_model  # deferred: that module imports LinearModel from here
+            return attitude_model(vehicle, hover, h=h)
+        from .multicopter_lframe import lframe_model  # deferred, as above
+        return lframe_model(vehicle, hover, reduced=reduced, motor=motor, h=h)
     if model != "lframe":
         raise InputError("model", model, "'attitude' (27) applies to multicopters (see as_multicopter)")
     if not isinstance(vehicle, Vehicle):

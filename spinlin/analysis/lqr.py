@@ -14,6 +14,7 @@ from .controllability import pbh
 from ..errors import InputError, NotStabilizableError
 from .hover import HoverSolution, solve_hover
 from .linearize import LinearModel, discretize, linearize
+from ..model.multicopter import Multicopter
 from ..model.vehicle import Vehicle
 
 __all__ = ["LQRDesign", "zhang_costs", "design_lqr", "lqr_for_vehicle", "design_model", "check_weights",
@@ -71,6 +72,11 @@ class LQRDesign:
         if self.model.dt is not None:
             d["dt"] = self.model.dt
         return d
+
+
+#: Weight put on the three rates of a multicopter when the default weights leave a closed-loop mode at the
+#: stability boundary (Mueller2016's yaw-rate mode, SPEC-multicopter §4.5) [s^2/rad^2].
+RATE_FIX_WEIGHT = 1e-6
 
 
 def zhang_costs(model: LinearModel, position: float = 1.0, roll_pitch: float = 10.0,
@@ -149,7 +155,8 @@ def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | 
     model : LinearModel
         Continuous (``dt is None``: ``control.lqr``) or discrete (``control.dlqr``).
     Q, R : ndarray, optional
-        Weights; default :func:`zhang_costs`.
+        Weights; default :func:`zhang_costs` (for a multicopter with both omitted, plus :data:`RATE_FIX_WEIGHT` on
+        the rates when the closed loop would otherwise not be asymptotically stable: ``_multicopter_default_design``).
 
     Raises
     ------
@@ -163,6 +170,8 @@ def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | 
     import control  # deferred: python-control imports matplotlib at import time
     if not isinstance(model, LinearModel):
         raise InputError("model", model, "must be a LinearModel (from linearize or discretize)")
+    if Q is None and R is None and isinstance(model.vehicle, Multicopter):
+        return _multicopter_default_design(model)
     if Q is None or R is None:
         Q0, R0 = zhang_costs(model)
         Q = Q0 if Q is None else Q
@@ -181,15 +190,53 @@ def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | 
     return LQRDesign(K=np.asarray(K), S=np.asarray(S), closed_loop_eigenvalues=np.asarray(E), Q=Q, R=R, model=model)
 
 
-def design_model(vehicle: Vehicle, hover: HoverSolution | None = None) -> LinearModel:
+def _stable(model: LinearModel, eigenvalues: np.ndarray) -> bool:
+    """Closed-loop eigenvalues inside the stability region by a margin relative to ``|A|_2`` (1e-9)."""
+    tol = 1e-9 * max(float(np.linalg.norm(model.A, 2)), 1.0)
+    if model.dt is None:
+        return bool(np.max(np.real(eigenvalues)) < -tol)
+    return bool(np.max(np.abs(eigenvalues)) < 1.0 - tol * model.dt)
+
+
+def _multicopter_default_design(model: LinearModel) -> LQRDesign:
+    """Zhang2019's weights on a multicopter's L-frame model, with the rate fix of Mueller2016's (27) if needed.
+
+    A hover without spin (the quadrotor's conventional hover) leaves the yaw rate ``r`` a pure integrator that the
+    weights do not see: the Riccati equation has then no stabilising solution (python-control raises) or leaves
+    it at 0.  As :func:`~spinlin.analysis.multicopter_lqr.multicopter_lqr` does for (27), the design is redone
+    with :data:`RATE_FIX_WEIGHT` on ``p, q, r`` (kept in ``Q`` of the result).
+    """
+    Q, R = zhang_costs(model)
+    try:
+        d = design_lqr(model, Q, R)
+        if _stable(model, d.closed_loop_eigenvalues):
+            return d
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError):
+        pass  # redesigned below
+    for name in ("p", "q", "r"):
+        Q[model.index(name), model.index(name)] = RATE_FIX_WEIGHT
+    d = design_lqr(model, Q, R)
+    if not _stable(model, d.closed_loop_eigenvalues):
+        raise InputError("Q", "Zhang2019 weights + rate fix", f"{model.vehicle.name}: the closed loop is not "
+                         "asymptotically stable even with the rate weight")
+    return d
+
+
+def design_model(vehicle: Vehicle | Multicopter, hover: HoverSolution | None = None) -> LinearModel:
     """The model the LQR is designed on: reduced + motor state for a fixed-axis vehicle with
-    ``tau_mot > 0`` (Zhang2019 (43)), otherwise the reduced 11-state model."""
+    ``tau_mot > 0`` (Zhang2019 (43)), otherwise the reduced 11-state model.
+
+    A :class:`~spinlin.model.multicopter.Multicopter` gets its reduced L-frame model
+    (:func:`~spinlin.analysis.multicopter_lframe.lframe_model`) with one thrust-lag state per working propeller
+    when ``tau_mot > 0``; ``hover`` is then a MulticopterHover (default: the min-power hover)."""
     hover = solve_hover(vehicle) if hover is None else hover
+    if isinstance(vehicle, Multicopter):
+        return linearize(vehicle, hover, reduced=True, motor=vehicle.tau_mot > 0)
     motor = vehicle.kind == "fixed-axis" and vehicle.tau_mot > 0
     return linearize(vehicle, hover, reduced=True, motor=motor)
 
 
-def lqr_for_vehicle(vehicle: Vehicle, dt: float | None = None, hover: HoverSolution | None = None,
+def lqr_for_vehicle(vehicle: Vehicle | Multicopter, dt: float | None = None, hover: HoverSolution | None = None,
                     Q: np.ndarray | None = None, R: np.ndarray | None = None) -> LQRDesign:
     """Hover -> linearise (:func:`design_model`) -> [ZOH at ``dt``] -> LQR.
 

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.multicopter import Multicopter
 from .linearize import LinearModel
-from .lqr import LQRDesign, design_lqr
+from .lqr import RATE_FIX_WEIGHT, LQRDesign, design_lqr
 from .multicopter_attitude import ATTITUDE_STATES, attitude_model
 from .multicopter_hover import MulticopterHover
 
@@ -26,8 +26,6 @@ __all__ = ["ETA_WEIGHT", "RATE_FIX_WEIGHT", "HURWITZ_TOL", "MulticopterLQR", "mu
 
 #: Weight on eta1, eta2 of Mueller2016 Sec. 4 (SPEC-multicopter §4.5) [-].
 ETA_WEIGHT = 20.0
-#: Weight put on the three rates when the zero-rate-weight closed loop is not Hurwitz [s^2/rad^2].
-RATE_FIX_WEIGHT = 1e-6
 #: A closed-loop eigenvalue with ``Re lambda >= -HURWITZ_TOL |A|_2`` counts as not stabilised [-].
 HURWITZ_TOL = 1e-9
 

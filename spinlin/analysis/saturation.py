@@ -50,6 +50,7 @@ from .hover import HoverSolution, solve_hover
 from .linearize import discretize
 from .lqr import design_lqr, design_model
 from ..model.noise import MEASURED_STATES, NoiseModel  # noqa: F401 (re-exported: spinlin.analysis.saturation.NoiseModel)
+from ..model.multicopter import Multicopter
 from ..model.vehicle import Vehicle
 
 __all__ = ["NoiseModel", "MEASURED_STATES", "SaturationResult", "extended_system", "saturation_analysis", "log_gaussian_tails",
@@ -77,7 +78,8 @@ def noise_bounds(vehicle: Vehicle, hover: HoverSolution) -> dict[str, tuple[floa
     ===================  ==================  ================  =========================================
     ``sigma_position``   1e-6 m              1e3 m             noisier is no position measurement
     ``sigma_attitude``   1e-6 rad            1 rad (57.3 deg)  roll/pitch deviations are linearised
-    ``sigma_rates``      1e-6 ``omega_bar``  ``omega_bar``     the spin rate [rad/s]
+    ``sigma_rates``      1e-6 ``omega_bar``  ``omega_bar``     the spin rate ``|omega_bar|`` [rad/s] (1 rad/s
+                                                              for a hover without spin)
     ``sigma_motor``      1e-6 ``f_bar``      ``f_bar``         the hover thrust [N]
     ``sigma_actuator``   1e-6 ``f_bar``      ``f_bar``         the hover thrust [N] (50)
     ===================  ==================  ================  =========================================
@@ -94,7 +96,8 @@ def noise_bounds(vehicle: Vehicle, hover: HoverSolution) -> dict[str, tuple[floa
         ``{field: (lo, hi, rule)}``; ``rule`` is the sentence of the error message.
     """
     del vehicle  # the scales are the hover's; kept in the signature for vehicle-specific bounds
-    wbar, f = float(hover.omega_bar), float(hover.thrust)
+    wbar, f = abs(float(hover.omega_bar)), float(hover.thrust)
+    wbar = wbar if wbar > 0 else 1.0  # a multicopter's conventional hover does not spin: 1 rad/s
     table = {  # field: (lo, hi, unit, what hi is)
         "sigma_position": (1e-6, 1e3, "m", "1 km (noisier is no position measurement)"),
         "sigma_attitude": (NOISE_RANGE, 1.0, "rad", "1 rad = 57.3 deg (the roll/pitch deviations are linearised)"),
@@ -125,7 +128,7 @@ def check_noise(noise: NoiseModel, vehicle: Vehicle, hover: HoverSolution) -> No
     if not isinstance(noise, NoiseModel):
         raise InputError("noise", noise, "must be a NoiseModel")
     for k, (lo, hi, rule) in noise_bounds(vehicle, hover).items():
-        if k == "sigma_motor" and not (vehicle.kind == "fixed-axis" and vehicle.tau_mot > 0):
+        if k == "sigma_motor" and not (vehicle.kind in ("fixed-axis", "multicopter") and vehicle.tau_mot > 0):
             continue  # no motor-force state is measured
         value = getattr(noise, k)
         if not (isinstance(value, numbers.Real) and math.isfinite(value) and lo <= value <= hi):
@@ -340,6 +343,8 @@ class SaturationResult:
 def _limit_tails(vehicle: Vehicle, hover: HoverSolution, P_u: np.ndarray, sigma_u: np.ndarray):
     """``(l_tot, parts, limits)``: log tail probabilities of the actuator limits for the input covariance ``P_u``."""
     f_bar = hover.thrust
+    if isinstance(vehicle, Multicopter):
+        return _multicopter_tails(vehicle, hover, sigma_u)
     if vehicle.kind == "fixed-axis":
         l_lo, l_hi, l_tot = log_gaussian_tails(f_bar, sigma_u[0], vehicle.f_min, vehicle.f_max)
         parts = {"f_min": l_lo, "f_max": l_hi}
@@ -364,18 +369,42 @@ def _limit_tails(vehicle: Vehicle, hover: HoverSolution, P_u: np.ndarray, sigma_
     return l_tot, parts, limits
 
 
+def _multicopter_tails(mc: Multicopter, hover, sigma_u: np.ndarray):
+    """Per-propeller Gaussian tails of ``[f_min,k, f_max,k]`` and their union bound (log, natural).
+
+    ``P(any thrust saturates) <= sum_k P_k`` (Boole): exact for one working propeller (the two tails of one input
+    are disjoint); for several it exceeds the exact value by at most the overlaps and is at least ``max_k P_k``
+    (``log_p_parts["max"]``, the lower bound).  The joint box probability of correlated inputs is not computed: it
+    needs a multivariate normal CDF accurate far below the 1e-5 absolute accuracy of the available algorithms.
+    """
+    a = mc.working_arrays()
+    nums = [k + 1 for k in mc.working]
+    parts, logs = {}, []
+    for j, k in enumerate(nums):
+        lo, hi, _ = log_gaussian_tails(float(hover.thrusts[j]), float(sigma_u[j]), float(a["f_min"][j]),
+                                       float(a["f_max"][j]))
+        parts[f"f_min{k}"], parts[f"f_max{k}"] = lo, hi
+        logs += [lo, hi]
+    l_tot = float(np.logaddexp.reduce(logs))
+    parts["max"] = float(np.max(logs))
+    limits = {"f_min": a["f_min"].tolist(), "f_max": a["f_max"].tolist(), "propellers": nums,
+              "thrusts": np.asarray(hover.thrusts, dtype=float).tolist(), "bound": "union (Boole) upper bound"}
+    return l_tot, parts, limits
+
+
 def checked_design_model(vehicle: Vehicle, noise: NoiseModel, dt, hover: HoverSolution | None):
     """Check the arguments shared by the discrete LQR + Kalman analyses; the hover and the ZOH design model.
 
     Parameters
     ----------
-    vehicle : Vehicle
+    vehicle : Vehicle or Multicopter
     noise : NoiseModel
         Checked against :func:`noise_bounds` of the hover.
     dt : float
         Sample time [s] (range checked by :func:`~spinlin.analysis.linearize.discretize`).
     hover : HoverSolution or None
-        Solved here when None (an infeasible hover is refused).
+        Solved here when None (an infeasible hover is refused).  For a multicopter a MulticopterHover (default
+        the min-power hover), returned as its :class:`~spinlin.analysis.multicopter_lframe.MulticopterLFrameHover`.
 
     Returns
     -------
@@ -388,13 +417,19 @@ def checked_design_model(vehicle: Vehicle, noise: NoiseModel, dt, hover: HoverSo
     InputError
         Naming ``vehicle``, ``noise``, ``dt``, ``hover`` or a sigma.
     """
-    if not isinstance(vehicle, Vehicle):
-        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle")
+    if not isinstance(vehicle, (Vehicle, Multicopter)):
+        raise InputError("vehicle", vehicle, "must be a spinlin.model.vehicle.Vehicle or a Multicopter")
     if not isinstance(noise, NoiseModel):
         raise InputError("noise", noise, "must be a NoiseModel")
     if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, numbers.Real):
         raise InputError("dt", dt, "sample time must be a finite number > 0 s")
-    if hover is not None and not isinstance(hover, HoverSolution):
+    if isinstance(vehicle, Multicopter):
+        from .multicopter_lframe import lframe_hover  # deferred: it imports this package's linearize
+        hover = lframe_hover(vehicle, hover)
+        if not hover.source.feasible:
+            raise InputError("hover", vehicle.name, f"thrusts {np.round(hover.thrusts, 4).tolist()} N outside "
+                             "[f_min, f_max]: the saturation analysis needs a feasible hover")
+    elif hover is not None and not isinstance(hover, HoverSolution):
         raise InputError("hover", hover, "must be None or a HoverSolution")
     hover = solve_hover(vehicle) if hover is None else hover
     model_d = discretize(design_model(vehicle, hover), dt)
@@ -403,7 +438,7 @@ def checked_design_model(vehicle: Vehicle, noise: NoiseModel, dt, hover: HoverSo
 
 
 def saturation_analysis(
-    vehicle: Vehicle,
+    vehicle: Vehicle | Multicopter,
     noise: NoiseModel = NoiseModel(),
     dt: float = 1e-3,
     *,
@@ -417,7 +452,9 @@ def saturation_analysis(
 
     Parameters
     ----------
-    vehicle : Vehicle
+    vehicle : Vehicle or Multicopter
+        A multicopter (issue #13) is analysed on its reduced L-frame model with one thrust-lag state per working
+        propeller; ``log_p`` is then the union bound over the propellers' limits (``_multicopter_tails``).
     noise : NoiseModel
         Measurement and actuator noise (SPEC §5 defaults); each sigma within :func:`noise_bounds`.
     dt : float

@@ -98,7 +98,8 @@ def _add_analysis_parsers(sub) -> None:
     p.add_argument("--reduced", action="store_true", help="remove the yaw state psi (Zhang2019 (36))")
     p.add_argument("--attitude", action="store_true",
                    help="multicopters: the reduced-attitude model (27) of Mueller2016 (5 states, N-1 thrust inputs) "
-                        "about the min-power hover")
+                        "about the min-power hover (default for multicopters: the L-frame model, one thrust input "
+                        "per working propeller)")
     p.add_argument("--motor", action="store_true",
                    help="append the motor-force state (Zhang2019 (42)-(43)); needs tau_mot > 0")
     p.add_argument("--dt", type=float, default=None, metavar="DT",
@@ -114,6 +115,9 @@ def _add_analysis_parsers(sub) -> None:
     p = sub.add_parser("lqr", help="LQR gain with Zhang2019 Sec. 4 costs (multicopters: on (27), Mueller2016 Sec. 4 weights)",
                        description="LQR on the reduced (motor-augmented when tau_mot > 0) model.")
     _vehicle_args(p)
+    p.add_argument("--lframe", action="store_true",
+                   help="multicopters: design on the reduced motor-augmented L-frame model with Zhang2019's weights "
+                        "(one thrust input per working propeller) instead of (27)")
     p.add_argument("--dt", type=float, default=None, metavar="DT",
                    help="discrete design after ZOH at sample time DT [s] (Zhang2019 (46): 0.001)")
     _common_flags(p, argparse.SUPPRESS)

@@ -50,6 +50,15 @@ def noise_from_args(args: argparse.Namespace):
 
 
 def _limit_rows(res) -> list[list[str]]:
+    if "propellers" in res.limits:  # a multicopter: per-propeller thrust limits and their union bound
+        lim = res.limits
+        rows = []
+        for j, k in enumerate(lim["propellers"]):
+            rows.append([f"f_min{k}", f"{num(lim['f_min'][j])} N", num(res.log_p_parts[f"f_min{k}"] * math.log10(math.e))])
+            rows.append([f"f_max{k}", f"{num(lim['f_max'][j])} N", num(res.log_p_parts[f"f_max{k}"] * math.log10(math.e))])
+        rows.append(["largest single limit (lower bound)", "", num(res.log_p_parts["max"] * math.log10(math.e))])
+        rows.append(["total (union upper bound)", "", num(res.log10_p)])
+        return rows
     rows = []
     for key, lp in res.log_p_parts.items():
         lim_key, unit = _LIMIT_BOUNDS.get(key, (key, "-"))
@@ -72,7 +81,7 @@ def run_saturation(args: argparse.Namespace) -> tuple[dict, str]:
 
     dt = check_dt(args.dt)
     noise = noise_from_args(args)
-    v = load_vehicle(args)
+    v = load_vehicle(args, multicopter=True)
     h = solve_hover(v)
     inputs = list(design_model(v, h).inputs)
     with as_options(_OPTIONS):  # dt and sigma ranges (noise_bounds), named as the options

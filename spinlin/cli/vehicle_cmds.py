@@ -167,10 +167,7 @@ def _check_attitude_flag(args: argparse.Namespace, v) -> bool:
     """True for the multicopter model (27); ``--attitude`` and the L-frame flags must fit the vehicle kind."""
     attitude = bool(getattr(args, "attitude", False))
     if isinstance(v, Multicopter):
-        if not attitude:
-            raise OptionError("--attitude", False, f"is required for {v.name}: multicopters have the reduced-attitude "
-                                                   "model (27) only (the L-frame models are not implemented yet)")
-        for opt in ("reduced", "motor"):
+        for opt in ("reduced", "motor") if attitude else ():
             if getattr(args, opt, False):
                 raise OptionError(f"--{opt}", True, "does not apply to the reduced-attitude model (27)")
     elif attitude:
@@ -196,10 +193,15 @@ def run_linearize(args: argparse.Namespace) -> tuple[dict, str]:
     what = "discrete (ZOH, dt = %s s)" % num(dt) if dt is not None else "continuous"
     unit_note = "A[i,j] in [unit_i]/[unit_j]" if dt is not None else "A[i,j] in [unit_i/s]/[unit_j]"
     h = model.hover
-    if isinstance(v, Multicopter):
+    if isinstance(v, Multicopter) and model.states[0] == "eta1":
         about = (f"  reduced-attitude model (27) about the {h.rule} hover omega_B = "
                  f"({', '.join(num(c) for c in display_clean(h.omega_B))}) rad/s; {model.notes[0]}")
         out["hover"] = h.as_dict()
+    elif isinstance(v, Multicopter):
+        about = (f"  L-frame model (Zhang2019 (32) coordinates) about the {h.source.rule} hover omega_B = "
+                 f"({', '.join(num(c) for c in display_clean(h.omega_B))}) rad/s, total thrust {num(h.thrust)} N; "
+                 f"reduced = {model.reduced}, motor = {model.motor}; {model.notes[0]}")
+        out["hover"] = h.source.as_dict()
     else:
         about = (f"  about the hover |omega| = {num(h.omega_bar)} rad/s, f_P = {num(h.thrust)} N"
                  f"; reduced = {model.reduced}, motor = {model.motor}")
@@ -247,12 +249,17 @@ def run_controllability(args: argparse.Namespace) -> tuple[dict, str]:
     if isinstance(v, Multicopter):
         att = linearize(v, model="attitude")
         ra = pbh(att.A, att.B, tol=PBH_TOL)
+        full, red = linearize(v, att.hover), linearize(v, att.hover, reduced=True)
+        rf, rr = pbh(full.A, full.B, tol=PBH_TOL), pbh(red.A, red.B, tol=PBH_TOL)
         out: dict[str, Any] = {"vehicle": v.name, "kind": v.kind, "tol": PBH_TOL, "hover": att.hover.as_dict(),
-                               "attitude": ra.as_dict()}
+                               "attitude": ra.as_dict(), "full": rf.as_dict(), "reduced": rr.as_dict()}
+        nin = full.B.shape[1]
         text = "\n\n".join([
             f"PBH controllability of {v.name} (multicopter) about its {att.hover.rule} hover; sigma_min of "
             f"[lambda I - A, B] on the balanced pair, relative to |[A B]|_2, threshold {PBH_TOL:g}",
-            _report_text(f"reduced-attitude model (27), 5 states, {att.B.shape[1]} input(s) ({att.notes[0]}):", ra)])
+            _report_text(f"reduced-attitude model (27), 5 states, {att.B.shape[1]} input(s) ({att.notes[0]}):", ra),
+            _report_text(f"full 12-state L-frame system, {nin} thrust input(s) (Zhang2019 (33) coordinates):", rf),
+            _report_text(f"reduced 11-state L-frame system, psi removed (Zhang2019 (36)), {nin} thrust input(s):", rr)])
         return out, text
     h = solve_hover(v)
     full = linearize(v, h)
@@ -324,7 +331,11 @@ def run_lqr(args: argparse.Namespace) -> tuple[dict, str]:
     """LQR gain with the Zhang2019 Sec. 4 weights (continuous, or discrete with ``--dt``)."""
     dt = check_dt(args.dt)
     v = load_vehicle(args, multicopter=True)
-    if isinstance(v, Multicopter):
+    lframe = bool(getattr(args, "lframe", False))
+    if lframe and not isinstance(v, Multicopter):
+        raise OptionError("--lframe", True, f"applies to multicopters only ({v.name} is designed on its L-frame "
+                                            "model already)")
+    if isinstance(v, Multicopter) and not lframe:
         return _run_mc_lqr(args, v, dt)
     with as_options({"dt": "--dt"}):
         d = lqr_for_vehicle(v, dt=dt)

@@ -113,7 +113,7 @@ class NoiseModel:
             return self.sigma_attitude
         if state in ("p", "q", "r"):
             return self.sigma_rates
-        if state == "f_P":
+        if state == "f_P" or (state.startswith("f_P") and state[3:].isdigit()):  # f_P<k>: multicopter propeller k
             return self.sigma_motor
         raise ValueError(f"NoiseModel: no measurement noise for state {state!r}")
 

@@ -216,9 +216,13 @@ def pbh_batch(A: np.ndarray, B: np.ndarray, tol: float | None = None, *, stab_to
 
 
 def _balanced_pair(Av: np.ndarray, Bv: np.ndarray):
-    """Balanced pair as ``controllability._balance``: ``A_b = D^-1 A D``, ``B_b = D^-1 B`` with every
+    """Balanced pair as ``controllability._balance``: ``A_b = D^-1 A D``, ``B_b = D^-1 B`` (``D`` balancing
+    ``[[A, B], [0, 0]]``) with every
     input column scaled to ``|A_b|_2``.  Returns ``(A_b, B_b, |A_b|_2, |[A_b B_b]|_2)``."""
-    d = balance_batch(Av)
+    K, n, m = Bv.shape
+    M = np.zeros((K, n + m, n + m))
+    M[:, :n, :n], M[:, :n, n:] = Av, Bv
+    d = balance_batch(M)[:, :n]  # the system matrix [[A, B], [0, 0]], as controllability._balance
     Ab = Av * (d[:, None, :] / d[:, :, None])
     Bb = Bv / d[:, :, None]
     nA = _norm2(Ab)

@@ -1,0 +1,212 @@
+"""L-frame models of multicopters through the existing pipeline (issue #13: "the L-frame 12/11-state models of the
+existing path for any multicopter, so the full pipeline (PBH, LQR, Kalman, saturation, simulation) applies
+unchanged"; Zhang2019 (32)-(36), (42)-(54); Mueller2016 (27)).
+"""
+
+import functools
+import json
+
+import numpy as np
+import pytest
+import scipy.linalg
+from cli_helpers import run
+from multicopter_helpers import catalogue_hover
+
+import spinlin.analysis.multicopter_lframe as mlf
+from spinlin.analysis import controllability
+from spinlin.analysis.controllability import pbh
+from spinlin.analysis.hover import solve_hover
+from spinlin.analysis.linearize import linearize
+from spinlin.analysis.lqr import RATE_FIX_WEIGHT, lqr_for_vehicle
+from spinlin.analysis.multicopter_attitude import attitude_model
+from spinlin.analysis.multicopter_lframe import lframe_hover, lframe_model, multicopter_cl_vector_field
+from spinlin.analysis.saturation import saturation_analysis
+from spinlin.errors import InputError
+from spinlin.model.catalogue import monospinner
+from spinlin.model.multicopter import as_multicopter
+from spinlin.sim.multicopter_lframe_sim import LFrameLQRSim, lframe_initial_state
+
+NAMES = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadrotor-fail34", "quadrotor-fail234",
+         "quadspinner", "trispinner", "bispinner")
+FEASIBLE = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadspinner", "trispinner", "bispinner")
+
+
+@pytest.mark.parametrize("reduced, motor", [(False, False), (True, False), (False, True), (True, True)])
+def test_monospinner_through_the_multicopter_path_equals_linearize(reduced, motor):
+    """Issue #13: one model, not two -- the one-propeller multicopter's L-frame models equal Zhang2019 (33), (36),
+    (43) of the single-rotor path to 1e-9 (with Zhang2019's conventions: thrust lag (42), I_P w'_PE ~ I_P w')."""
+    v = monospinner()
+    mc = as_multicopter(v)
+    a = linearize(v, solve_hover(v), reduced=reduced, motor=motor)
+    b = lframe_model(mc, solve_hover(mc), reduced=reduced, motor=motor, motor_model="thrust", axial_inertia=True)
+    assert a.states[:11] == b.states[:11] and a.A.shape == b.A.shape
+    assert np.max(np.abs(a.A - b.A)) <= 1e-9 * np.max(np.abs(a.A))
+    assert np.max(np.abs(a.B - b.B)) <= 1e-9 * np.max(np.abs(a.B))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_hover_is_an_equilibrium_and_its_circle_is_19(name):
+    """The C/L vector field vanishes at the hover (both motor models), and ``|s^C|`` is the hover radius (19)."""
+    mc, h = catalogue_hover(name)
+    hv = lframe_hover(mc, h)
+    nw = len(mc.working)
+    scale = max(abs(hv.omega_bar), 1.0)
+    for motor, model in ((False, "speed"), (True, "speed"), (True, "thrust")):
+        x = np.zeros(12 + (nw if motor else 0))
+        d = multicopter_cl_vector_field(mc, hv, x, np.zeros(nw), motor=motor, motor_model=model)
+        assert np.max(np.abs(d[:12])) <= 1e-9 * 9.81 * scale, (motor, model)
+    assert np.linalg.norm(hv.s_C) == pytest.approx(h.hover_radius, rel=1e-9, abs=1e-12)  # Mueller2016 (19)
+    assert hv.thrust == pytest.approx(float(np.sum(h.thrusts)), rel=1e-14)
+
+
+@pytest.mark.parametrize("name", ["quadrotor-fail4", "quadrotor-fail34", "quadrotor-fail234", "quadspinner",
+                                  "bispinner"])
+def test_rotation_block_has_the_eigenvalues_of_27(name):
+    """Mueller2016 (27) and the L-frame rotation block (phi, theta, psi, p, q, r) linearise the same rotation about
+    the same relative equilibrium in two frames built by different code: eig = eig(27) and the 0 of psi (1e-8)."""
+    mc, h = catalogue_hover(name)
+    L = linearize(mc, h)
+    idx = [L.index(s) for s in ("phi", "theta", "psi", "p", "q", "r")]
+    ev = np.linalg.eigvals(L.A[np.ix_(idx, idx)])
+    ev27 = np.append(np.linalg.eigvals(attitude_model(mc, h).A), 0.0)
+    scale = np.max(np.abs(ev27))
+    for lam in ev27:  # match as multisets
+        k = int(np.argmin(np.abs(ev - lam)))
+        assert abs(ev[k] - lam) <= 1e-8 * scale, (lam, ev)
+        ev = np.delete(ev, k)
+
+
+def _yaw_and_thrust_independent(mc) -> bool:
+    """Independent criterion: the thrusts can change the yaw torque ``sum -spin_k kappa_k f_k`` without changing
+    the total thrust iff ``[1; spin kappa]`` over the working propellers has rank 2."""
+    a = mc.working_arrays()
+    M = np.vstack([np.ones(len(a["spin"])), a["spin"] * a["kappa_tau"] / a["kappa_f"]])
+    return np.linalg.matrix_rank(M / np.abs(M).max(axis=1, keepdims=True)) == 2
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_pbh_of_the_lframe_models(name):
+    """Zhang2019 Sec. 3.2 on a multicopter: the reduced 11-state model is controllable for every catalogue vehicle
+    (margin >= 1e-3, six decades above the 1e-9 threshold; the controllability matrix has full rank); the full
+    12-state model keeps psi (the spin phase, eigenvalue 0) controllable exactly when the yaw torque can be set
+    independently of the total thrust.  Wrong change guarded: balancing A without B (the bispinner, trispinner,
+    quadspinner and props-2,4 reduced models then read 'not stabilisable' at sigma ~ 1e-10 with full ctrb rank)."""
+    mc, h = catalogue_hover(name)
+    red = linearize(mc, h, reduced=True)
+    r = pbh(red.A, red.B)
+    assert r.controllable and r.ctrb_rank == 11
+    assert r.margin >= 1e-3
+    full = linearize(mc, h)
+    rf = pbh(full.A, full.B)
+    assert rf.controllable == _yaw_and_thrust_independent(mc)
+    assert rf.stabilizable == rf.controllable  # the only candidate is the psi integrator at 0
+    if not rf.controllable:
+        assert rf.offending == (0j,) and rf.margin <= 1e-15
+
+
+@pytest.mark.parametrize("name", FEASIBLE)
+def test_lqr_and_saturation_on_the_lframe_model(name):
+    """Zhang2019 Sec. 4 and (46)-(54) on the reduced motor-augmented L-frame model: the LQR is asymptotically
+    stable (the non-spinning quadrotor only with the stated rate weight on p, q, r: its yaw rate is an integrator
+    the weights do not see), and the per-step saturation probability is the union bound over the propellers:
+    ``max_k P_k <= P <= 2 n max_k P_k``."""
+    mc, h = catalogue_hover(name)
+    d = lqr_for_vehicle(mc, hover=h)
+    assert d.model.motor and d.model.reduced and d.model.inputs == tuple(f"f_com{k + 1}" for k in mc.working)
+    assert np.max(d.closed_loop_eigenvalues.real) < -1e-3
+    rates = [d.Q[d.model.index(s), d.model.index(s)] for s in "pqr"]
+    assert rates == ([RATE_FIX_WEIGHT] * 3 if name == "quadrotor" else [0.0] * 3)
+    res = saturation_analysis(mc, hover=h)
+    n = len(mc.working)
+    lo = res.log_p_parts["max"]
+    assert lo <= res.log_p <= lo + np.log(2 * n) + 1e-12
+    assert res.sigma_u.shape == (n,) and np.all(res.sigma_u >= 0.1)  # at least the actuator noise (50)
+    assert res.closed_loop_spectral_radius < 1.0
+
+
+def test_monospinner_saturation_through_the_multicopter_path(monkeypatch):
+    """The whole covariance pipeline (46)-(54) on the one-propeller multicopter equals the single-rotor one to 1e-9
+    when the multicopter model uses Zhang2019's conventions; the default 'speed' motor model (the motor's reaction
+    torque on the body, rotor-speed lag) moves log10 P by 2.5e-3 of -12.01."""
+    v = monospinner()
+    a = saturation_analysis(v)
+    b = saturation_analysis(as_multicopter(v))
+    assert 1e-3 <= abs(b.log10_p - a.log10_p) <= 5e-3
+    monkeypatch.setattr(mlf, "lframe_model", functools.partial(mlf.lframe_model, motor_model="thrust",
+                                                               axial_inertia=True))
+    c = saturation_analysis(as_multicopter(v))
+    assert c.log10_p == pytest.approx(a.log10_p, rel=1e-9)
+    np.testing.assert_allclose(c.sigma_u, a.sigma_u, rtol=1e-9)
+    np.testing.assert_allclose(c.K, a.K, rtol=1e-7, atol=1e-9 * np.max(np.abs(a.K)))
+
+
+def test_infeasible_hover_and_bad_arguments_are_refused():
+    mc, h = catalogue_hover("quadrotor-fail34")
+    with pytest.raises(InputError, match="hover"):
+        saturation_analysis(mc, hover=h)  # thrust 6.9 N > f_max = 3.8 N
+    with pytest.raises(InputError, match="motor_model"):
+        lframe_model(mc, h, motor=True, motor_model="speeds")
+    with pytest.raises(InputError, match="vehicle"):
+        lframe_model(monospinner())
+    with pytest.raises(InputError, match="hover"):
+        lframe_model(mc, catalogue_hover("quadrotor-fail4")[1])  # a hover of another vehicle
+
+
+def test_speed_motor_model_linearises_the_simulated_plant():
+    """The default motor model is the plant of spinlin.sim.multicopter_sim (speed lag, propeller acceleration
+    reacting on the body): from a 0.05 deg tilt the nonlinear closed loop follows exp((A - BK) t) to 3e-3 of the
+    initial deviation at 0.5 s (measured 7e-4, the rest RK4 error at 2 ms).  Wrong change guarded: Zhang2019's
+    thrust lag (42) as the design model (motor_model='thrust': 0.11, the motors' reaction torque on yaw missing)."""
+    mc, h = catalogue_hover("quadrotor-fail4")
+    hv = lframe_hover(mc, h)
+    x = np.zeros(12)
+    x[6] = np.radians(0.05)
+    sim = LFrameLQRSim(mc, lframe_initial_state(mc, hv, x)[None], hover=h, dt=0.002)
+    d0 = sim.state_deviation(sim.x0)[0]
+    runr = sim.run(0.5, record_every=250)
+    dev = sim.state_deviation(runr.x[:, -1])[0]
+    Acl = sim.design.model.A - sim.design.model.B @ sim.design.K
+    lin = scipy.linalg.expm(Acl * runr.t[-1]) @ d0
+    assert np.linalg.norm(dev - lin) <= 3e-3 * np.linalg.norm(d0)
+
+
+@pytest.mark.slow
+def test_bispinner_lframe_lqr_recovers_on_the_nonlinear_plant():
+    """Issue #13 'Done when': the bispinner (open-loop unstable: eigenvalue +33.8 1/s of its rotation) goes through
+    hover -> L-frame model -> PBH -> LQR -> nonlinear simulation: from 20 deg of tilt and from 0.5 m of position
+    error the Zhang2019-weighted LQR brings the deviation below 1 % of its start within 6 s (measured 0.21 % and
+    0.22 %; the slowest closed-loop mode decays at 1.2 1/s)."""
+    mc, h = catalogue_hover("bispinner")
+    L = linearize(mc, h)
+    assert np.max(np.linalg.eigvals(L.A).real) > 30.0  # open-loop unstable
+    hv = lframe_hover(mc, h)
+    x1, x2 = np.zeros(12), np.zeros(12)
+    x1[6], x2[0] = np.radians(20.0), 0.5
+    sim = LFrameLQRSim(mc, np.array([lframe_initial_state(mc, hv, x1), lframe_initial_state(mc, hv, x2)]), hover=h,
+                       dt=0.005)
+    d0 = np.linalg.norm(sim.state_deviation(sim.x0), axis=-1)
+    runr = sim.run(6.0, record_every=1200)
+    assert not runr.diverged.any()
+    assert np.all(np.linalg.norm(sim.state_deviation(runr.x[:, -1]), axis=-1) <= 1e-2 * d0)
+
+
+def test_cli_lframe_commands(capsys):
+    """CLI: linearize (L-frame by default for a multicopter), controllability (full/reduced/attitude), lqr --lframe,
+    saturation; one-line refusals."""
+    code, out, _ = run(capsys, "linearize", "quadrotor-fail4", "--reduced", "--motor", "--json")
+    d = json.loads(out)
+    assert code == 0 and len(d["states"]) == 14 and d["inputs"] == ["f_com1", "f_com2", "f_com3"]
+    code, out, _ = run(capsys, "controllability", "bispinner", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["reduced"]["controllable"] and not d["full"]["stabilizable"]
+    assert (d["attitude"]["controllable"], d["attitude"]["stabilizable"]) == (False, True)
+    code, out, _ = run(capsys, "lqr", "quadrotor", "--lframe", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["Q_diag"][d["states"].index("r")] == RATE_FIX_WEIGHT
+    code, out, _ = run(capsys, "saturation", "quadrotor-fail4", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["limits"]["propellers"] == [1, 2, 3] and d["inputs"] == ["f_com1", "f_com2", "f_com3"]
+    code, _, err = run(capsys, "lqr", "monospinner", "--lframe")
+    assert code == 2 and "--lframe" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(capsys, "saturation", "quadrotor-fail234")
+    assert code == 2 and "hover" in err and len(err.strip().splitlines()) == 1
