@@ -13,7 +13,6 @@ from cli_helpers import run
 from multicopter_helpers import catalogue_hover
 
 import spinlin.analysis.multicopter_lframe as mlf
-from spinlin.analysis import controllability
 from spinlin.analysis.controllability import pbh
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.linearize import linearize
@@ -210,3 +209,45 @@ def test_cli_lframe_commands(capsys):
     assert code == 2 and "--lframe" in err and len(err.strip().splitlines()) == 1
     code, _, err = run(capsys, "saturation", "quadrotor-fail234")
     assert code == 2 and "hover" in err and len(err.strip().splitlines()) == 1
+
+
+def test_multicopter_saturation_against_the_recursions():
+    """Zhang2019 (46)-(50) simulated directly for the quadspinner (4 inputs, 15 states) with sigma_act = 0.33 N:
+    each propeller limit's empirical per-step frequency matches its predicted Gaussian tail within 4 standard
+    errors (batch means over 400 independent chains), and the frequency of 'any limit' lies between the lower bound
+    (largest single limit) and the union bound that ``log_p`` reports."""
+    mc, h = catalogue_hover("quadspinner")
+    from spinlin.analysis.saturation import NoiseModel
+    r = saturation_analysis(mc, NoiseModel(sigma_actuator=0.33), hover=h)
+    M = r.matrices
+    A, B, C, K, Kf = M["A_d"], M["B_d"], M["C_d"], r.K, r.K_f
+    n, p, m = A.shape[0], C.shape[0], B.shape[1]
+    sig_meas = np.sqrt(np.diag(M["W"])[:p])
+    chains, burn, steps = 400, 3000, 4000  # slowest mode |z| = 0.99878: burn-in leaves 7e-4 of the covariance
+    rng = np.random.default_rng(13)
+    x, xh = np.zeros((chains, n)), np.zeros((chains, n))
+    fbar = np.asarray(r.limits["thrusts"])[None, :]
+    lo, hi = np.asarray(r.limits["f_min"]), np.asarray(r.limits["f_max"])
+    hits_lo, hits_hi, hits_any = np.zeros((chains, m)), np.zeros((chains, m)), np.zeros(chains)
+    for k in range(burn + steps):
+        u = -xh @ K.T
+        ut = u + r.noise.sigma_actuator * rng.standard_normal((chains, m))
+        if k >= burn:
+            f = ut + fbar
+            hits_lo += f < lo
+            hits_hi += f > hi
+            hits_any += np.any((f < lo) | (f > hi), axis=-1)
+        x_new = x @ A.T + ut @ B.T
+        z = x_new @ C.T + rng.standard_normal((chains, p)) * sig_meas
+        pred = xh @ A.T + u @ B.T
+        xh = pred + (z - pred @ C.T) @ Kf.T
+        x = x_new
+    for j, num in enumerate(r.limits["propellers"]):
+        for hits, key in ((hits_lo[:, j], f"f_min{num}"), (hits_hi[:, j], f"f_max{num}")):
+            freq = hits / steps
+            pred = np.exp(r.log_p_parts[key])
+            se = freq.std(ddof=1) / np.sqrt(chains)
+            assert abs(freq.mean() - pred) <= 4 * se + 1e-12, (key, freq.mean(), pred, se)
+    any_freq = hits_any / steps
+    se = any_freq.std(ddof=1) / np.sqrt(chains)
+    assert np.exp(r.log_p_parts["max"]) - 4 * se <= any_freq.mean() <= np.exp(r.log_p) + 4 * se

@@ -32,8 +32,10 @@ PBH_TOL = 1e-9
 TILT_DEG, OFFSET_M = 20.0, 0.5
 #: Small tilt [deg] and horizon [s] of the linear-vs-nonlinear check.
 CHECK_DEG, CHECK_T = 0.05, 0.5
-#: A flight recovers when its deviation at the end is below this fraction of its start [-].
-RECOVER_FRACTION = 0.01
+#: A flight recovers when, at its end, the position is within RECOVER_POSITION [m] and the tilt of the primary axis
+#: within RECOVER_TILT_DEG [deg] of the hover (the yaw rate of a non-spinning hover is left out: its LQR weight is
+#: the stated 1e-6, so it decays at ~0.007 1/s).
+RECOVER_POSITION, RECOVER_TILT_DEG = 0.01, 0.5
 LOG10E = math.log10(math.e)
 
 
@@ -75,16 +77,20 @@ def _flights(mc, h, dt: float, T: float) -> dict:
                        hover=h, dt=dt)
     d0 = np.linalg.norm(sim.state_deviation(sim.x0), axis=-1)
     run = sim.run(T, record_every=max(1, int(round(0.02 / dt))))
-    dev = np.array([np.linalg.norm(sim.state_deviation(run.x[:, k]), axis=-1) for k in range(run.t.size)]).T
+    devs = np.array([sim.state_deviation(run.x[:, k]) for k in range(run.t.size)])  # (K, 2, n)
+    dev = np.linalg.norm(devs, axis=-1).T
+    pos_end = np.linalg.norm(devs[-1, :, 0:3], axis=-1)
+    tilt = np.degrees(sim.tilt(run.x))  # (2, K)
     a = mc.working_arrays()
     f = run.thrusts[:, :, list(mc.working)]
     at_lim = np.any((f <= a["f_min"] + 1e-3) | (f >= a["f_max"] - 1e-3), axis=-1)
     out = []
     for b, what in enumerate(("tilt", "offset")):
         ratio = float(dev[b, -1] / d0[b])
-        out.append({"start": what, "diverged": bool(run.diverged[b]), "final_ratio": ratio,
-                    "recovered": bool(not run.diverged[b] and ratio <= RECOVER_FRACTION),
-                    "peak_tilt_deg": float(np.degrees(np.nanmax(sim.tilt(run.x[b])))),
+        ok = bool(not run.diverged[b] and pos_end[b] <= RECOVER_POSITION and tilt[b, -1] <= RECOVER_TILT_DEG)
+        out.append({"start": what, "diverged": bool(run.diverged[b]), "final_ratio": ratio, "recovered": ok,
+                    "final_position_error": float(pos_end[b]), "final_tilt_deg": float(tilt[b, -1]),
+                    "peak_tilt_deg": float(np.nanmax(tilt[b])),
                     "fraction_at_limit": float(np.mean(at_lim[b])),
                     "deviation": (dev[b] / d0[b]).tolist()})
     return {"t": run.t.tolist(), "dt": dt, "duration": T, "flights": out}
@@ -108,7 +114,8 @@ def study_lframe(names, *, dt: float = 0.005, T: float = 5.0, check_dt: float = 
         ``{"vehicles": {name: {...}}, "order": [...], settings}`` (JSON-ready).
     """
     out = {"order": list(names), "tilt_deg": TILT_DEG, "offset_m": OFFSET_M, "check_deg": CHECK_DEG,
-           "check_T": CHECK_T, "recover_fraction": RECOVER_FRACTION, "tol": PBH_TOL, "vehicles": {}}
+           "check_T": CHECK_T, "recover_position": RECOVER_POSITION, "recover_tilt_deg": RECOVER_TILT_DEG,
+           "tol": PBH_TOL, "vehicles": {}}
     for name in names:
         mc = get_vehicle(name)
         h = solve_hover(mc)
@@ -189,10 +196,12 @@ def lframe_flight_sentence(data: dict, label=str) -> str:
     any_sim = next(k for k in data["order"] if "sim" in v[k])
     T = v[any_sim]["sim"]["duration"]
     s = (f"On the nonlinear plant, {len(ok)} of {len(fl)} flights (from {data['tilt_deg']:g}° of tilt and from "
-         f"{data['offset_m']:g} m of horizontal offset) recover to {100 * data['recover_fraction']:g} % of the initial "
-         f"deviation within {T:g} s" + (f"; not: {', '.join(bad)}" if bad else "") + f". Largest remaining fraction "
-         f"{100 * worst[1]['final_ratio']:.2g} % ({label(worst[0])}, {worst[1]['start']}); most time with a thrust at "
-         f"a limit {100 * lim[1]['fraction_at_limit']:.0f} % ({label(lim[0])}, {lim[1]['start']}).")
+         f"{data['offset_m']:g} m of horizontal offset) recover within {T:g} s (at the end within "
+         f"{data['recover_position']:g} m of the hover circle and {data['recover_tilt_deg']:g}° of its tilt)"
+         + (f"; not: {', '.join(bad)}" if bad else "") + f". Largest remaining deviation (whole state, relative to "
+         f"the start) {100 * worst[1]['final_ratio']:.2g} % ({label(worst[0])}, {worst[1]['start']}); "
+         + (f"most time with a thrust at a limit {100 * lim[1]['fraction_at_limit']:.0f} % ({label(lim[0])}, "
+            f"{lim[1]['start']})." if lim[1]["fraction_at_limit"] > 0 else "no thrust reaches a limit."))
     return s
 
 
