@@ -24,6 +24,7 @@ from spinlin.errors import InputError
 from spinlin.model.catalogue import monospinner
 from spinlin.model.multicopter import as_multicopter
 from spinlin.sim.multicopter_lframe_sim import LFrameLQRSim, lframe_initial_state
+from spinlin.studies.multicopter_pipeline import yaw_thrust_independent
 
 NAMES = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadrotor-fail34", "quadrotor-fail234",
          "quadspinner", "trispinner", "bispinner")
@@ -75,14 +76,6 @@ def test_rotation_block_has_the_eigenvalues_of_27(name):
         ev = np.delete(ev, k)
 
 
-def _yaw_and_thrust_independent(mc) -> bool:
-    """Independent criterion: the thrusts can change the yaw torque ``sum -spin_k kappa_k f_k`` without changing
-    the total thrust iff ``[1; spin kappa]`` over the working propellers has rank 2."""
-    a = mc.working_arrays()
-    M = np.vstack([np.ones(len(a["spin"])), a["spin"] * a["kappa_tau"] / a["kappa_f"]])
-    return np.linalg.matrix_rank(M / np.abs(M).max(axis=1, keepdims=True)) == 2
-
-
 @pytest.mark.parametrize("name", NAMES)
 def test_pbh_of_the_lframe_models(name):
     """Zhang2019 Sec. 3.2 on a multicopter: the reduced 11-state model is controllable for every catalogue vehicle
@@ -97,7 +90,7 @@ def test_pbh_of_the_lframe_models(name):
     assert r.margin >= 1e-3
     full = linearize(mc, h)
     rf = pbh(full.A, full.B)
-    assert rf.controllable == _yaw_and_thrust_independent(mc)
+    assert rf.controllable == yaw_thrust_independent(mc)  # independent of the model: rank of [1; spin kappa]
     assert rf.stabilizable == rf.controllable  # the only candidate is the psi integrator at 0
     if not rf.controllable:
         assert rf.offending == (0j,) and rf.margin <= 1e-15

@@ -24,7 +24,7 @@ from ..analysis.saturation import saturation_analysis
 from ..model.catalogue import get_vehicle
 from ..sim.multicopter_lframe_sim import LFrameLQRSim, lframe_initial_state
 
-__all__ = ["study_lframe", "lframe_pbh_sentence", "lframe_lqr_sentence", "lframe_flight_sentence",
+__all__ = ["study_lframe", "lframe_table", "lframe_pbh_sentence", "lframe_lqr_sentence", "lframe_flight_sentence",
            "lframe_validation_sentence", "yaw_thrust_independent", "PBH_TOL", "TILT_DEG", "OFFSET_M"]
 
 PBH_TOL = 1e-9
@@ -217,3 +217,28 @@ def lframe_validation_sentence(data: dict, label=str) -> str:
             f"plant's own motor (rotor-speed lag, the propellers' acceleration reacting on the body); with "
             f"Zhang2019's thrust lag (42) as the model the gap grows to {100 * v[th]['check']['thrust']:.2g} % "
             f"({label(th)}), which is why the speed model is spinlin's default for multicopters.")
+
+
+def lframe_table(data: dict, label=str) -> tuple[list[str], list[list[str]]]:
+    """Markdown table (header, rows): PBH of the L-frame models and (27), LQR decay, saturation, flights."""
+    def yn(b):
+        return "yes" if b else "no"
+
+    head = ["case", "inputs", "12-state ctrb / stab", "ψ criterion", "11-state ctrb (margin)", "(27) ctrb",
+            "LQR decay [1/s]", "log10 P per step (lower–union)", "flights recovered", "lin. check speed / thrust"]
+    rows = []
+    for k in data["order"]:
+        e = data["vehicles"][k]
+        row = [label(k), str(e["inputs"]), f"{yn(e['full']['controllable'])} / {yn(e['full']['stabilizable'])}",
+               yn(e["independent"]), f"{yn(e['reduced']['controllable'])} ({e['reduced']['margin']:.3g})",
+               yn(e["attitude"]["controllable"])]
+        if "lqr" in e:
+            fl = e["sim"]["flights"]
+            row += [f"{e['lqr']['decay']:.3g}" + (" (rate fix)" if e["lqr"]["rate_fix"] else ""),
+                    f"{e['saturation']['log10_p_lower']:.1f} – {e['saturation']['log10_p']:.1f}",
+                    f"{sum(f['recovered'] for f in fl)} / {len(fl)}",
+                    f"{e['check']['speed']:.2g} / {e['check']['thrust']:.2g}"]
+        else:
+            row += ["infeasible hover"] + ["-"] * 3
+        rows.append(row)
+    return head, rows
