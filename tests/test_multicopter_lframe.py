@@ -244,3 +244,18 @@ def test_multicopter_saturation_against_the_recursions():
     any_freq = hits_any / steps
     se = any_freq.std(ddof=1) / np.sqrt(chains)
     assert np.exp(r.log_p_parts["max"]) - 4 * se <= any_freq.mean() <= np.exp(r.log_p) + 4 * se
+
+
+@pytest.mark.slow
+def test_lqg_on_the_nonlinear_plant_saturates_as_predicted():
+    """Zhang2019 (46)-(50) flown on the nonlinear quadspinner (LFrameLQGSim, 1 kHz, 40 flights x 3 s): the mean
+    noisy command sits above the hover thrust by the square-law offset (within 20 % of the predicted
+    K (I - A_d + B_d K)^-1 B_d sigma^2 / (4 f_bar), measured 0.0229 vs 0.0215 N), and with the tails of (54) shifted
+    by it every limit's observed frequency lies within 4 standard errors."""
+    from spinlin.studies.multicopter_pipeline import study_lqg
+    d = study_lqg([("quadspinner", 0.33)], 40, 3.0, seed=7)
+    c = d["cases"][0]
+    assert c["diverged"] == 0 and c["max_final_position_error"] < 0.5
+    np.testing.assert_allclose(c["offset_observed"], c["offset_predicted"], rtol=0.2)
+    assert len(c["limit_z_shifted"]) == 4 and max(abs(z) for z in c["limit_z_shifted"].values()) <= 4.0
+    assert c["predicted_lower"] <= c["interval"][1] and c["interval"][0] <= c["predicted_union"]

@@ -30,7 +30,7 @@ from ..model.rotations import quat_to_rotmat
 from ..model.state import CL
 from .multicopter_sim import Flight, MulticopterSim
 
-__all__ = ["LFrameLQRSim", "lframe_initial_state"]
+__all__ = ["LFrameLQRSim", "LFrameLQGSim", "lframe_initial_state"]
 
 
 def lframe_initial_state(mc: Multicopter, hover: MulticopterLFrameHover, x_cl: np.ndarray) -> np.ndarray:
@@ -116,3 +116,100 @@ class LFrameLQRSim(MulticopterSim):
         R = quat_to_rotmat(X[..., 6:10])
         nz = np.einsum("...j,j->...", R[..., 2, :], self.hv.n_a_B)
         return np.arccos(np.clip(nz, -1.0, 1.0))
+
+
+class LFrameLQGSim(LFrameLQRSim):
+    """The sampled-data loop of Zhang2019 (46)-(50) on the nonlinear multicopter plant: discrete LQR + Kalman filter.
+
+    Every ``dt`` (the sample time of the design, one RK4 step): the measured states of the reduced motor-augmented
+    L-frame deviation (all but the velocities, (47)-(48)) with Gaussian noise, the filter (49) fed the commanded
+    input, ``f_com = f_bar - K x_hat``, the actuator noise ``w_act`` added (50), then clipped to the thrust limits and
+    held for the step (commanded as body speeds from the current ``r``, as :class:`LFrameLQRSim`).  A step counts as
+    saturated when any ``f_com + w_act`` lies outside its ``[f_min, f_max]`` (the event (54) predicts).
+
+    Parameters
+    ----------
+    mc : Multicopter
+    x0 : ndarray, shape (B, 13 + N)
+    result : SaturationResult
+        From :func:`~spinlin.analysis.saturation.saturation_analysis` of ``mc`` (gives ``K``, ``K_f``, ``C_d``,
+        ``A_d``, ``B_d``, the noise and ``dt``).
+    hover : MulticopterHover, optional
+        The hover ``result`` was computed at (default: the min-power hover).
+    seed : int
+        Seed of the noise draws.
+    """
+
+    def __init__(self, mc: Multicopter, x0: np.ndarray, result, hover: MulticopterHover | None = None,
+                 seed: int = 0) -> None:
+        from ..analysis.estimation import measured_states
+        from ..analysis.lqr import design_model
+
+        model = design_model(mc, lframe_hover(mc, hover))
+        if result.matrices["A_d"].shape != (model.n_states, model.n_states):
+            raise InputError("result", result.vehicle_name, f"is not a saturation analysis of {mc.name}")
+        cont = LQRDesign(K=result.K, S=np.zeros_like(model.A), closed_loop_eigenvalues=np.zeros(0), Q=model.A * 0,
+                         R=np.eye(model.B.shape[1]), model=model)
+        super().__init__(mc, x0, hover=hover, design=cont, dt=float(result.dt))
+        self.res = result
+        meas = measured_states(model)
+        self.sig = np.array([result.noise.sigma_of(s) for s in meas])
+        self.rng = np.random.default_rng(seed)
+        self.held = np.tile(self.hv.thrusts, (self.B, 1))
+
+    def commands(self, t_phase: float, X: np.ndarray) -> np.ndarray:
+        """Body-speed commands [rad/s] of the held thrusts ``self.held`` at the current yaw rate."""
+        cmd = np.zeros_like(X[:, 13:])
+        cmd[:, self.work] = self.spin[:, self.work] * np.sqrt(self.held / self.kf[:, self.work]) - X[:, 12:13]
+        return cmd
+
+    def run(self, t_end: float, record_every: int = 10):
+        """Sampled-data flight of ``t_end`` [s].
+
+        Returns
+        -------
+        run : MulticopterRun
+        saturated : dict
+            Per-member fractions of the periods [-] in which a noisy command ``f_com + w_act`` left its limits:
+            ``"any"`` (B,), ``"f_min"`` and ``"f_max"`` (B, n_working) per working propeller; and
+            ``"mean_offset"`` (B, n_working): the mean of ``f_com + w_act - f_bar`` [N].
+        """
+        from .multicopter_sim import MulticopterRun, _check_time
+
+        t_end = _check_time("t_end", t_end, self.dt)
+        M, r = self.res.matrices, self.res
+        A, B, C, K, Kf = M["A_d"], M["B_d"], M["C_d"], r.K, r.K_f
+        lo, hi = self.fmin[:, self.work], self.fmax[:, self.work]
+        n = int(round(t_end / self.dt))
+        X = self.x0.copy()
+        xh = np.zeros((self.B, A.shape[0]))
+        sat = np.zeros(self.B)
+        sat_lo, sat_hi = np.zeros((self.B, len(self.work))), np.zeros((self.B, len(self.work)))
+        offset = np.zeros((self.B, len(self.work)))
+        h = self.dt
+        ts, xs, fs = [0.0], [X.copy()], [self.plant_thrusts(0.0, X)]
+        for i in range(n):
+            z = self.state_deviation(X) @ C.T + self.rng.standard_normal((self.B, C.shape[0])) * self.sig
+            if i > 0:  # (49): predict with the commanded input of the last period, correct with z
+                pred = xh @ A.T + u @ B.T
+                xh = pred + (z - pred @ C.T) @ Kf.T
+            else:
+                xh = z @ np.linalg.pinv(C).T  # first estimate: the measurement (velocities 0)
+            u = -xh @ K.T
+            f = self.hv.thrusts + u + r.noise.sigma_actuator * self.rng.standard_normal(u.shape)
+            sat += np.any((f < lo) | (f > hi), axis=-1)
+            sat_lo += f < lo
+            sat_hi += f > hi
+            offset += f - self.hv.thrusts
+            self.held = np.clip(f, lo, hi)
+            k1 = self.derivative(0.0, X)
+            k2 = self.derivative(0.0, X + 0.5 * h * k1)
+            k3 = self.derivative(0.0, X + 0.5 * h * k2)
+            k4 = self.derivative(0.0, X + h * k3)
+            X = X + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            X[:, 6:10] /= np.linalg.norm(X[:, 6:10], axis=-1, keepdims=True)
+            if (i + 1) % record_every == 0 or i + 1 == n:
+                ts.append((i + 1) * h), xs.append(X.copy()), fs.append(self.plant_thrusts(0.0, X))
+        run = MulticopterRun(t=np.array(ts), x=np.stack(xs, axis=1), thrusts=np.stack(fs, axis=1),
+                             diverged=~np.all(np.isfinite(X), axis=-1), dt=h)
+        return run, {"any": sat / n, "f_min": sat_lo / n, "f_max": sat_hi / n, "mean_offset": offset / n}

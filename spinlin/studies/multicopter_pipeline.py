@@ -14,17 +14,18 @@ import math
 
 import numpy as np
 import scipy.linalg
+import scipy.special
 
 from ..analysis.controllability import pbh
 from ..analysis.hover import solve_hover
 from ..analysis.linearize import linearize
 from ..analysis.lqr import RATE_FIX_WEIGHT, design_lqr, lqr_for_vehicle
 from ..analysis.multicopter_lframe import lframe_hover, lframe_model
-from ..analysis.saturation import saturation_analysis
+from ..analysis.saturation import NoiseModel, saturation_analysis
 from ..model.catalogue import get_vehicle
-from ..sim.multicopter_lframe_sim import LFrameLQRSim, lframe_initial_state
+from ..sim.multicopter_lframe_sim import LFrameLQGSim, LFrameLQRSim, lframe_initial_state
 
-__all__ = ["study_lframe", "lframe_table", "lframe_pbh_sentence", "lframe_lqr_sentence", "lframe_flight_sentence",
+__all__ = ["study_lframe", "study_lqg", "lqg_sentence", "lframe_table", "lframe_pbh_sentence", "lframe_lqr_sentence", "lframe_flight_sentence",
            "lframe_validation_sentence", "yaw_thrust_independent", "PBH_TOL", "TILT_DEG", "OFFSET_M"]
 
 PBH_TOL = 1e-9
@@ -242,3 +243,113 @@ def lframe_table(data: dict, label=str) -> tuple[list[str], list[list[str]]]:
             row += ["infeasible hover"] + ["-"] * 3
         rows.append(row)
     return head, rows
+
+
+def study_lqg(cases, n_flights: int, T: float, seed: int, dt: float = 1e-3) -> dict:
+    """Saturation frequency of the discrete LQR + Kalman loop on the nonlinear plant against (54).
+
+    Parameters
+    ----------
+    cases : sequence of (str, float)
+        ``(vehicle name, sigma_actuator [N])``; the other sigmas are the SPEC §5 defaults.
+    n_flights : int
+        Independent flights per case, from the hover, each with its own noise stream.
+    T : float
+        Duration of each flight [s] (sample time ``dt`` [s], the design's).
+    seed : int
+
+    Returns
+    -------
+    dict
+        Per case the predicted per-step probability (union bound and lower bound), the observed fraction of the
+        periods with a noisy command outside its limits (mean over flights, its standard error and 95 % interval
+        by the normal approximation over the independent flights), and the largest final position error [m].
+    """
+    out = {"n_flights": n_flights, "duration": T, "dt": dt, "seed": seed, "cases": []}
+    seeds = np.random.SeedSequence(seed).spawn(len(cases))
+    for (name, sa), ss in zip(cases, seeds):
+        mc = get_vehicle(name)
+        h = solve_hover(mc)
+        r = saturation_analysis(mc, NoiseModel(sigma_actuator=sa), dt=dt, hover=h)
+        x0 = np.tile(lframe_initial_state(mc, lframe_hover(mc, h), np.zeros(12)), (n_flights, 1))
+        sim = LFrameLQGSim(mc, x0, r, hover=h, seed=int(ss.generate_state(1)[0]))
+        run, stats = sim.run(T, record_every=max(1, int(round(T / dt))))
+        sat = stats["any"]
+        m, se = float(np.mean(sat)), float(np.std(sat, ddof=1) / math.sqrt(n_flights))
+        steps = n_flights * int(round(T / dt))
+        a = mc.working_arrays()
+        fbar = np.asarray(r.limits["thrusts"])
+        # Jensen: the motor averages the speed command sqrt(f_com / kappa) over tau_mot >> dt, so white command noise
+        # of variance s^2 costs s^2 / (4 f_bar) of mean thrust (the speed left in the motor adds back kappa var(w),
+        # that times dt / (2 tau_mot)).  The loop answers this constant input deficit with the steady command
+        # offset u_ss = K (I - A_d + B_d K)^-1 B_d delta of the linear closed loop.  (54) is linear: no offset.
+        delta = sa ** 2 / (4.0 * fbar) * (1.0 - dt / (2.0 * mc.tau_mot))
+        Md = r.matrices
+        u_ss = r.K @ np.linalg.solve(np.eye(Md["A_d"].shape[0]) - Md["A_d"] + Md["B_d"] @ r.K, Md["B_d"] @ delta)
+        z, zc = {}, {}
+        for key in ("f_min", "f_max"):  # each limit's tail is an exact prediction (not a bound)
+            for j, num in enumerate(r.limits["propellers"]):
+                p = float(np.exp(r.log_p_parts[f"{key}{num}"]))
+                if p * steps < 5:
+                    continue  # too rare to be seen in this run
+                col = stats[key][:, j]
+                se_k = max(float(np.std(col, ddof=1) / math.sqrt(n_flights)), math.sqrt(p / steps))
+                z[f"{key}{num}"] = (float(np.mean(col)) - p) / se_k
+                lim = a["f_min"][j] if key == "f_min" else a["f_max"][j]
+                zz = (lim - fbar[j] - u_ss[j]) / r.sigma_u[j]
+                pc = float(scipy.special.ndtr(zz) if key == "f_min" else scipy.special.ndtr(-zz))
+                zc[f"{key}{num}"] = (float(np.mean(col)) - pc) / se_k
+        out["cases"].append({"vehicle": name, "sigma_actuator": sa, "predicted_union": float(np.exp(r.log_p)),
+                             "predicted_lower": float(np.exp(r.log_p_parts["max"])), "observed": m, "se": se,
+                             "interval": [m - 1.96 * se, m + 1.96 * se], "diverged": int(run.diverged.sum()),
+                             "limit_z": z, "limit_z_shifted": zc,
+                             "offset_predicted": u_ss.tolist(), "thrust_deficit": delta.tolist(),
+                             "offset_observed": np.mean(stats["mean_offset"], axis=0).tolist(),
+                             "max_final_position_error": float(np.nanmax(np.linalg.norm(run.x[:, -1, :3], axis=-1)))})
+    return out
+
+
+def lqg_sentence(data: dict, label=str) -> str:
+    """Observed saturation frequencies against the (54) bounds."""
+    parts, inside = [], 0
+    zs = [(abs(v), c["vehicle"], k) for c in data["cases"] for k, v in c["limit_z"].items()]
+    for c in data["cases"]:
+        lo_i, hi_i = c["interval"]
+        ok = hi_i >= c["predicted_lower"] and lo_i <= c["predicted_union"]
+        inside += ok
+        parts.append(f"{label(c['vehicle'])} (σ_act = {c['sigma_actuator']:g} N): observed {c['observed']:.3g} "
+                     f"[{lo_i:.3g}, {hi_i:.3g}] per step against {c['predicted_lower']:.3g}–{c['predicted_union']:.3g} "
+                     "predicted" + ("" if ok else " (outside)"))
+    n = len(data["cases"])
+    return (f"Discrete LQR + Kalman filter (49) at {1e3 * data['dt']:g} ms on the nonlinear plant, "
+            f"{data['n_flights']} flights × {data['duration']:g} s per case from the hover: the observed saturation "
+            f"frequency is compatible with the (54) prediction (95 % interval overlapping [lower bound, union bound]) "
+            f"in {inside} of {n} cases: " + "; ".join(parts) + "."
+            + (f" Per limit, where (54) predicts an exact Gaussian tail, the observed frequencies lie within "
+               f"{max(zs)[0]:.2g} standard errors of it ({len(zs)} limits seen at least 5 times expected; "
+               f"largest: {label(max(zs)[1])}, {max(zs)[2]})." if zs else "")
+            + offset_sentence(data, label))
+
+
+def offset_sentence(data: dict, label=str) -> str:
+    """The square-law offset of the mean command that the linear analysis (54) does not have."""
+    cs = data["cases"]
+    if not cs:
+        return ""
+    zs = [v for c in cs for v in c["limit_z"].values()]
+    zc = [v for c in cs for v in c["limit_z_shifted"].values()]
+    if not zs:
+        return ""
+    sign = "below" if np.mean(zs) < 0 else "above"
+
+    def vec(x):
+        return "(" + ", ".join(f"{v:.3g}" for v in x) + ")"
+    return (f" The observed frequencies lie on average {abs(np.mean(zs)):.2g} standard errors {sign} the tails of (54), "
+            "because the mean noisy command exceeds the hover thrust: by "
+            + "; ".join(f"{vec(c['offset_observed'])} N ({label(c['vehicle'])})" for c in cs)
+            + " per propeller. The square law predicts it: the motor averages the speed command sqrt(f/κ_f), which "
+            "costs σ_act²/(4 f̄) of mean thrust, and the linear loop answers that deficit with a steady command offset "
+            "of " + "; ".join(f"{vec(c['offset_predicted'])} N" for c in cs)
+            + " -- an offset the linear (54) cannot have. With the tails shifted by the predicted offset the "
+            f"observed frequencies lie on average {np.mean(zc):+.2g} standard errors from them (largest |z| "
+            f"{np.max(np.abs(zc)):.2g}).")
