@@ -33,7 +33,9 @@ from spinlin.model.vehicle import GRAVITY
 from spinlin.report import ReportWriter, fmt_num, parse_study_args, study_parser
 from spinlin.report.plotting import plot_time_panels
 from spinlin.report.plotting_multicopter import plot_closed_loop, plot_eccentric, plot_family_power, plot_rank_scan
+from spinlin.report.spinners_section import open_loop_sentence, render_spinners, spinner_sentence  # noqa: F401
 from spinlin.sim.multicopter_sim import MulticopterSim, failsafe_flight, hover_controller, rate_components
+from spinlin.studies.multicopter_spinners import spinner_flights
 
 PROG = "mueller2016_multicopters"
 DEFAULT_OUT = "reports/mueller2016_multicopters"
@@ -45,11 +47,12 @@ DROP_TOL = 1e-6
 
 SIZES = {
     "smoke": {"n_starts": 3, "family": 5, "rho_max_over_l": 7.0, "rho_points": 3, "scan": 5, "refine": False,
-              "fs_dt": 0.005, "fs_T": 3.0},
+              "fs_dt": 0.005, "fs_T": 3.0, "sp_tilts": (10.0, 20.0), "sp_T": 1.2},
     "quick": {"n_starts": 8, "family": 21, "rho_max_over_l": 8.0, "rho_points": 33, "scan": 41, "refine": True,
-              "fs_dt": 0.005, "fs_T": 10.0},
+              "fs_dt": 0.005, "fs_T": 10.0, "sp_tilts": (10.0, 15.0, 20.0, 30.0), "sp_T": 6.0},
     "full": {"n_starts": 16, "family": 41, "rho_max_over_l": 8.0, "rho_points": 65, "scan": 121, "refine": True,
-             "fs_dt": 0.002, "fs_T": 10.0},
+             "fs_dt": 0.002, "fs_T": 10.0, "sp_tilts": (5.0, 10.0, 12.5, 15.0, 20.0, 30.0),
+             "sp_T": 10.0},
 }
 
 CASES = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadrotor-fail34", "quadrotor-fail234",
@@ -280,6 +283,9 @@ def failsafe_sentence(fs: dict) -> str:
                      f"{f['time_at_thrust_limit']:.2f} s with a thrust at f_max")
     return (f"{len(ok)} of {len(fl)} flights recover (last second: spin within {100 * fs['band']:g} % of the failed "
             f"vehicle's ‖ω̄‖, within 0.1 m of the reference): " + "; ".join(parts) + ".")
+
+
+SP_OFFSET = 0.5  # m: initial horizontal offset of the spinner flights (the tilts are in SIZES)
 
 
 def _f(x, fmt=".4g") -> str:
@@ -532,6 +538,7 @@ def render(data: dict, out: Path) -> ReportWriter:
     rw.para(paper_comparison_sentence(fs) + " What this cannot decide: the experiment's lower rate (unmodelled "
             "aerodynamics), sensor noise and estimation, and the single-working-propeller case (where f_Σ is not "
             "held); the detection delay is a free parameter.")
+    render_spinners(rw, data["spinners"])
     rw.data.update(data)
     return rw
 
@@ -548,7 +555,8 @@ def compute(mode: str, seed: int) -> dict:
             "case_order": list(CASES), "cases": cases, "family": study_family(sz["family"], sz["n_starts"], seeds[1]),
             "eccentric": study_eccentric(sz["rho_max_over_l"], sz["rho_points"], sz["n_starts"], seeds[2]),
             "rank_scan": study_rank_scan(sz["scan"], sz["refine"], sz["n_starts"], seeds[0]),
-            "failsafe": study_failsafe(sz["fs_dt"], sz["fs_T"])}
+            "failsafe": study_failsafe(sz["fs_dt"], sz["fs_T"]),
+            "spinners": spinner_flights(sz["sp_tilts"], offset=SP_OFFSET, dt=sz["fs_dt"], T=sz["sp_T"], band=FS_BAND)}
 
 
 def parse_args(argv=None):

@@ -21,11 +21,37 @@ def test_files(run, mplcleanup):
     _, out, data = run
     md = (out / "report.md").read_text(encoding="utf-8")
     figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
-    assert len(figs) == 5
+    assert len(figs) == 6
     for f in figs:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert data["settings"]["mode"] == "smoke"
     assert "## Failsafe flights (Sec. 5.4) in simulation" in md
+    assert "## Spinners in closed loop" in md
+
+
+def test_spinner_section_from_data(run):
+    # issue #13 "Done when": spinners and the open-loop-unstable bispinner through to simulation; smoke size (1.2 s)
+    # is too short to settle the 0.5 m offset, so the sentences are checked for their dependence on the data
+    mod, out, data = run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    sp = data["spinners"]
+    assert sp["order"] == ["quadspinner", "trispinner", "bispinner"] and sp["tilts"] == [10.0, 20.0]
+    assert mod.spinner_sentence(sp) in md and mod.open_loop_sentence(sp) in md
+    # SPEC-multicopter §7: only the bispinner's (27) is unstable; its growth rate 33.81 1/s (0.5 %)
+    assert "Open-loop unstable: bispinner." in mod.open_loop_sentence(sp)
+    assert sp["vehicles"]["bispinner"]["open_loop"]["growth"]["rate"] == pytest.approx(33.81, rel=5e-3)
+    good = copy.deepcopy(sp)
+    for v in good["vehicles"].values():
+        for f in v["flights"]:
+            f.update(recovered=True, t_recover=1.0)
+    assert "All 3 spinners recover from every tilt tried." in mod.spinner_sentence(good)
+    good["vehicles"]["bispinner"]["flights"][1]["recovered"] = False
+    s = mod.spinner_sentence(good)
+    assert "bispinner recovers from 1 of 2 (10 deg" in s and "All 3 recover from 10 deg" in s
+    assert s.endswith("not recovered from every tilt: bispinner.")
+    bad = copy.deepcopy(sp)
+    bad["vehicles"]["bispinner"]["max_real"] = -1.0
+    assert "Open-loop unstable: none." in mod.open_loop_sentence(bad)
 
 
 def test_failsafe_section_from_data(run):

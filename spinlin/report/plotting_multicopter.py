@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 
 from .plotting import _COLORS, _save
 
-__all__ = ["plot_family_power", "plot_eccentric", "plot_rank_scan", "plot_closed_loop"]
+__all__ = ["plot_family_power", "plot_eccentric", "plot_rank_scan", "plot_closed_loop", "plot_spinner_flights"]
 
 
 def _arr(v) -> np.ndarray:
@@ -152,4 +152,40 @@ def plot_closed_loop(eigs: Mapping[str, Sequence[Sequence[float]]], path, *, tit
     ax.legend(fontsize=7)
     if title:
         ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_spinner_flights(vehicles: Mapping[str, Mapping], path, *, title: str | None = None) -> Path:
+    """Spinners in closed loop: tilt of the primary axis (top) and position error (bottom, log) per vehicle.
+
+    Parameters
+    ----------
+    vehicles : mapping
+        Label -> ``{"t": times [s], "flights": {label: (tilt [deg], position error [m])}, "open_loop":
+        optional (t [s], tilt [deg])}``; the open-loop tilt is drawn dashed in black on the top panel.
+    path : path-like
+    title : str, optional
+    """
+    n = max(1, len(vehicles))
+    fig = Figure(figsize=(3.6 * n, 5.2), layout="constrained")
+    axes = fig.subplots(2, n, squeeze=False, sharex="col")
+    for j, (name, v) in enumerate(vehicles.items()):
+        t = np.asarray(v["t"], float)
+        top, bot = axes[0][j], axes[1][j]
+        for k, (label, (tilt, err)) in enumerate(v["flights"].items()):
+            c = _COLORS[k % len(_COLORS)]
+            top.plot(t, _arr(tilt), color=c, lw=1.1, label=label)
+            bot.semilogy(t, np.maximum(_arr(err), 1e-6), color=c, lw=1.1)
+        if v.get("open_loop") is not None:
+            to, tl = v["open_loop"]
+            top.plot(np.asarray(to, float), _arr(tl), "--", color="k", lw=1.0, label="open loop")
+        top.set_title(name, fontsize=9)
+        top.set_ylabel("tilt of n [deg]")
+        bot.set_ylabel("|d - d_ref| [m]")
+        bot.set_xlabel("t  [s]")
+        for ax in (top, bot):
+            ax.grid(alpha=0.3)
+        top.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
     return _save(fig, path)
