@@ -104,7 +104,7 @@ class TestParser:
 def test_vehicles_text(capsys):
     code, out, err = run(capsys, "vehicles")
     assert code == 0 and err == ""
-    lines = out.splitlines()
+    lines = out.split("\n\n")[0].splitlines()
     assert "mass [kg]" in lines[0] and "hover thrust [N]" in lines[0] and "thrust/f_max [%]" in lines[0]
     assert set(lines[1]) <= {"-", " "}
     assert len(lines) == 2 + len(CATALOGUE)
@@ -112,6 +112,33 @@ def test_vehicles_text(capsys):
         assert line.split()[0] == name
     mono = next(l for l in lines if l.startswith("monospinner"))
     assert "75.0" in mono  # hover thrust ~ 75 % of f_max, Zhang2019 Sec. 5.2.1 / SPEC §2.1
+
+
+# issue #13: the multicopter catalogue in the listing (Mueller2016 Sec. 5.1, 5.2, 7: masses 0.50, 0.44, 0.38 kg)
+MULTI = {"quadrotor": ("4/4", 0.5), "quadrotor-fail4": ("3/4", 0.5), "quadrotor-fail24": ("2/4", 0.5),
+         "quadrotor-fail34": ("2/4", 0.5), "quadrotor-fail234": ("1/4", 0.5), "quadspinner": ("4/4", 0.5),
+         "trispinner": ("3/3", 0.44), "bispinner": ("2/2", 0.38)}
+
+
+def test_vehicles_lists_multicopters(capsys):
+    code, out, err = run(capsys, "vehicles")
+    assert code == 0 and err == ""
+    block = out.split("\n\n")[1].splitlines()
+    assert block[0].startswith("multicopters") and "propellers working/total" in block[1]
+    assert set(block[2]) <= {"-", " "}
+    assert [l.split()[0] for l in block[3:]] == list(MULTI)
+    for line in block[3:]:
+        name, kind, wt, mass = line.split()[:4]
+        assert kind == "multicopter" and (wt, float(mass)) == MULTI[name]
+        assert "Mueller2016 Sec. " in line
+    assert "propellers 2, 4 failed" in next(l for l in block if l.startswith("quadrotor-fail24 "))
+    assert "propeller 4 failed" in next(l for l in block if l.startswith("quadrotor-fail4 "))
+    d = run_json(capsys, "vehicles")
+    assert [m["name"] for m in d["multicopters"]] == list(MULTI)
+    for m in d["multicopters"]:
+        wt, mass = MULTI[m["name"]]
+        assert f"{m['propellers_working']}/{m['propellers_total']}" == wt and m["mass"] == mass
+        assert m["kind"] == "multicopter" and m["source"].startswith("Mueller2016 Sec. ")
 
 
 def test_vehicles_json(capsys):

@@ -19,6 +19,7 @@ from ..analysis.lqr import lqr_for_vehicle
 from ..analysis.multicopter_lqr import multicopter_lqr
 from ..model.catalogue import CATALOGUE, get_vehicle
 from ..model.multicopter import Multicopter, dump_multicopter_toml
+from ..model.multicopter_catalogue import MULTICOPTER_CATALOGUE
 from ..model.vehicle import FIELD_UNITS, Vehicle, dump_toml
 from ..report.text import display_clean, text_table
 from .common import OptionError, as_options, check_dt, cplx, labels, load_vehicle, num
@@ -31,7 +32,8 @@ _HOVER_HEADERS = ["quantity", "value or x", "y", "z", "unit", "meaning"]
 
 # ---------------------------------------------------------------------------- vehicles
 def run_vehicles(args: argparse.Namespace) -> tuple[dict, str]:
-    """Catalogue table, or with ``--toml NAME`` the vehicle as an editable TOML file."""
+    """Catalogue tables (single-rotor vehicles with their hover; the multicopters of Mueller2016), or with
+    ``--toml NAME`` the vehicle as an editable TOML file."""
     if getattr(args, "toml", None) is not None:
         v = get_vehicle(args.toml)
         text = dump_multicopter_toml(v) if isinstance(v, Multicopter) else dump_toml(v)
@@ -55,7 +57,27 @@ def run_vehicles(args: argparse.Namespace) -> tuple[dict, str]:
         items.append(item)
     text = text_table(["name", "kind", f"mass [{FIELD_UNITS['mass']}]", "f_max [N]", "hover thrust [N]",
                        "thrust/f_max [%]", "|omega| [rad/s]"], rows)
-    return {"vehicles": items}, text
+    multi, mrows = _multicopter_catalogue()
+    text += "\n\nmulticopters (N parallel propellers; `spinlin hover NAME` for the relaxed hover):\n" + text_table(
+        ["name", "kind", "propellers working/total", f"mass [{FIELD_UNITS['mass']}]", "source"], mrows)
+    return {"vehicles": items, "multicopters": multi}, text
+
+
+def _multicopter_catalogue() -> tuple[list[dict], list[list[str]]]:
+    """JSON items and text rows (name, kind, working/total propellers, mass [kg], one-line source) of
+    :data:`~spinlin.model.multicopter_catalogue.MULTICOPTER_CATALOGUE` (no hover is solved: a listing stays cheap)."""
+    items, rows = [], []
+    for name, factory in MULTICOPTER_CATALOGUE.items():
+        v = factory()
+        src = v.sources.get("name", "")
+        failed = [k + 1 for k, p in enumerate(v.propellers) if p.failed]
+        if failed:
+            src += f"; propeller{'s' if len(failed) > 1 else ''} {', '.join(map(str, failed))} failed"
+        work, total = len(v.working), v.n_propellers
+        items.append({"name": name, "kind": v.kind, "propellers_working": work, "propellers_total": total,
+                      "mass": v.mass, "source": src})
+        rows.append([name, v.kind, f"{work}/{total}", num(v.mass, 4), src])
+    return items, rows
 
 
 # ---------------------------------------------------------------------------- hover
