@@ -32,8 +32,9 @@ from spinlin.model.multicopter_catalogue import ARM_LENGTH, QUAD_PROPELLER, ecce
 from spinlin.model.vehicle import GRAVITY
 from spinlin.report import ReportWriter, fmt_num, parse_study_args, study_parser
 from spinlin.report.plotting import plot_time_panels
-from spinlin.report.plotting_multicopter import plot_closed_loop, plot_eccentric, plot_family_power, plot_rank_scan
-from spinlin.report.spinners_section import open_loop_sentence, render_spinners, spinner_sentence  # noqa: F401
+from spinlin.report.plotting_multicopter import (plot_closed_loop, plot_eccentric, plot_family_power, plot_rank_scan,
+                                                 plot_spinner_flights)
+from spinlin.report.spinners_section import open_loop_sentence, spinner_sentence, tilts_text
 from spinlin.sim.multicopter_sim import MulticopterSim, failsafe_flight, hover_controller, rate_components
 from spinlin.studies.multicopter_spinners import spinner_flights
 
@@ -541,6 +542,40 @@ def render(data: dict, out: Path) -> ReportWriter:
     render_spinners(rw, data["spinners"])
     rw.data.update(data)
     return rw
+
+
+def render_spinners(rw: ReportWriter, sp: dict) -> None:
+    """Append the section "Spinners in closed loop" (figure and sentences from ``sp`` only) to a report.
+
+    Parameters
+    ----------
+    rw : spinlin.report.ReportWriter
+    sp : dict
+        As :func:`spinner_sentence`.
+    """
+    rw.section("Spinners in closed loop")
+    rw.para(f"Hover -> (27) -> PBH -> LQR -> simulation for the Sec. 7 spinners: each starts at its min-power hover "
+            f"(equal speeds, ω̄ along z_B) with the primary axis n tilted by {tilts_text([{'tilt': a} for a in sp['tilts']])} "
+            f"about a horizontal axis (x_E) and {sp['offset']:g} m of horizontal offset (x_E), and flies the cascade of the "
+            f"failsafe section (one mode, no failure) for {sp['duration']:g} s, RK4 at {1e3 * sp['dt']:g} ms. "
+            "A thrust within 0.01 N of 0.2 or 3.8 N counts as at a limit. " + spinner_sentence(sp))
+    veh = {}
+    for name in sp["order"]:
+        v = sp["vehicles"][name]
+        ol = v.get("open_loop")
+        veh[name] = {"t": v["t"], "flights": {f"{f['tilt']:g} deg": (f["tilt_deg"], f["position_error"])
+                                              for f in v["flights"]},
+                     "open_loop": (ol["t"], ol["tilt_deg"]) if ol else None}
+    p = plot_spinner_flights(veh, rw.figure_path("spinners_closed_loop.png"),
+                             title="Spinners from a tilted, offset hover under the cascade")
+    rw.figure(p, "Tilt of the primary axis from the vertical and position error per spinner and initial tilt; "
+              "dashed: the bispinner's open-loop flight")
+    rw.para(open_loop_sentence(sp) + " Gravity exerts no moment about the CoM, so a tilt alone leaves the rotational "
+            "state on the hover: the kick is what excites the unstable mode. What this cannot decide: the tilt grid only "
+            "brackets a vehicle's recoverable tilt between the largest recovered and the smallest lost one; whether "
+            "thrust saturation or the outer loop's demand for the offset is what loses the lost flights is not "
+            "separated; one tilt axis and one offset direction; no sensor noise, estimation or motor limits beyond the "
+            "first-order lag, and no comparison with the paper's spinner experiments.")
 
 
 # --------------------------------------------------------------------------- CLI

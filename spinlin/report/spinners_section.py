@@ -1,33 +1,42 @@
-"""The report section "Spinners in closed loop" of the Mueller2016 multicopter study (issue #13): the figure and
-the verdict sentences, computed from the data dict of :func:`spinlin.studies.multicopter_spinners.spinner_flights`
-alone (``analyses/mueller2016_multicopters.py`` calls :func:`render_spinners`)."""
+"""Verdict sentences of the section "Spinners in closed loop" of the Mueller2016 multicopter study (issue #13),
+computed from the data dict of :func:`spinlin.studies.multicopter_spinners.spinner_flights` alone
+(``analyses/mueller2016_multicopters.py`` renders the section and its figure)."""
 
 from __future__ import annotations
 
 import math
 
-from .plotting_multicopter import plot_spinner_flights
-
-__all__ = ["spinner_sentence", "open_loop_sentence", "render_spinners"]
+__all__ = ["spinner_sentence", "open_loop_sentence", "tilts_text"]
 
 
-def _tilts(fl) -> str:
+def tilts_text(fl) -> str:
+    """``"10, 20 deg"`` from items with a ``tilt`` [deg]."""
     return ", ".join(f"{f['tilt']:g}" for f in fl) + " deg"
 
 
 def spinner_sentence(sp: dict) -> str:
-    """The verdict of the spinners' closed-loop flights, from the data."""
+    """The verdict of the spinners' closed-loop flights, from the data.
+
+    Parameters
+    ----------
+    sp : dict
+        :func:`~spinlin.studies.multicopter_spinners.spinner_flights` output (times [s], tilts [deg], errors [m]).
+
+    Returns
+    -------
+    str
+    """
     parts, all_ok = [], None
     for name in sp["order"]:
         fl = sp["vehicles"][name]["flights"]
         ok, bad = [f for f in fl if f["recovered"]], [f for f in fl if not f["recovered"]]
         s = f"{name} recovers from {len(ok)} of {len(fl)}"
         if ok:
-            s += (f" ({_tilts(ok)}: within {max(f['t_recover'] for f in ok):.2f} s, peak tilt "
+            s += (f" ({tilts_text(ok)}: within {max(f['t_recover'] for f in ok):.2f} s, peak tilt "
                   f"{max(f['peak_tilt_deg'] for f in ok):.3g} deg, at most {max(f['time_at_thrust_limit'] for f in ok):.2f} s "
                   "at a thrust limit)")
         if bad:
-            s += (f", not from {_tilts(bad)} (peak tilt {max(f['peak_tilt_deg'] for f in bad):.3g} deg, up to "
+            s += (f", not from {tilts_text(bad)} (peak tilt {max(f['peak_tilt_deg'] for f in bad):.3g} deg, up to "
                   f"{max(f['time_at_thrust_limit'] for f in bad):.2f} s at a thrust limit"
                   + (", diverged" if any(f["diverged"] for f in bad) else "") + ")")
         parts.append(s)
@@ -36,13 +45,23 @@ def spinner_sentence(sp: dict) -> str:
     return (f"Recovered (last second: spin within {100 * sp['band']:g} % of ‖ω̄‖, position within {sp['pos_tol']:g} m): "
             + "; ".join(parts) + ". "
             + (f"All {len(sp['order'])} spinners recover from every tilt tried." if not worst else
-               (f"All {len(sp['order'])} recover from {_tilts([{'tilt': a} for a in sorted(all_ok)])}" if all_ok else
+               (f"All {len(sp['order'])} recover from {tilts_text([{'tilt': a} for a in sorted(all_ok)])}" if all_ok else
                 f"No tilt tried is recovered from by all {len(sp['order'])}")
                + f"; not recovered from every tilt: {', '.join(worst)}."))
 
 
 def open_loop_sentence(sp: dict) -> str:
-    """(27)'s largest real eigenvalue per spinner and the open-loop flight of the unstable ones, from the data."""
+    """(27)'s largest real eigenvalue [1/s] per spinner and the open-loop flight of the unstable ones, from the data.
+
+    Parameters
+    ----------
+    sp : dict
+        As :func:`spinner_sentence`.
+
+    Returns
+    -------
+    str
+    """
     parts, unstable = [], []
     for name in sp["order"]:
         v = sp["vehicles"][name]
@@ -66,30 +85,3 @@ def open_loop_sentence(sp: dict) -> str:
               + (f"passes 30 deg after {ol['t_tilt_30']:.2f} s." if ol["t_tilt_30"] is not None else
                  f"stays below 30 deg for {ol['duration']:g} s."))
     return s
-
-
-def render_spinners(rw, sp: dict) -> None:
-    """The section "Spinners in closed loop" (figure and sentences from ``sp`` only)."""
-    rw.section("Spinners in closed loop")
-    rw.para(f"Hover -> (27) -> PBH -> LQR -> simulation for the Sec. 7 spinners: each starts at its min-power hover "
-            f"(equal speeds, ω̄ along z_B) with the primary axis n tilted by {_tilts([{'tilt': a} for a in sp['tilts']])} "
-            f"about a horizontal axis (x_E) and {sp['offset']:g} m of horizontal offset (x_E), and flies the cascade of the "
-            f"failsafe section (one mode, no failure) for {sp['duration']:g} s, RK4 at {1e3 * sp['dt']:g} ms. "
-            "A thrust within 0.01 N of 0.2 or 3.8 N counts as at a limit. " + spinner_sentence(sp))
-    veh = {}
-    for name in sp["order"]:
-        v = sp["vehicles"][name]
-        ol = v.get("open_loop")
-        veh[name] = {"t": v["t"], "flights": {f"{f['tilt']:g} deg": (f["tilt_deg"], f["position_error"])
-                                              for f in v["flights"]},
-                     "open_loop": (ol["t"], ol["tilt_deg"]) if ol else None}
-    p = plot_spinner_flights(veh, rw.figure_path("spinners_closed_loop.png"),
-                             title="Spinners from a tilted, offset hover under the cascade")
-    rw.figure(p, "Tilt of the primary axis from the vertical and position error per spinner and initial tilt; "
-              "dashed: the bispinner's open-loop flight")
-    rw.para(open_loop_sentence(sp) + " Gravity exerts no moment about the CoM, so a tilt alone leaves the rotational "
-            "state on the hover: the kick is what excites the unstable mode. What this cannot decide: the tilt grid only "
-            "brackets a vehicle's recoverable tilt between the largest recovered and the smallest lost one; whether "
-            "thrust saturation or the outer loop's demand for the offset is what loses the lost flights is not "
-            "separated; one tilt axis and one offset direction; no sensor noise, estimation or motor limits beyond the "
-            "first-order lag, and no comparison with the paper's spinner experiments.")
