@@ -32,10 +32,11 @@ from spinlin.model.multicopter_catalogue import ARM_LENGTH, QUAD_PROPELLER, ecce
 from spinlin.model.vehicle import GRAVITY
 from spinlin.report import ReportWriter, fmt_num, parse_study_args, study_parser
 from spinlin.report.plotting import plot_time_panels
-from spinlin.report.plotting_multicopter import (plot_closed_loop, plot_eccentric, plot_family_power, plot_rank_scan,
-                                                 plot_spinner_flights)
-from spinlin.report.spinners_section import open_loop_sentence, spinner_sentence, tilts_text
+from spinlin.report.plotting_multicopter import (plot_closed_loop, plot_eccentric, plot_family_power,
+                                                 plot_lframe_pipeline, plot_rank_scan, plot_spinner_flights)
+from spinlin.report.multicopter_sections import render_lframe, render_spinners
 from spinlin.sim.multicopter_sim import MulticopterSim, failsafe_flight, hover_controller, rate_components
+from spinlin.studies.multicopter_pipeline import study_lframe, study_lqg
 from spinlin.studies.multicopter_spinners import spinner_flights
 
 PROG = "mueller2016_multicopters"
@@ -48,12 +49,14 @@ DROP_TOL = 1e-6
 
 SIZES = {
     "smoke": {"n_starts": 3, "family": 5, "rho_max_over_l": 7.0, "rho_points": 3, "scan": 5, "refine": False,
-              "fs_dt": 0.005, "fs_T": 3.0, "sp_tilts": (10.0, 20.0), "sp_T": 1.2},
+              "fs_dt": 0.005, "fs_T": 3.0, "sp_tilts": (10.0, 20.0), "sp_T": 1.2,
+              "lf_names": ("quadrotor-fail34", "bispinner"), "lf_T": 0.5, "lqg_n": 4, "lqg_T": 0.3},
     "quick": {"n_starts": 8, "family": 21, "rho_max_over_l": 8.0, "rho_points": 33, "scan": 41, "refine": True,
-              "fs_dt": 0.005, "fs_T": 10.0, "sp_tilts": (10.0, 15.0, 20.0, 30.0), "sp_T": 6.0},
+              "fs_dt": 0.005, "fs_T": 10.0, "sp_tilts": (10.0, 15.0, 20.0, 30.0), "sp_T": 6.0,
+              "lf_names": None, "lf_T": 4.0, "lqg_n": 30, "lqg_T": 3.0},
     "full": {"n_starts": 16, "family": 41, "rho_max_over_l": 8.0, "rho_points": 65, "scan": 121, "refine": True,
              "fs_dt": 0.002, "fs_T": 10.0, "sp_tilts": (5.0, 10.0, 12.5, 15.0, 20.0, 30.0),
-             "sp_T": 10.0},
+             "sp_T": 10.0, "lf_names": None, "lf_T": 8.0, "lqg_n": 200, "lqg_T": 5.0},
 }
 
 CASES = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadrotor-fail34", "quadrotor-fail234",
@@ -287,6 +290,9 @@ def failsafe_sentence(fs: dict) -> str:
 
 
 SP_OFFSET = 0.5  # m: initial horizontal offset of the spinner flights (the tilts are in SIZES)
+#: LQR + Kalman flights: (vehicle, sigma_actuator [N]) chosen so that the per-step saturation probability of (54) is
+#: ~3e-3 (about 270 events in 30 flights x 3 s; the other sigmas are SPEC §5's).
+LQG_CASES = (("quadrotor-fail4", 0.27), ("quadspinner", 0.33))
 
 
 def _f(x, fmt=".4g") -> str:
@@ -539,43 +545,11 @@ def render(data: dict, out: Path) -> ReportWriter:
     rw.para(paper_comparison_sentence(fs) + " What this cannot decide: the experiment's lower rate (unmodelled "
             "aerodynamics), sensor noise and estimation, and the single-working-propeller case (where f_Σ is not "
             "held); the detection delay is a free parameter.")
-    render_spinners(rw, data["spinners"])
+    render_spinners(rw, data["spinners"], plot_spinner_flights)
+    if "lframe" in data:
+        render_lframe(rw, data["lframe"], data["lqg"], plot_lframe_pipeline, label=LABEL.get)
     rw.data.update(data)
     return rw
-
-
-def render_spinners(rw: ReportWriter, sp: dict) -> None:
-    """Append the section "Spinners in closed loop" (figure and sentences from ``sp`` only) to a report.
-
-    Parameters
-    ----------
-    rw : spinlin.report.ReportWriter
-    sp : dict
-        As :func:`spinner_sentence`.
-    """
-    rw.section("Spinners in closed loop")
-    rw.para(f"Hover -> (27) -> PBH -> LQR -> simulation for the Sec. 7 spinners: each starts at its min-power hover "
-            f"(equal speeds, ω̄ along z_B) with the primary axis n tilted by {tilts_text([{'tilt': a} for a in sp['tilts']])} "
-            f"about a horizontal axis (x_E) and {sp['offset']:g} m of horizontal offset (x_E), and flies the cascade of the "
-            f"failsafe section (one mode, no failure) for {sp['duration']:g} s, RK4 at {1e3 * sp['dt']:g} ms. "
-            "A thrust within 0.01 N of 0.2 or 3.8 N counts as at a limit. " + spinner_sentence(sp))
-    veh = {}
-    for name in sp["order"]:
-        v = sp["vehicles"][name]
-        ol = v.get("open_loop")
-        veh[name] = {"t": v["t"], "flights": {f"{f['tilt']:g} deg": (f["tilt_deg"], f["position_error"])
-                                              for f in v["flights"]},
-                     "open_loop": (ol["t"], ol["tilt_deg"]) if ol else None}
-    p = plot_spinner_flights(veh, rw.figure_path("spinners_closed_loop.png"),
-                             title="Spinners from a tilted, offset hover under the cascade")
-    rw.figure(p, "Tilt of the primary axis from the vertical and position error per spinner and initial tilt; "
-              "dashed: the bispinner's open-loop flight")
-    rw.para(open_loop_sentence(sp) + " Gravity exerts no moment about the CoM, so a tilt alone leaves the rotational "
-            "state on the hover: the kick is what excites the unstable mode. What this cannot decide: the tilt grid only "
-            "brackets a vehicle's recoverable tilt between the largest recovered and the smallest lost one; whether "
-            "thrust saturation or the outer loop's demand for the offset is what loses the lost flights is not "
-            "separated; one tilt axis and one offset direction; no sensor noise, estimation or motor limits beyond the "
-            "first-order lag, and no comparison with the paper's spinner experiments.")
 
 
 # --------------------------------------------------------------------------- CLI
@@ -591,7 +565,9 @@ def compute(mode: str, seed: int) -> dict:
             "eccentric": study_eccentric(sz["rho_max_over_l"], sz["rho_points"], sz["n_starts"], seeds[2]),
             "rank_scan": study_rank_scan(sz["scan"], sz["refine"], sz["n_starts"], seeds[0]),
             "failsafe": study_failsafe(sz["fs_dt"], sz["fs_T"]),
-            "spinners": spinner_flights(sz["sp_tilts"], offset=SP_OFFSET, dt=sz["fs_dt"], T=sz["sp_T"], band=FS_BAND)}
+            "spinners": spinner_flights(sz["sp_tilts"], offset=SP_OFFSET, dt=sz["fs_dt"], T=sz["sp_T"], band=FS_BAND),
+            "lframe": study_lframe(sz["lf_names"] or CASES, dt=sz["fs_dt"], T=sz["lf_T"]),
+            "lqg": study_lqg(LQG_CASES, sz["lqg_n"], sz["lqg_T"], seed)}
 
 
 def parse_args(argv=None):

@@ -6,6 +6,9 @@ import json
 import re
 
 import pytest
+
+import spinlin.report.multicopter_sections as sections
+import spinlin.studies.multicopter_pipeline as pipe
 from analysis_helpers import load_analysis
 
 
@@ -21,12 +24,13 @@ def test_files(run, mplcleanup):
     _, out, data = run
     md = (out / "report.md").read_text(encoding="utf-8")
     figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
-    assert len(figs) == 6
+    assert len(figs) == 7
     for f in figs:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert data["settings"]["mode"] == "smoke"
     assert "## Failsafe flights (Sec. 5.4) in simulation" in md
     assert "## Spinners in closed loop" in md
+    assert "## The single-rotor pipeline on multicopters (L-frame models)" in md
 
 
 def test_spinner_section_from_data(run):
@@ -36,22 +40,36 @@ def test_spinner_section_from_data(run):
     md = (out / "report.md").read_text(encoding="utf-8")
     sp = data["spinners"]
     assert sp["order"] == ["quadspinner", "trispinner", "bispinner"] and sp["tilts"] == [10.0, 20.0]
-    assert mod.spinner_sentence(sp) in md and mod.open_loop_sentence(sp) in md
+    assert sections.spinner_sentence(sp) in md and sections.open_loop_sentence(sp) in md
     # SPEC-multicopter §7: only the bispinner's (27) is unstable; its growth rate 33.81 1/s (0.5 %)
-    assert "Open-loop unstable: bispinner." in mod.open_loop_sentence(sp)
+    assert "Open-loop unstable: bispinner." in sections.open_loop_sentence(sp)
     assert sp["vehicles"]["bispinner"]["open_loop"]["growth"]["rate"] == pytest.approx(33.81, rel=5e-3)
     good = copy.deepcopy(sp)
     for v in good["vehicles"].values():
         for f in v["flights"]:
             f.update(recovered=True, t_recover=1.0)
-    assert "All 3 spinners recover from every tilt tried." in mod.spinner_sentence(good)
+    assert "All 3 spinners recover from every tilt tried." in sections.spinner_sentence(good)
     good["vehicles"]["bispinner"]["flights"][1]["recovered"] = False
-    s = mod.spinner_sentence(good)
+    s = sections.spinner_sentence(good)
     assert "bispinner recovers from 1 of 2 (10 deg" in s and "All 3 recover from 10 deg" in s
     assert s.endswith("not recovered from every tilt: bispinner.")
     bad = copy.deepcopy(sp)
     bad["vehicles"]["bispinner"]["max_real"] = -1.0
-    assert "Open-loop unstable: none." in mod.open_loop_sentence(bad)
+    assert "Open-loop unstable: none." in sections.open_loop_sentence(bad)
+
+
+def test_lframe_section_from_data(run):
+    # issue #13: the L-frame pipeline section; the sentences are in the report as the data give them
+    mod, out, data = run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    lf, lqg = data["lframe"], data["lqg"]
+    assert lf["order"] == ["quadrotor-fail34", "bispinner"]
+    for f in (pipe.lframe_pbh_sentence, pipe.lframe_lqr_sentence, pipe.lframe_flight_sentence,
+              pipe.lframe_validation_sentence):
+        assert f(lf, mod.LABEL.get) in md
+    assert pipe.lqg_sentence(lqg, mod.LABEL.get) in md
+    assert "infeasible hover" in md  # props 3, 4 failed: PBH only
+    assert [c["vehicle"] for c in lqg["cases"]] == ["quadrotor-fail4", "quadspinner"]
 
 
 def test_failsafe_section_from_data(run):

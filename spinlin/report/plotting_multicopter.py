@@ -11,10 +11,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from .plotting import _COLORS, _save
 
-__all__ = ["plot_family_power", "plot_eccentric", "plot_rank_scan", "plot_closed_loop", "plot_spinner_flights"]
+__all__ = ["plot_lframe_pipeline", "plot_family_power", "plot_eccentric", "plot_rank_scan", "plot_closed_loop", "plot_spinner_flights"]
 
 
 def _arr(v) -> np.ndarray:
@@ -186,6 +187,53 @@ def plot_spinner_flights(vehicles: Mapping[str, Mapping], path, *, title: str | 
         for ax in (top, bot):
             ax.grid(alpha=0.3)
         top.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_lframe_pipeline(t: Mapping[str, Sequence[float]], deviation: Mapping[str, Sequence[float]],
+                         limits: Sequence[tuple[str, float, float, float, float]], path, *,
+                         title: str | None = None) -> Path:
+    """The L-frame LQR on the nonlinear plant: deviation over time per vehicle, and saturation per limit.
+
+    Parameters
+    ----------
+    t, deviation : mapping
+        Label -> times [s] and a positive quantity to show on a log scale (e.g. the tilt [deg]).
+    limits : sequence of (label, predicted, shifted, observed, standard error)
+        Per thrust limit: the per-step probability of (54), the same with the tail shifted by the predicted mean
+        command offset, and the observed frequency with its standard error [-].
+    path : path-like
+    title : str, optional
+    """
+    fig = Figure(figsize=(10.0, 4.0), layout="constrained")
+    ax, bx = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for k, (label, dev) in enumerate(deviation.items()):
+        ax.semilogy(t[label], np.maximum(_arr(dev), 1e-6), color=_COLORS[k % len(_COLORS)], label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tilt of n from the vertical [deg]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title("LQR from the tilted hover (nonlinear plant)", fontsize=9)
+    if limits:
+        pred = np.array([x[1] for x in limits])
+        shift = np.array([x[2] for x in limits])
+        obs = np.array([x[3] for x in limits])
+        se = np.array([x[4] for x in limits])
+        lo, hi = min(pred.min(), obs.min()) * 0.7, max(pred.max(), obs.max()) * 1.4
+        bx.plot([lo, hi], [lo, hi], color="k", lw=0.6)
+        bx.errorbar(pred, obs, yerr=1.96 * se, fmt="o", mfc="none", color=_COLORS[0], label="(54) tail")
+        bx.errorbar(shift, obs, yerr=1.96 * se, fmt="s", color=_COLORS[1], ms=4, label="tail shifted by the offset")
+        bx.set_xscale("log")
+        bx.set_yscale("log")
+        for axis in (bx.xaxis, bx.yaxis):
+            axis.set_minor_formatter(NullFormatter())
+        bx.set_xlabel("predicted per-step probability [-]")
+        bx.set_ylabel("observed frequency (95 %) [-]")
+        bx.grid(alpha=0.3, which="both")
+        bx.legend(fontsize=7)
+    bx.set_title("LQR + Kalman: saturation per thrust limit", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=10)
     return _save(fig, path)

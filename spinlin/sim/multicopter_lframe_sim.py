@@ -184,6 +184,7 @@ class LFrameLQGSim(LFrameLQRSim):
         X = self.x0.copy()
         xh = np.zeros((self.B, A.shape[0]))
         sat = np.zeros(self.B)
+        u = np.zeros((self.B, len(self.work)))
         sat_lo, sat_hi = np.zeros((self.B, len(self.work))), np.zeros((self.B, len(self.work)))
         offset = np.zeros((self.B, len(self.work)))
         h = self.dt

@@ -93,7 +93,7 @@ def _flights(mc, h, dt: float, T: float) -> dict:
                     "final_position_error": float(pos_end[b]), "final_tilt_deg": float(tilt[b, -1]),
                     "peak_tilt_deg": float(np.nanmax(tilt[b])),
                     "fraction_at_limit": float(np.mean(at_lim[b])),
-                    "deviation": (dev[b] / d0[b]).tolist()})
+                    "deviation": (dev[b] / d0[b]).tolist(), "tilt_series_deg": tilt[b].tolist()})
     return {"t": run.t.tolist(), "dt": dt, "duration": T, "flights": out}
 
 
@@ -286,7 +286,7 @@ def study_lqg(cases, n_flights: int, T: float, seed: int, dt: float = 1e-3) -> d
         delta = sa ** 2 / (4.0 * fbar) * (1.0 - dt / (2.0 * mc.tau_mot))
         Md = r.matrices
         u_ss = r.K @ np.linalg.solve(np.eye(Md["A_d"].shape[0]) - Md["A_d"] + Md["B_d"] @ r.K, Md["B_d"] @ delta)
-        z, zc = {}, {}
+        z, zc, pred_k, obs_k = {}, {}, {}, {}
         for key in ("f_min", "f_max"):  # each limit's tail is an exact prediction (not a bound)
             for j, num in enumerate(r.limits["propellers"]):
                 p = float(np.exp(r.log_p_parts[f"{key}{num}"]))
@@ -299,10 +299,12 @@ def study_lqg(cases, n_flights: int, T: float, seed: int, dt: float = 1e-3) -> d
                 zz = (lim - fbar[j] - u_ss[j]) / r.sigma_u[j]
                 pc = float(scipy.special.ndtr(zz) if key == "f_min" else scipy.special.ndtr(-zz))
                 zc[f"{key}{num}"] = (float(np.mean(col)) - pc) / se_k
+                pred_k[f"{key}{num}"] = [p, pc]
+                obs_k[f"{key}{num}"] = [float(np.mean(col)), se_k]
         out["cases"].append({"vehicle": name, "sigma_actuator": sa, "predicted_union": float(np.exp(r.log_p)),
                              "predicted_lower": float(np.exp(r.log_p_parts["max"])), "observed": m, "se": se,
                              "interval": [m - 1.96 * se, m + 1.96 * se], "diverged": int(run.diverged.sum()),
-                             "limit_z": z, "limit_z_shifted": zc,
+                             "limit_z": z, "limit_z_shifted": zc, "limit_pred": pred_k, "limit_obs": obs_k,
                              "offset_predicted": u_ss.tolist(), "thrust_deficit": delta.tolist(),
                              "offset_observed": np.mean(stats["mean_offset"], axis=0).tolist(),
                              "max_final_position_error": float(np.nanmax(np.linalg.norm(run.x[:, -1, :3], axis=-1)))})
@@ -312,22 +314,22 @@ def study_lqg(cases, n_flights: int, T: float, seed: int, dt: float = 1e-3) -> d
 def lqg_sentence(data: dict, label=str) -> str:
     """Observed saturation frequencies against the (54) bounds."""
     parts, inside = [], 0
-    zs = [(abs(v), c["vehicle"], k) for c in data["cases"] for k, v in c["limit_z"].items()]
+    zs = [k for c in data["cases"] for k in c["limit_z"]]
     for c in data["cases"]:
         lo_i, hi_i = c["interval"]
         ok = hi_i >= c["predicted_lower"] and lo_i <= c["predicted_union"]
         inside += ok
+        same = abs(c["predicted_union"] - c["predicted_lower"]) <= 1e-3 * c["predicted_union"]
+        pr = (f"{c['predicted_union']:.3g} (one limit dominates)" if same
+              else f"{c['predicted_lower']:.3g}–{c['predicted_union']:.3g}")
         parts.append(f"{label(c['vehicle'])} (σ_act = {c['sigma_actuator']:g} N): observed {c['observed']:.3g} "
-                     f"[{lo_i:.3g}, {hi_i:.3g}] per step against {c['predicted_lower']:.3g}–{c['predicted_union']:.3g} "
-                     "predicted" + ("" if ok else " (outside)"))
+                     f"[{lo_i:.3g}, {hi_i:.3g}] per step against {pr} predicted" + ("" if ok else " (outside)"))
     n = len(data["cases"])
     return (f"Discrete LQR + Kalman filter (49) at {1e3 * data['dt']:g} ms on the nonlinear plant, "
             f"{data['n_flights']} flights × {data['duration']:g} s per case from the hover: the observed saturation "
             f"frequency is compatible with the (54) prediction (95 % interval overlapping [lower bound, union bound]) "
             f"in {inside} of {n} cases: " + "; ".join(parts) + "."
-            + (f" Per limit, where (54) predicts an exact Gaussian tail, the observed frequencies lie within "
-               f"{max(zs)[0]:.2g} standard errors of it ({len(zs)} limits seen at least 5 times expected; "
-               f"largest: {label(max(zs)[1])}, {max(zs)[2]})." if zs else "")
+            + (f" {len(zs)} limits are expected at least 5 times." if zs else "")
             + offset_sentence(data, label))
 
 
@@ -340,16 +342,17 @@ def offset_sentence(data: dict, label=str) -> str:
     zc = [v for c in cs for v in c["limit_z_shifted"].values()]
     if not zs:
         return ""
-    sign = "below" if np.mean(zs) < 0 else "above"
-
     def vec(x):
         return "(" + ", ".join(f"{v:.3g}" for v in x) + ")"
-    return (f" The observed frequencies lie on average {abs(np.mean(zs)):.2g} standard errors {sign} the tails of (54), "
-            "because the mean noisy command exceeds the hover thrust: by "
+
+    rel = max(abs(o - p) / abs(p) for c in cs for o, p in zip(c["offset_observed"], c["offset_predicted"]))
+    return (" The mean noisy command sits above the hover thrust by "
             + "; ".join(f"{vec(c['offset_observed'])} N ({label(c['vehicle'])})" for c in cs)
-            + " per propeller. The square law predicts it: the motor averages the speed command sqrt(f/κ_f), which "
-            "costs σ_act²/(4 f̄) of mean thrust, and the linear loop answers that deficit with a steady command offset "
-            "of " + "; ".join(f"{vec(c['offset_predicted'])} N" for c in cs)
-            + " -- an offset the linear (54) cannot have. With the tails shifted by the predicted offset the "
-            f"observed frequencies lie on average {np.mean(zc):+.2g} standard errors from them (largest |z| "
-            f"{np.max(np.abs(zc)):.2g}).")
+            + " per propeller; the square law predicts "
+            + "; ".join(f"{vec(c['offset_predicted'])} N" for c in cs)
+            + f" (largest relative difference {100 * rel:.0f} %): the motor averages the speed command sqrt(f/κ_f), "
+            "which costs σ_act²/(4 f̄) of mean thrust, and the linear loop answers that deficit with a steady command "
+            "offset K (I − A_d + B_d K)⁻¹ B_d δ -- an offset the linear (54) cannot have, which moves the mean away "
+            f"from f_min. Per limit the observed frequencies lie on average {np.mean(zs):+.2g} standard errors from "
+            f"the (54) tails (largest |z| {np.max(np.abs(zs)):.2g}) and {np.mean(zc):+.2g} from the tails shifted by "
+            f"the predicted offset (largest |z| {np.max(np.abs(zc)):.2g}).")
