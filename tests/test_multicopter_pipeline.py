@@ -67,3 +67,19 @@ def test_yaw_thrust_criterion_on_the_catalogue():
     assert yaw_thrust_independent(get_vehicle("quadrotor-fail34"))  # props 1 and 2 turn opposite ways
     assert not yaw_thrust_independent(get_vehicle("quadrotor-fail24"))  # props 1 and 3 turn the same way
     assert not yaw_thrust_independent(get_vehicle("bispinner"))
+
+
+def test_lqg_sentence_follows_the_data():
+    from spinlin.studies.multicopter_pipeline import lqg_sentence
+    case = {"vehicle": "quadspinner", "sigma_actuator": 0.33, "predicted_union": 3.8e-3, "predicted_lower": 9.6e-4,
+            "observed": 2.9e-3, "se": 1.5e-4, "interval": [2.6e-3, 3.2e-3], "diverged": 0,
+            "limit_z": {"f_min1": -2.0}, "limit_z_shifted": {"f_min1": -0.3}, "limit_pred": {"f_min1": [9.6e-4, 7.7e-4]},
+            "limit_obs": {"f_min1": [7.7e-4, 1e-4]}, "offset_predicted": [0.0215], "offset_observed": [0.0221],
+            "thrust_deficit": [0.022], "max_final_position_error": 0.05}
+    d = {"n_flights": 30, "duration": 3.0, "dt": 1e-3, "seed": 1, "cases": [case]}
+    s = lqg_sentence(d)
+    assert "in 1 of 1 cases" in s and "(outside)" not in s and "0.80–0.80 × the (54) tail" in s
+    assert "largest relative difference 3 %" in s
+    case["interval"] = [4.0e-3, 4.4e-3]  # above the union bound
+    s2 = lqg_sentence(d)
+    assert "in 0 of 1 cases" in s2 and "(outside)" in s2

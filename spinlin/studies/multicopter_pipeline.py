@@ -346,6 +346,7 @@ def offset_sentence(data: dict, label=str) -> str:
         return "(" + ", ".join(f"{v:.3g}" for v in x) + ")"
 
     rel = max(abs(o - p) / abs(p) for c in cs for o, p in zip(c["offset_observed"], c["offset_predicted"]))
+    ratios = [c["limit_obs"][k][0] / c["limit_pred"][k][0] for c in cs for k in c["limit_obs"]]
     return (" The mean noisy command sits above the hover thrust by "
             + "; ".join(f"{vec(c['offset_observed'])} N ({label(c['vehicle'])})" for c in cs)
             + " per propeller; the square law predicts "
@@ -353,6 +354,7 @@ def offset_sentence(data: dict, label=str) -> str:
             + f" (largest relative difference {100 * rel:.0f} %): the motor averages the speed command sqrt(f/κ_f), "
             "which costs σ_act²/(4 f̄) of mean thrust, and the linear loop answers that deficit with a steady command "
             "offset K (I − A_d + B_d K)⁻¹ B_d δ -- an offset the linear (54) cannot have, which moves the mean away "
-            f"from f_min. Per limit the observed frequencies lie on average {np.mean(zs):+.2g} standard errors from "
-            f"the (54) tails (largest |z| {np.max(np.abs(zs)):.2g}) and {np.mean(zc):+.2g} from the tails shifted by "
+            f"from f_min. Per limit the observed frequency is {min(ratios):.2f}–{max(ratios):.2f} × the (54) tail and "
+            f"lies on average {np.mean(zs):+.2g} standard errors from it"
+            f" (largest |z| {np.max(np.abs(zs)):.2g}), {np.mean(zc):+.2g} from the tail shifted by "
             f"the predicted offset (largest |z| {np.max(np.abs(zc)):.2g}).")
