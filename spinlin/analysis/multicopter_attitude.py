@@ -17,7 +17,7 @@ from ..errors import InputError
 from ..model.multicopter import Multicopter
 from ..model.multicopter_dynamics import angular_acceleration
 from .linearize import LinearModel
-from .multicopter_hover import MulticopterHover, hover_residual, solve_multicopter_hover
+from .multicopter_hover import MulticopterHover, checked_hover
 
 __all__ = ["ATTITUDE_STATES", "attitude_model", "control_frame", "input_map"]
 
@@ -77,16 +77,7 @@ def attitude_model(mc: Multicopter, hover: MulticopterHover | None = None, *, h:
     ``eta1' = a3 eta2 - alpha2``, ``eta2' = -a3 eta1 + alpha1``.  Rows 3-5: ``C^{CB} J_omega C^{BC}`` and
     ``C^{CB} J_f T`` with the thrusts held (so ``h`` and the reaction torques do not depend on omega).
     """
-    if not isinstance(mc, Multicopter):
-        raise InputError("vehicle", mc, "must be a spinlin.model.multicopter.Multicopter")
-    if hover is None:
-        hover = solve_multicopter_hover(mc)
-    elif not isinstance(hover, MulticopterHover):
-        raise InputError("hover", hover, "must be a MulticopterHover (from solve_hover) or None")
-    res = hover_residual(mc, hover.rotor_speeds, hover.omega_B)
-    arm = max(float(np.max([np.linalg.norm(p.position) for p in mc.propellers])), 1e-3)
-    if abs(res[0]) > 1e-6 * mc.weight or np.max(np.abs(res[1:])) > 1e-6 * mc.weight * arm:
-        raise InputError("hover", hover.vehicle_name, f"is not a hover of {mc.name} (residual {res.tolist()})")
+    hover = checked_hover(mc, hover)
     if not (isinstance(h, float) and 0 < h <= 1e-6):
         raise InputError("h", h, "complex-step size must be a real number in (0, 1e-6]")
     work = list(mc.working)

@@ -31,7 +31,7 @@ from ..errors import InputError, NoHoverSolution
 from ..model.multicopter import Multicopter
 from ..model.vehicle import GRAVITY
 
-__all__ = ["MulticopterHover", "SpeedRatio", "RULES", "solve_multicopter_hover", "hover_residual",
+__all__ = ["MulticopterHover", "SpeedRatio", "RULES", "solve_multicopter_hover", "hover_residual", "checked_hover",
            "conventional_thrusts", "primary_axis", "hover_radius", "MAX_TILT_DEG"]
 
 #: Named selection rules (SPEC-multicopter §3.4); a :class:`SpeedRatio` (or a tuple of them) is the fourth kind.
@@ -552,3 +552,36 @@ def _build(pb: _Problem, y, rule: str) -> MulticopterHover:
         omega_B=w.copy(), rotor_speeds=spread(x), air_speeds=spread(s), thrusts=spread(f), power=float(np.sum(powers)),
         powers=spread(powers), hover_radius=hover_radius(w), n=primary_axis(w), feasible=feasible, rule=rule,
         residual=float(np.max(np.abs(pb.equations(y)))), total_thrust=float(np.sum(f)), vehicle_name=mc.name)
+
+
+def checked_hover(mc: Multicopter, hover: Any = None) -> MulticopterHover:
+    """``hover`` checked as a hover of ``mc`` (the min-power hover when None).
+
+    Parameters
+    ----------
+    mc : Multicopter
+    hover : MulticopterHover, optional
+
+    Returns
+    -------
+    MulticopterHover
+
+    Raises
+    ------
+    InputError
+        For a ``vehicle`` or ``hover`` of the wrong type, or a hover whose residuals of (15) and (17) exceed
+        ``1e-6 m g`` [N] and ``1e-6 m g l`` [N m] (``l`` the largest propeller distance, at least 1 mm): a hover of
+        another vehicle.
+    """
+    if not isinstance(mc, Multicopter):
+        raise InputError("vehicle", mc, "must be a spinlin.model.multicopter.Multicopter")
+    if hover is None:
+        return solve_multicopter_hover(mc)
+    if not isinstance(hover, MulticopterHover):
+        raise InputError("hover", hover, "must be a MulticopterHover (from solve_hover) or None")
+    res = hover_residual(mc, hover.rotor_speeds, hover.omega_B)
+    arm = max(float(np.max([np.linalg.norm(p.position) for p in mc.propellers])), 1e-3)
+    if abs(res[0]) > 1e-6 * mc.weight or np.max(np.abs(res[1:])) > 1e-6 * mc.weight * arm:
+        raise InputError("hover", hover.vehicle_name, f"is not a hover of {mc.name} (residual of (15), (17) "
+                         f"{np.round(res, 12).tolist()}, tolerance 1e-6 m g [N] and 1e-6 m g l [N m])")
+    return hover

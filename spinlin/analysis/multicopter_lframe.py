@@ -30,7 +30,7 @@ from ..model.multicopter import Multicopter
 from ..model.multicopter_dynamics import angular_acceleration
 from .hover import HoverSolution, c_frame
 from .linearize import FULL_STATES, LinearModel, _unit, cl_kinematics, cl_rates
-from .multicopter_hover import MulticopterHover, hover_residual, solve_multicopter_hover
+from .multicopter_hover import MulticopterHover, checked_hover
 
 __all__ = ["MulticopterLFrameHover", "lframe_hover", "multicopter_cl_vector_field", "lframe_model", "MOTOR_MODELS"]
 
@@ -79,19 +79,9 @@ def lframe_hover(mc: Multicopter, hover: MulticopterHover | MulticopterLFrameHov
     InputError
         For a ``vehicle`` or ``hover`` of the wrong type, or a hover that does not satisfy (15), (17) of ``mc``.
     """
-    if not isinstance(mc, Multicopter):
-        raise InputError("vehicle", mc, "must be a spinlin.model.multicopter.Multicopter")
     if isinstance(hover, MulticopterLFrameHover):
         hover = hover.source
-    if hover is None:
-        hover = solve_multicopter_hover(mc)
-    elif not isinstance(hover, MulticopterHover):
-        raise InputError("hover", hover, "must be a MulticopterHover (from solve_hover) or None")
-    res = hover_residual(mc, hover.rotor_speeds, hover.omega_B)
-    arm = max(float(np.max([np.linalg.norm(p.position) for p in mc.propellers])), 1e-3)
-    if abs(res[0]) > 1e-6 * mc.weight or np.max(np.abs(res[1:])) > 1e-6 * mc.weight * arm:
-        raise InputError("hover", hover.vehicle_name, f"is not a hover of {mc.name} (residual of (15), (17) "
-                         f"{np.round(res, 12).tolist()}, tolerance 1e-6 m g [N] and 1e-6 m g l [N m])")
+    hover = checked_hover(mc, hover)
     w = np.asarray(hover.omega_B, dtype=float)
     n = np.asarray(hover.n, dtype=float)
     wbar = float(n @ w)

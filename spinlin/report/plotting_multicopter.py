@@ -211,11 +211,7 @@ def plot_lframe_pipeline(t: Mapping[str, Sequence[float]], deviation: Mapping[st
     ax, bx = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     for k, (label, dev) in enumerate(deviation.items()):
         ax.semilogy(t[label], np.maximum(_arr(dev), 1e-6), color=_COLORS[k % len(_COLORS)], label=label)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("tilt of n from the vertical [deg]")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title("LQR from the tilted hover (nonlinear plant)", fontsize=9)
+    _labels(ax, "t [s]", "tilt of n from the vertical [deg]", "LQR from the tilted hover (nonlinear plant)")
     if limits:
         pred = np.array([x[1] for x in limits])
         shift = np.array([x[2] for x in limits])
@@ -229,11 +225,18 @@ def plot_lframe_pipeline(t: Mapping[str, Sequence[float]], deviation: Mapping[st
         bx.set_yscale("log")
         for axis in (bx.xaxis, bx.yaxis):
             axis.set_minor_formatter(NullFormatter())
-        bx.set_xlabel("predicted per-step probability [-]")
-        bx.set_ylabel("observed frequency (95 %) [-]")
-        bx.grid(alpha=0.3, which="both")
-        bx.legend(fontsize=7)
-    bx.set_title("LQR + Kalman: saturation per thrust limit", fontsize=9)
+    _labels(bx, "predicted per-step probability [-]", "observed frequency (95 %) [-]",
+            "LQR + Kalman: saturation per thrust limit", legend=bool(limits))
     if title:
         fig.suptitle(title, fontsize=10)
     return _save(fig, path)
+
+
+def _labels(ax, xlabel: str, ylabel: str, title: str, legend: bool = True) -> None:
+    """Axis labels, a grid on both tick levels, the legend and a small title."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    if legend:
+        ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
