@@ -191,11 +191,12 @@ def design_lqr(model: LinearModel, Q: np.ndarray | None = None, R: np.ndarray | 
 
 
 def _stable(model: LinearModel, eigenvalues: np.ndarray) -> bool:
-    """Closed-loop eigenvalues inside the stability region by a margin relative to ``|A|_2`` (1e-9)."""
+    """Closed-loop eigenvalues inside the stability region: ``Re lambda < -1e-9 max(|A|_2, 1)`` (continuous) or
+    ``|z| < 1 - 1e-9`` (discrete)."""
     tol = 1e-9 * max(float(np.linalg.norm(model.A, 2)), 1.0)
     if model.dt is None:
         return bool(np.max(np.real(eigenvalues)) < -tol)
-    return bool(np.max(np.abs(eigenvalues)) < 1.0 - tol * model.dt)
+    return bool(np.max(np.abs(eigenvalues)) < 1.0 - 1e-9)
 
 
 def _multicopter_default_design(model: LinearModel) -> LQRDesign:
@@ -227,8 +228,9 @@ def design_model(vehicle: Vehicle | Multicopter, hover: HoverSolution | None = N
     ``tau_mot > 0`` (Zhang2019 (43)), otherwise the reduced 11-state model.
 
     A :class:`~spinlin.model.multicopter.Multicopter` gets its reduced L-frame model
-    (:func:`~spinlin.analysis.multicopter_lframe.lframe_model`) with one thrust-lag state per working propeller
-    when ``tau_mot > 0``; ``hover`` is then a MulticopterHover (default: the min-power hover)."""
+    (:func:`~spinlin.analysis.multicopter_lframe.lframe_model`) with one thrust state per working propeller (the
+    plant's rotor-speed lag) when ``tau_mot > 0``; ``hover`` is then a MulticopterHover (default: the min-power
+    hover)."""
     hover = solve_hover(vehicle) if hover is None else hover
     if isinstance(vehicle, Multicopter):
         return linearize(vehicle, hover, reduced=True, motor=vehicle.tau_mot > 0)

@@ -6,14 +6,15 @@ propeller axis is ``z_B``, so the force is ``(sum_i f_i) z_B`` and the translati
 single rotor with the total thrust along ``n_P = z_B``; the rotation is :func:`~spinlin.model.multicopter_dynamics.
 angular_acceleration` (thrusts held: the air-relative speed of each propeller is fixed by its thrust, SPEC-multicopter
 §2.4).  State ``x = (delta s^C, delta v^C, delta phi, theta, psi, delta p, q, r [, delta f_P1 ... delta f_Pn])``,
-input the thrust of each working propeller ``delta f_k`` (or the commanded thrusts ``f_com,k - f_bar_k`` with the
-first-order thrust lag of Zhang2019 (42), one per working propeller).  With these, the existing pipeline --
+input the thrust of each working propeller ``delta f_k`` (or, with the motor states, the commanded thrusts
+``f_com,k - f_bar_k``: by default through the simulated plant's rotor-speed lag with the propellers' reaction torque,
+``motor_model="thrust"`` through Zhang2019's thrust lag (42)).  With these, the existing pipeline --
 :func:`~spinlin.analysis.controllability.analyze` (PBH), :func:`~spinlin.analysis.lqr.design_lqr`,
 :func:`~spinlin.analysis.linearize.discretize`, :func:`~spinlin.analysis.estimation.kalman_gain` and
 :func:`~spinlin.analysis.saturation.saturation_analysis` -- applies unchanged.
 
 For the monospinner expressed as a one-propeller multicopter (:func:`~spinlin.model.multicopter.as_multicopter`) with
-``axial_inertia=True`` (Zhang2019's ``I_P w'_PE ~ I_P w'``) these models equal those of
+``axial_inertia=True`` (Zhang2019's ``I_P w'_PE ~ I_P w'``) and ``motor_model="thrust"`` these models equal those of
 :func:`~spinlin.analysis.linearize.linearize` (tests: to 1e-9).
 """
 

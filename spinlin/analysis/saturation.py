@@ -374,8 +374,9 @@ def _multicopter_tails(mc: Multicopter, hover, sigma_u: np.ndarray):
 
     ``P(any thrust saturates) <= sum_k P_k`` (Boole): exact for one working propeller (the two tails of one input
     are disjoint); for several it exceeds the exact value by at most the overlaps and is at least ``max_k P_k``
-    (``log_p_parts["max"]``, the lower bound).  The joint box probability of correlated inputs is not computed: it
-    needs a multivariate normal CDF accurate far below the 1e-5 absolute accuracy of the available algorithms.
+    (``log_p_parts["max"]``, the lower bound).  The joint box probability of the correlated inputs is not computed:
+    probabilities of 1e-12 and below would need a multivariate normal CDF far more accurate than scipy's
+    (``scipy.stats.multivariate_normal.cdf``, Genz's method, absolute error about 1e-5 by default).
     """
     a = mc.working_arrays()
     nums = [k + 1 for k in mc.working]
@@ -453,7 +454,7 @@ def saturation_analysis(
     Parameters
     ----------
     vehicle : Vehicle or Multicopter
-        A multicopter (issue #13) is analysed on its reduced L-frame model with one thrust-lag state per working
+        A multicopter (issue #13) is analysed on its reduced L-frame model with one thrust state per working
         propeller; ``log_p`` is then the union bound over the propellers' limits (``_multicopter_tails``).
     noise : NoiseModel
         Measurement and actuator noise (SPEC §5 defaults); each sigma within :func:`noise_bounds`.
