@@ -21,27 +21,26 @@ from pathlib import Path
 
 import numpy as np
 
-from spinlin.studies.benchmark import PLANTS, BenchmarkError, default_specs, kappa_specs, open_loop_nutation
+from spinlin.studies.benchmark import PLANTS, default_specs, kappa_specs, open_loop_nutation
 from spinlin.report.plotting import plot_time_panels
 from spinlin.report.plotting_benchmark import (plot_front_ratio, plot_pareto, plot_psi_sweep, plot_rate_vs_level,
                                                plot_saturation_check, plot_strips)
-from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
+from spinlin.report import ReportWriter, add_size_modes, base_study_parser, fmt_complex, run_study, size_mode
 from spinlin.studies.scenarios import SCENARIOS, SIZES, pareto_front, run_scenarios
 from spinlin.studies.stats import Estimate
 
+PROG = "benchmark_lqr_vs_mnv"
 DEFAULT_OUT = "reports/benchmark_lqr_vs_mnv"
 DEFAULT_SEED = 2026
 PLANT_KEYS = ("complete", "reference", "monospinner")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="benchmark_lqr_vs_mnv", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", default=DEFAULT_OUT, help="output folder (default %(default)s)")
+    p = base_study_parser(PROG, __doc__.split("\n\n")[0], DEFAULT_OUT)
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="master seed (default %(default)s)")
     p.add_argument("--scenarios", default=",".join(SCENARIOS),
                    help="comma-separated subset of: " + ", ".join(SCENARIOS))
     p.add_argument("--from-data", default=None, metavar="DATA_JSON", help="redraw from a data.json, no simulation")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     add_size_modes(p)
     return p.parse_args(argv)
 
@@ -668,37 +667,39 @@ def render(data: dict, out: Path, mode: str, seed: int) -> ReportWriter:
 
 
 def main(argv=None) -> int:
-    args = parse_args(argv)
-    try:
-        mode = size_mode(args)
-        if args.from_data:
-            data = json.loads(Path(args.from_data).read_text(encoding="utf-8"))
-            meta = data.get("meta", {})
-            rw = render(data, Path(args.out), meta.get("mode", mode), meta.get("seed", args.seed))
-            rw.write()
-            print(f"redrew {rw.out_dir / 'report.md'} and {len(rw.figures)} figures from {args.from_data}")
-            return 0
-        names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
-        t0 = time.perf_counter()
+    """Run the benchmark; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
+    return run_study(PROG, argv, parse_args, work)
 
-        def progress(k):
-            print(f"[{time.perf_counter() - t0:6.1f} s] scenario {k}", flush=True)
 
-        data = run_scenarios(names, mode, seed=args.seed, plants=PLANT_KEYS, progress=progress)
-        data["meta"] = {"mode": mode, "seed": args.seed, "scenarios": names, "sizes": SIZES[mode],
-                        "controllers": [s.as_dict() for s in default_specs()],
-                        "nutation": {k: [z.real, z.imag] for k in ("complete", "reference")
-                                     for z in [open_loop_nutation(PLANTS[k])]}}
-        rw = render(data, Path(args.out), mode, args.seed)
+def work(args):
+    """Run the scenarios (or redraw from ``--from-data``), render and write the report; ``(ReportWriter, detail)``.
+
+    Raises
+    ------
+    BenchmarkError, ValueError, OSError
+        Bad scenarios or data file (json.JSONDecodeError is a ValueError).
+    """
+    mode = size_mode(args)
+    if args.from_data:
+        data = json.loads(Path(args.from_data).read_text(encoding="utf-8"))
+        meta = data.get("meta", {})
+        rw = render(data, Path(args.out), meta.get("mode", mode), meta.get("seed", args.seed))
         rw.write()
-        print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-              f"({mode}, {time.perf_counter() - t0:.1f} s)")
-        return 0
-    except (BenchmarkError, ValueError, OSError, json.JSONDecodeError) as e:
-        if args.debug:
-            raise
-        print(f"benchmark_lqr_vs_mnv: error: {e}", file=sys.stderr)
-        return 2
+        return rw, f"redrawn from {args.from_data}, no simulation"
+    names = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    t0 = time.perf_counter()
+
+    def progress(k):
+        print(f"[{time.perf_counter() - t0:6.1f} s] scenario {k}", flush=True)
+
+    data = run_scenarios(names, mode, seed=args.seed, plants=PLANT_KEYS, progress=progress)
+    data["meta"] = {"mode": mode, "seed": args.seed, "scenarios": names, "sizes": SIZES[mode],
+                    "controllers": [s.as_dict() for s in default_specs()],
+                    "nutation": {k: [z.real, z.imag] for k in ("complete", "reference")
+                                 for z in [open_loop_nutation(PLANTS[k])]}}
+    rw = render(data, Path(args.out), mode, args.seed)
+    rw.write()
+    return rw, f"{mode}, {time.perf_counter() - t0:.1f} s"
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ from spinlin.sim.controllers.wrappers import SpinErrorController, StackedControl
 from spinlin.analysis.hover import solve_hover
 from spinlin.report.plotting import plot_time_panels, plot_top_views
 from spinlin.data.published import BERNARDES2023_SIM2, BERNARDES2023_TABLE3
-from spinlin.report import ReportWriter, add_size_modes, size_mode
+from spinlin.report import ReportWriter, parse_study_args, run_study, study_parser
 from spinlin.report.plotting_bernardes import section_ep_crosscheck, section_spiral_prediction
 from spinlin.studies.scenarios import SIM2_IMPULSE_DURATION
 from spinlin.model.rotations import quat_from_axis_angle
@@ -45,6 +45,7 @@ from spinlin.sim.simulation import Disturbances, ExitStatus, simulate
 from spinlin.model.state import MOTOR, N_STATES, QUATERNION, RATES
 from spinlin.model.vehicle import GRAVITY
 
+PROG = "bernardes2023_simulations"
 DEFAULT_OUT = "reports/bernardes2023_simulations"
 DEFAULT_SEED = 2023
 
@@ -900,19 +901,18 @@ def render(s1, s2, s3, s4, out: Path, mode: str, sizes: dict, seed: int, epc: di
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    add_size_modes(p, quick_help="short runs for `make report` (default; < 90 s)", full_help="paper-length runs")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the Sim 2 disturbances (default {DEFAULT_SEED})")
-    args = p.parse_args(argv)
-    args.mode = size_mode(args)
-    return args
+    p = study_parser(PROG, __doc__, DEFAULT_OUT, DEFAULT_SEED, quick_help="short runs for `make report` (default; < 90 s)",
+                     full_help="paper-length runs", seed_help="seed of the Sim 2 disturbances")
+    return parse_study_args(p, argv)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the analysis; returns the exit status (0)."""
-    args = parse_args(argv)
+    """Run the analysis; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
+    return run_study(PROG, argv, parse_args, work)
+
+
+def work(args):
+    """Run the four simulations and the checks, render and write the report; ``(ReportWriter, run times)``."""
     sizes = SIZES[args.mode]
     t0 = time.perf_counter()
     s1 = sim1(sizes)
@@ -928,10 +928,8 @@ def main(argv: list[str] | None = None) -> int:
     rw = render(s1, s2, s3, s4, Path(args.out), args.mode, sizes, args.seed, epc)
     rw.write()
     runtimes = {f"sim{i + 1}/{k}": v for i, s in enumerate((s1, s2, s3, s4)) for k, v in s["runtime"].items()}
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: simulations {t_sim:.1f} s, checks {t_checks:.1f} s, total {time.perf_counter() - t0:.1f} s; "
-          + ", ".join(f"{k} {v:.1f} s" for k, v in runtimes.items()) + ")")
-    return 0
+    return rw, (f"{args.mode}: simulations {t_sim:.1f} s, checks {t_checks:.1f} s, total "
+                f"{time.perf_counter() - t0:.1f} s; " + ", ".join(f"{k} {v:.1f} s" for k, v in runtimes.items()))
 
 
 if __name__ == "__main__":

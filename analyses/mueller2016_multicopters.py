@@ -30,7 +30,7 @@ from spinlin.analysis.multicopter_lqr import HURWITZ_TOL, RATE_FIX_WEIGHT, multi
 from spinlin.model.catalogue import get_vehicle
 from spinlin.model.multicopter_catalogue import ARM_LENGTH, QUAD_PROPELLER, eccentric_quadrotor
 from spinlin.model.vehicle import GRAVITY
-from spinlin.report import ReportWriter, fmt_num, parse_study_args, study_parser
+from spinlin.report import ReportWriter, fmt_num, parse_study_args, run_study, study_parser
 from spinlin.report.plotting import plot_time_panels
 from spinlin.report.plotting_multicopter import (plot_closed_loop, plot_eccentric, plot_family_power,
                                                  plot_lframe_pipeline, plot_rank_scan, plot_spinner_flights)
@@ -577,23 +577,17 @@ def parse_args(argv=None):
     return parse_study_args(p, argv)
 
 
+def work(args):
+    """Compute, render and write the report; ``(ReportWriter, run-time detail)``."""
+    t0 = time.process_time()
+    rw = render(compute(args.mode, args.seed), Path(args.out))
+    rw.write()
+    return rw, f"{args.mode}: {time.process_time() - t0:.1f} s CPU"
+
+
 def main(argv=None) -> int:
     """Run the study; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
-    try:
-        args = parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 2
-    t0 = time.process_time()
-    try:
-        data = compute(args.mode, args.seed)
-        rw = render(data, Path(args.out))
-        rw.write()
-    except (ValueError, OSError) as exc:  # SpinlinError subclasses ValueError
-        print(f"{PROG}: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: {time.process_time() - t0:.1f} s CPU)")
-    return 0
+    return run_study(PROG, argv, parse_args, work)
 
 
 if __name__ == "__main__":

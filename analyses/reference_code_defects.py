@@ -34,12 +34,13 @@ from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.linearize import linearize
 from spinlin.report.plotting import plot_eigenvalues, plot_time_panels
 from spinlin.data.reference import load_reference_csv
-from spinlin.report import ReportWriter, add_size_modes, fmt_complex, size_mode
+from spinlin.report import ReportWriter, add_size_modes, base_study_parser, fmt_complex, run_study, size_mode
 from spinlin.model.rotations import quat_from_axis_angle, quat_to_rotmat
 from spinlin.sim.simulation import ActuatorModel, ExitStatus, SimOptions, simulate
 from spinlin.model.state import POSITION, QUATERNION, RATES, VELOCITY
 from spinlin.model.vehicle import GRAVITY
 
+PROG = "reference_code_defects"
 DEFAULT_OUT = "reports/reference_code_defects"
 
 #: Run lengths per mode ("quick" for ``make report``, "full" adds the exact reference numerics to
@@ -472,9 +473,7 @@ def render(c0, g1, m2, e3, out: Path, mode: str, sizes: dict) -> ReportWriter:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
+    p = base_study_parser(PROG, __doc__, DEFAULT_OUT)
     add_size_modes(p, full_help="also the gyro comparison with the exact reference numerics; longer drift runs")
     args = p.parse_args(argv)
     args.mode = size_mode(args)
@@ -482,8 +481,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the analysis; returns the exit status (0)."""
-    args = parse_args(argv)
+    """Run the analysis; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
+    return run_study(PROG, argv, parse_args, work)
+
+
+def work(args):
+    """Run the four parts, render and write the report; ``(ReportWriter, run times)``."""
     sizes = SIZES[args.mode]
     t0 = time.perf_counter()
     c0 = part_csv(sizes)
@@ -493,11 +496,9 @@ def main(argv: list[str] | None = None) -> int:
     t_sim = time.perf_counter() - t0
     rw = render(c0, g1, m2, e3, Path(args.out), args.mode, sizes)
     rw.write()
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: simulations {t_sim:.1f} s, total {time.perf_counter() - t0:.1f} s; csv {c0['runtime']:.1f} s, "
-          f"gyro {sum(g1['runtime'].values()):.1f} s, mirror {sum(m2['runtime'].values()):.1f} s, "
-          f"euler {sum(e3['runtime'].values()):.1f} s)")
-    return 0
+    return rw, (f"{args.mode}: simulations {t_sim:.1f} s, total {time.perf_counter() - t0:.1f} s; csv "
+                f"{c0['runtime']:.1f} s, gyro {sum(g1['runtime'].values()):.1f} s, mirror "
+                f"{sum(m2['runtime'].values()):.1f} s, euler {sum(e3['runtime'].values()):.1f} s")
 
 
 if __name__ == "__main__":

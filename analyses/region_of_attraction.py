@@ -25,7 +25,7 @@ import numpy as np
 
 from spinlin.analysis.lqr import lqr_for_vehicle
 from spinlin.model.catalogue import bernardes2023, monospinner
-from spinlin.report import ReportWriter, parse_study_args, study_parser
+from spinlin.report import ReportWriter, parse_study_args, run_study, study_parser
 from spinlin.report.plotting_roa import plot_certificate, plot_hand_launch, plot_radius_ratios, plot_roa_planes
 from spinlin.studies import roa
 from spinlin.studies.experiment_flights import LAUNCH_LOOPS as LOOP_LABELS
@@ -487,29 +487,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the study; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
-    try:
-        args = parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 2
+    return run_study(PROG, argv, parse_args, work)
+
+
+def work(args):
+    """Compute, render and write the report; ``(ReportWriter, run-time detail)``."""
     sizes = SIZES[args.mode]
     t0 = time.perf_counter()
-    try:
-        streams = np.random.SeedSequence(args.seed).spawn(len(sizes["variants"]) + 1)
-        results = {k: study_vehicle(k, sizes, np.random.default_rng(s)) for k, s in zip(sizes["variants"], streams)}
-        hl = None
-        if "monospinner" in results:
-            r = results["monospinner"]
-            hl = rl.launch_study(r["design"], r["cr"].ellipsoid, r["cr"].c_star, duration=sizes["launch_duration"],
-                                 n_mc=sizes["n_mc"], seed=int(streams[-1].generate_state(1)[0]))
-        t_sim = time.perf_counter() - t0
-        rw = render(results, hl, Path(args.out), args.mode, sizes, args.seed)
-        rw.write()
-    except (ValueError, OSError) as exc:  # SpinlinError subclasses ValueError
-        print(f"{PROG}: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: computation {t_sim:.1f} s, total {time.perf_counter() - t0:.1f} s)")
-    return 0
+    streams = np.random.SeedSequence(args.seed).spawn(len(sizes["variants"]) + 1)
+    results = {k: study_vehicle(k, sizes, np.random.default_rng(s)) for k, s in zip(sizes["variants"], streams)}
+    hl = None
+    if "monospinner" in results:
+        r = results["monospinner"]
+        hl = rl.launch_study(r["design"], r["cr"].ellipsoid, r["cr"].c_star, duration=sizes["launch_duration"],
+                             n_mc=sizes["n_mc"], seed=int(streams[-1].generate_state(1)[0]))
+    t_sim = time.perf_counter() - t0
+    rw = render(results, hl, Path(args.out), args.mode, sizes, args.seed)
+    rw.write()
+    return rw, f"{args.mode}: computation {t_sim:.1f} s, total {time.perf_counter() - t0:.1f} s"
 
 
 if __name__ == "__main__":

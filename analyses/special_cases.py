@@ -26,9 +26,10 @@ from spinlin.errors import NoHoverSolution
 from spinlin.analysis.hover import solve_hover
 from spinlin.analysis.linearize import linearize
 from spinlin.report.plotting import plot_margins, plot_sigma_min_panels
-from spinlin.report import ReportWriter, fmt_complex, md_table
+from spinlin.report import ReportWriter, base_study_parser, fmt_complex, md_table, run_study
 from spinlin.model.vehicle import GRAVITY
 
+PROG = "special_cases"
 DEFAULT_OUT = "reports/special_cases"
 DEFAULT_DRAWS = 50
 DEFAULT_SEED = 2019
@@ -58,9 +59,7 @@ CASE_CLAIM = {
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--draws``, ``--seed``)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
+    p = base_study_parser(PROG, __doc__, DEFAULT_OUT)
     p.add_argument("--draws", type=int, default=DEFAULT_DRAWS, help=f"draws per case (default {DEFAULT_DRAWS})")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of numpy's default_rng (default {DEFAULT_SEED})")
     args = p.parse_args(argv)
@@ -526,12 +525,9 @@ def render(res: dict, out: Path, draws: int, seed: int) -> ReportWriter:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the study; returns the exit status (0)."""
-    args = parse_args(argv)
-    res = compute(args.draws, args.seed)
-    rw = render(res, Path(args.out), args.draws, args.seed)
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures")
-    return 0
+    """Run the study; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
+    return run_study(PROG, argv, parse_args,
+                     lambda args: (render(compute(args.draws, args.seed), Path(args.out), args.draws, args.seed), None))
 
 
 if __name__ == "__main__":

@@ -26,9 +26,12 @@ import numpy as np
 import spinlin
 from spinlin.studies import design_maps as dm
 from spinlin.model.design import design_mass_properties, design_vehicle, load_design_geometry
-from spinlin.report import ReportWriter, fmt_num
+from spinlin.report import ReportWriter, base_study_parser, fmt_num, run_study
 from spinlin.analysis.saturation import NoiseModel
 
+PROG = "zhang2019_design_maps"
+#: Printed on Ctrl-C: the sweeps are resumable.
+INTERRUPTED = "interrupted; the sweep records written so far are kept: continue with --resume"
 DEFAULT_OUT = "reports/zhang2019_design_maps"
 DEFAULTS = {"fig6_step": 0.01}
 FULL = {"fig6_step": 0.001}
@@ -36,8 +39,7 @@ FULL = {"fig6_step": 0.001}
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path, help=f"output directory (default {DEFAULT_OUT})")
+    p = base_study_parser(PROG, __doc__, DEFAULT_OUT)
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all CPUs; 1 = serial)")
     p.add_argument("--dask-scheduler", default=None, help="dask.distributed scheduler address (instead of --workers)")
     p.add_argument("--resume", action="store_true", help="continue the sweeps stored in OUT/_work/sweeps")
@@ -351,26 +353,25 @@ def render(res: dict, args) -> ReportWriter:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the analysis; returns the exit status (0)."""
+    """Run the analysis; returns the exit status (0; 2 on bad input, with one error line on stderr; 130 when
+    interrupted)."""
+    return run_study(PROG, argv, parse_args, work, interrupted=INTERRUPTED)
+
+
+def work(args):
+    """The sweeps on the executor of ``--workers`` / ``--dask-scheduler``, the report; ``(ReportWriter, time)``."""
     from spinlin.studies.sweep_executors import make_executor
 
-    args = parse_args(argv)
     executor = make_executor(args.workers, args.dask_scheduler)
     try:
         t0 = time.perf_counter()
         res = compute(args, executor)
         rw = render(res, args)
         desc = executor.describe()
-    except KeyboardInterrupt:
-        print("interrupted; the sweep records written so far are kept: continue with --resume", file=sys.stderr)
-        return 130
     finally:
         executor.close()
     _log(args, f"run times ({desc}): " + ", ".join(f"{k} {v:.1f} s" for k, v in res["times"].items()))
-    if not args.quiet:
-        print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-              f"in {time.perf_counter() - t0:.1f} s")
-    return 0
+    return rw, f"in {time.perf_counter() - t0:.1f} s"
 
 
 if __name__ == "__main__":

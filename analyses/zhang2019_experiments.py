@@ -21,7 +21,6 @@ import argparse
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -31,13 +30,14 @@ from spinlin.data.published import ZHANG2019_EIG, ZHANG2019_HOVER, ZHANG2019_MEA
 from spinlin.model.attitude import spin_axis_tilt
 from spinlin.model.catalogue import monospinner
 from spinlin.model.noise import NoiseModel
-from spinlin.report import ReportWriter, add_size_modes, size_mode
+from spinlin.report import ReportWriter, parse_study_args, run_study, study_parser
 from spinlin.report.plotting import plot_time_panels
 from spinlin.sim.simulation import ExitStatus
 from spinlin.report.plotting_experiments import plot_fit_changes, plot_flight, plot_height_errors
 from spinlin.studies import experiment_flights as fl
 from spinlin.studies import experiments as ex
 
+PROG = "zhang2019_experiments"
 DEFAULT_OUT = "reports/zhang2019_experiments"
 DEFAULT_SEED = 2019
 #: Sizes: take-off scenario, hand-launch duration, corners flown, launch scales.
@@ -62,16 +62,9 @@ QUANT_LABELS = ("Δω_x [rad/s]", "Δω_y [rad/s]", "Δω_z [rad/s]", "Δf̄ [N]
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    add_size_modes(p, quick_help="default sizes for `make report` (< 60 s)", full_help="longer runs, finer launch scales")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"seed of the sensor/actuator noise (default {DEFAULT_SEED})")
-    args = p.parse_args(argv)
-    args.mode = size_mode(args)
-    if args.seed < 0:
-        p.error(f"--seed must be >= 0, got {args.seed}")
-    return args
+    p = study_parser(PROG, __doc__, DEFAULT_OUT, DEFAULT_SEED, quick_help="default sizes for `make report` (< 60 s)",
+                     full_help="longer runs, finer launch scales", seed_help="seed of the sensor/actuator noise")
+    return parse_study_args(p, argv)
 
 
 # --------------------------------------------------------------------------- 1. hover
@@ -539,8 +532,12 @@ def render(hv: dict, tk: dict, ln: dict, args, sizes: dict, times: dict) -> Repo
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the analysis; returns the exit status (0)."""
-    args = parse_args(argv)
+    """Run the analysis; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
+    return run_study(PROG, argv, parse_args, work)
+
+
+def work(args):
+    """Run the three parts, render and write the report; ``(ReportWriter, run times)``."""
     sizes = SIZES[args.mode]
     times = {}
     t0 = time.perf_counter()
@@ -558,10 +555,8 @@ def main(argv: list[str] | None = None) -> int:
     rw = render(hv, tk, ln, args, sizes, times)
     rw.write()
     times["report"] = time.perf_counter() - t1
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: total {time.perf_counter() - t0:.1f} s; "
-          + ", ".join(f"{k} {v:.1f} s" for k, v in times.items()) + ")")
-    return 0
+    return rw, (f"{args.mode}: total {time.perf_counter() - t0:.1f} s; "
+                + ", ".join(f"{k} {v:.1f} s" for k, v in times.items()))
 
 
 if __name__ == "__main__":

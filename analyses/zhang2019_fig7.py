@@ -27,7 +27,7 @@ import numpy as np
 import spinlin
 from spinlin.analysis.saturation import NoiseModel
 from spinlin.model.design import load_design_geometry
-from spinlin.report import ReportWriter, fmt_num, OneLineParser
+from spinlin.report import ReportWriter, base_study_parser, fmt_num, run_study
 from spinlin.studies import design_maps as dm
 from spinlin.studies import design_loops
 from spinlin.studies import design_margins as dmg
@@ -36,6 +36,8 @@ from spinlin.studies.stats import proportion
 
 DEFAULT_OUT = "reports/zhang2019_fig7"
 PROG = "zhang2019_fig7"
+#: Printed on Ctrl-C: the sweeps are resumable.
+INTERRUPTED = "interrupted; the sweep records written so far are kept: continue with --resume"
 LOOPS = ("measured", "kalman", "process_noise", "multirate")
 SIZES = (0.01, 0.02, 0.05, 0.10)
 DEFAULTS = {"step": 0.10, "vehicles": 10, "level_vehicles": 50, "calibration_vehicles": 50}
@@ -72,8 +74,7 @@ def _loops(text: str) -> tuple[str, ...]:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options."""
-    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path, help=f"output directory (default {DEFAULT_OUT})")
+    p = base_study_parser(PROG, __doc__, DEFAULT_OUT)
     p.add_argument("--seed", type=int, default=2019, help="Monte Carlo seed (default 2019)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all CPUs; 1 = serial)")
     p.add_argument("--dask-scheduler", default=None, help="dask.distributed scheduler address (instead of --workers)")
@@ -602,35 +603,23 @@ def render(res: dict, args) -> ReportWriter:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the study; returns the exit status (0; 2 on bad input, 130 when interrupted)."""
+    return run_study(PROG, argv, parse_args, work, interrupted=INTERRUPTED)
+
+
+def work(args):
+    """The sweeps on the executor of ``--workers`` / ``--dask-scheduler``, the report; ``(ReportWriter, time)``."""
     from spinlin.studies.sweep_executors import make_executor
 
-    try:
-        args = parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 2
-    try:
-        executor = make_executor(args.workers, args.dask_scheduler)
-    except (ValueError, OSError) as exc:
-        print(f"{PROG}: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
+    executor = make_executor(args.workers, args.dask_scheduler)
     try:
         t0 = time.perf_counter()
         res = compute(args, executor)
         rw = render(res, args)
         desc = executor.describe()
-    except KeyboardInterrupt:
-        print("interrupted; the sweep records written so far are kept: continue with --resume", file=sys.stderr)
-        return 130
-    except (ValueError, OSError) as exc:  # SpinlinError subclasses ValueError
-        print(f"{PROG}: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
     finally:
         executor.close()
     _log(args, f"run times ({desc}): " + ", ".join(f"{k} {v:.1f} s" for k, v in res["times"].items()))
-    if not args.quiet:
-        print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-              f"in {time.perf_counter() - t0:.1f} s")
-    return 0
+    return rw, f"in {time.perf_counter() - t0:.1f} s"
 
 
 if __name__ == "__main__":

@@ -27,9 +27,10 @@ from spinlin.analysis.linearize import linearize
 from spinlin.analysis.lqr import lqr_for_vehicle, zhang_costs
 from spinlin.report.plotting import plot_eigenvalues, plot_matrix_comparison, plot_sigma_min
 from spinlin.data.published import ZHANG2019_A_C, ZHANG2019_EIG, ZHANG2019_EIG_TEXT, ZHANG2019_HOVER
-from spinlin.report import ReportWriter, fmt_complex, fmt_num
+from spinlin.report import ReportWriter, base_study_parser, fmt_complex, fmt_num, run_study
 from spinlin.model.vehicle import FIELD_UNITS, vehicle_to_dict
 
+PROG = "zhang2019_monospinner"
 DEFAULT_OUT = "reports/zhang2019_monospinner"
 PBH_TOL = 1e-9  # spinlin.analysis.controllability.pbh default (relative to |[A B]|)
 DT = 1e-3  # Zhang2019 Sec. 7: controller at 1000 Hz; (46) ZOH
@@ -82,10 +83,7 @@ CONVENTIONS = [
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out DIR``)."""
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
-    return p.parse_args(argv)
+    return base_study_parser(PROG, __doc__, DEFAULT_OUT).parse_args(argv)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -449,11 +447,8 @@ def render(res: dict, out: Path) -> ReportWriter:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the analysis; returns the exit status (0)."""
-    args = parse_args(argv)
-    rw = render(compute(), Path(args.out))
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures")
-    return 0
+    """Run the analysis; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
+    return run_study(PROG, argv, parse_args, lambda args: (render(compute(), Path(args.out)), None))
 
 
 if __name__ == "__main__":

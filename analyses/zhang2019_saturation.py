@@ -22,7 +22,6 @@ import argparse
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import scipy.special
@@ -32,7 +31,7 @@ from spinlin.analysis.hover import solve_hover
 from spinlin.model.catalogue import monospinner
 from spinlin.model.design import design_vehicle, load_design_geometry
 from spinlin.model.noise import NoiseModel
-from spinlin.report import ReportWriter, add_size_modes, fmt_num, size_mode, OneLineParser
+from spinlin.report import ReportWriter, add_size_modes, base_study_parser, fmt_num, run_study, size_mode
 from spinlin.report.plotting_saturation import plot_map_comparison, plot_sigma_u_maps, plot_validation
 from spinlin.studies import design_maps as dm
 from spinlin.studies import saturation_check as sc
@@ -423,9 +422,7 @@ def _store_data(rw: ReportWriter, res: dict, args) -> None:
 # --------------------------------------------------------------------------- CLI
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Command-line options (``--out``, ``--quick`` (default) / ``--full`` / ``--smoke``, ``--seed``, ``--process-noise``)."""
-    p = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=DEFAULT_OUT, type=Path,
-                   help=f"output directory for report.md, data.json and figures (default {DEFAULT_OUT})")
+    p = base_study_parser(PROG, __doc__, DEFAULT_OUT)
     add_size_modes(p, quick_help="default sizes for `make report` (2 cm grid, 100 vehicles x 6 s per level)",
                    full_help="1 cm grid, 400 vehicles x 11 s per level")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help=f"simulation seed (default {DEFAULT_SEED})")
@@ -445,22 +442,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the study; returns the exit status (0; 2 on bad input, with one error line on stderr)."""
-    try:
-        args = parse_args(argv)
-    except SystemExit as exc:
-        return exc.code if isinstance(exc.code, int) else 2
+    return run_study(PROG, argv, parse_args, work)
+
+
+def work(args):
+    """Compute, render and write the report; ``(ReportWriter, run-time detail)``."""
     t0 = time.perf_counter()
-    try:
-        res = compute(args)
-        rw = render(res, args)
-        rw.write()
-    except (ValueError, OSError) as exc:  # SpinlinError subclasses ValueError
-        print(f"{PROG}: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
-    print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures "
-          f"({args.mode}: " + ", ".join(f"{k} {v:.1f} s" for k, v in res["times"].items())
-          + f"; total {time.perf_counter() - t0:.1f} s)")
-    return 0
+    res = compute(args)
+    rw = render(res, args)
+    rw.write()
+    return rw, (f"{args.mode}: " + ", ".join(f"{k} {v:.1f} s" for k, v in res["times"].items())
+                + f"; total {time.perf_counter() - t0:.1f} s")
 
 
 if __name__ == "__main__":

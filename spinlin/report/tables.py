@@ -27,7 +27,7 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -43,6 +43,8 @@ __all__ = [
     "dumps_json",
     "write_json",
     "ReportWriter",
+    "run_study",
+    "base_study_parser",
 ]
 
 
@@ -402,14 +404,12 @@ def size_mode(args) -> str:
 
 def study_parser(prog: str, doc: str, default_out, default_seed: int, *, quick_help: str, full_help: str,
                  seed_help: str = "seed of every random draw") -> OneLineParser:
-    """The common options of a study script: ``--out`` (directory), the size modes and ``--seed``.
+    """The common options of a study script: those of :func:`base_study_parser`, the size modes and ``--seed``.
 
     Parameters
     ----------
-    prog, doc : str
-        Program name of the error lines; the script's docstring (its first line is the description).
-    default_out : path-like
-        Default output directory.
+    prog, doc, default_out
+        As :func:`base_study_parser`.
     default_seed : int
         Default of ``--seed``.
     quick_help, full_help, seed_help : str
@@ -420,11 +420,30 @@ def study_parser(prog: str, doc: str, default_out, default_seed: int, *, quick_h
     OneLineParser
         Add the script's own options, then read them with :func:`parse_study_args`.
     """
+    p = base_study_parser(prog, doc, default_out)
+    add_size_modes(p, quick_help=quick_help, full_help=full_help)
+    p.add_argument("--seed", type=int, default=default_seed, help=f"{seed_help} (default {default_seed})")
+    return p
+
+
+def base_study_parser(prog: str, doc: str, default_out) -> OneLineParser:
+    """``--out`` (directory) and ``--debug`` of every study script (:func:`study_parser` adds sizes and seed).
+
+    Parameters
+    ----------
+    prog, doc : str
+        Program name of the error lines; the script's docstring (its first line is the description).
+    default_out : path-like
+        Default output directory.
+
+    Returns
+    -------
+    OneLineParser
+    """
     p = OneLineParser(prog=prog, description=doc.splitlines()[0])
     p.add_argument("--out", default=Path(default_out), type=Path,
                    help=f"output directory for report.md, data.json and figures (default {default_out})")
-    add_size_modes(p, quick_help=quick_help, full_help=full_help)
-    p.add_argument("--seed", type=int, default=default_seed, help=f"{seed_help} (default {default_seed})")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error instead of one line")
     return p
 
 
@@ -439,3 +458,49 @@ def parse_study_args(p: argparse.ArgumentParser, argv=None) -> argparse.Namespac
         p.error(f"--out {args.out} exists and is not a directory")
     return args
 
+
+
+def run_study(prog: str, argv, parse: Callable[[Any], argparse.Namespace],
+              work: Callable[[argparse.Namespace], tuple["ReportWriter", str | None]], *,
+              interrupted: str = "interrupted") -> int:
+    """The ``main()`` of a study script: parse the options, run, and turn bad input into one error line.
+
+    Parameters
+    ----------
+    prog : str
+        Program name of the error line (``"PROG: error: ..."``).
+    argv : list of str or None
+        Command-line arguments (None: ``sys.argv[1:]``).
+    parse : callable
+        ``parse(argv) -> args``; an ``argparse`` exit (``--help``, a bad option: one line from
+        :class:`OneLineParser`) is returned as its exit status.
+    work : callable
+        ``work(args) -> (report_writer, detail)``: computes and writes the report; ``detail`` (e.g. the run times)
+        is printed in parentheses after the written files, unless ``args.quiet``.
+    interrupted : str
+        Printed on stderr on Ctrl-C (exit status 130), e.g. where a resumable run can be continued.
+
+    Returns
+    -------
+    int
+        0; 2 after one line ``PROG: error: ...`` on stderr for a ``ValueError`` (every :class:`~spinlin.errors.
+        SpinlinError`) or ``OSError`` (with ``args.debug`` the traceback instead); 130 when interrupted.
+    """
+    try:
+        args = parse(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 2
+    try:
+        rw, detail = work(args)
+    except KeyboardInterrupt:
+        print(interrupted, file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:  # SpinlinError subclasses ValueError
+        if getattr(args, "debug", False):
+            raise
+        print(f"{prog}: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
+        return 2
+    if not getattr(args, "quiet", False):
+        print(f"wrote {rw.out_dir / 'report.md'}, {rw.out_dir / 'data.json'} and {len(rw.figures)} figures"
+              + (f" ({detail})" if detail else ""))
+    return 0
