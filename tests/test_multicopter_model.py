@@ -187,8 +187,8 @@ def test_cli_toml_and_unsupported_commands(capsys, tmp_path):
     p = tmp_path / "q.toml"
     p.write_text(capsys.readouterr().out)
     assert load_multicopter_toml(p) == get_vehicle("quadrotor-fail4")
-    # commands not yet extended to multicopters refuse them in one line (no traceback)
-    assert cli.main(["simulate", "quadrotor", "--controller", "lqr"]) == 2
+    # a controller that does not apply to multicopters is refused in one line (no traceback)
+    assert cli.main(["simulate", "quadrotor", "--controller", "lqr-attitude"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "multicopter" in err
     # ... also the sweep, before anything is written (it tracebacked in vehicle_fingerprint)

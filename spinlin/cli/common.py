@@ -78,7 +78,7 @@ def cplx(z, sig: int = 5) -> str:
 
 
 #: what the one-line refusal of a multicopter lists as the commands that handle one
-MULTICOPTER_COMMANDS = "hover, linearize, controllability, lqr, saturation"
+MULTICOPTER_COMMANDS = "hover, linearize, controllability, lqr, saturation, simulate"
 
 
 def refuse_multicopter(vehicle, option: str, given: str, what: str = "this command handles") -> None:
@@ -93,7 +93,8 @@ def load_vehicle(args: argparse.Namespace, *, multicopter: bool = False) -> Vehi
     """Resolve ``args.vehicle`` and apply the ``--gyro`` / ``--thrust-speed`` overrides (single-rotor only).
 
     ``multicopter``: the command handles :class:`~spinlin.model.multicopter.Multicopter` vehicles (``hover``,
-    ``linearize``, ``controllability``, ``lqr``, ``saturation``); other commands refuse them with a one-line error.
+    ``linearize``, ``controllability``, ``lqr``, ``saturation``, ``simulate``); other commands (``sweep``) refuse
+    them with a one-line error.
     """
     vehicle = get_vehicle(args.vehicle)
     if not multicopter:

@@ -128,12 +128,14 @@ def _add_simulate_parser(sub) -> None:
                        description=_SIMULATE_DESCRIPTION, epilog=_SIMULATE_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     _vehicle_args(p, optional=True)
-    p.add_argument("--controller", default=None, choices=CONTROLLERS,
+    p.add_argument("--controller", default=None, choices=CONTROLLERS + ("cascade",),
                    help="lqr: continuous LQR on the reduced model (Zhang2019 Sec. 4) at 1 kHz; "
                         "lqr-discrete: ZOH design at 1 kHz with steady-state Kalman filter (Zhang2019 (46)-(50)); "
                         "lqr-attitude: LQR on roll/pitch/rates only (no position feedback); "
                         "mnv: middle-normal-vector controller (Bernardes2023 Sec. 6; swashplateless only). "
-                        "Required unless --reference-yaml")
+                        "Multicopters: lqr (L-frame model, exact state), lqr-discrete (1 kHz LQR + Kalman; noise "
+                        "with --noise) or cascade (Mueller2016's position loop and LQR on (27)); --initial keys "
+                        "roll_deg, pitch_deg, yaw_deg, s_*, v_*, p, q, r. Required unless --reference-yaml")
     p.add_argument("--kappa", type=int, default=None, metavar="K",
                    help="MNV controller order of BernardesThesis (8.30) (default 1, Bernardes2023 Table 2)")
     p.add_argument("--reference-code", action="store_true",

@@ -31,6 +31,7 @@ from ..analysis.saturation import NoiseModel
 from ..errors import InputError
 from ..model.attitude import spin_axis_tilt
 from ..model.state import CL, QUATERNION
+from ..model.multicopter import Multicopter
 from ..model.vehicle import Vehicle
 from ..report.text import text_table
 from .common import check_dt, load_vehicle, num
@@ -204,14 +205,21 @@ def run_simulate(args: argparse.Namespace) -> tuple[dict, str]:
     if args.vehicle is None:
         raise ValueError("simulate needs VEHICLE (a catalogue name or a TOML file) or --reference-yaml FILE")
     if args.controller is None:
-        raise ValueError("simulate VEHICLE needs --controller (lqr, lqr-discrete, lqr-attitude or mnv)")
+        raise ValueError("simulate VEHICLE needs --controller (lqr, lqr-discrete, lqr-attitude or mnv; multicopters: "
+                         "lqr, lqr-discrete or cascade)")
     initial = parse_initial(args.initial)
     probe = AtomicFiles()  # an unwritable destination fails now, not after the run; nothing is left behind
     try:
         _stage_outputs(args, probe)
     finally:
         probe.discard()
-    v = load_vehicle(args)
+    v = load_vehicle(args, multicopter=True)
+    if isinstance(v, Multicopter):
+        from .simulate_mc import run_mc_simulate
+
+        return run_mc_simulate(args, v, initial, _stage_outputs)
+    if args.controller == "cascade":
+        raise ValueError(f"--controller cascade: applies to multicopters only ({v.name} is a single-rotor vehicle)")
     if args.reference_code and args.gyro is None:
         v = v.replace(gyro="reference-code")
     hover = solve_hover(v)

@@ -30,7 +30,17 @@ from ..model.rotations import quat_to_rotmat
 from ..model.state import CL
 from .multicopter_sim import Flight, MulticopterSim
 
-__all__ = ["LFrameLQRSim", "LFrameLQGSim", "lframe_initial_state"]
+__all__ = ["LFrameLQRSim", "LFrameLQGSim", "lframe_initial_state", "cl_deviation"]
+
+
+def cl_deviation(hover: MulticopterLFrameHover, X: np.ndarray) -> np.ndarray:
+    """The 12 C/L deviations (Zhang2019 (32) order) of plant states ``X`` (..., 13 + N) from ``hover``.
+
+    ``psi`` is the yaw relative to the L-frame at ``t = 0``; the other entries do not depend on the L-frame's phase.
+    """
+    X = np.asarray(X, dtype=float)
+    xe = np.concatenate([X[..., :13], np.zeros(X.shape[:-1] + (1,))], axis=-1)
+    return to_cl(hover, xe, 0.0)[..., :12]
 
 
 def lframe_initial_state(mc: Multicopter, hover: MulticopterLFrameHover, x_cl: np.ndarray) -> np.ndarray:
@@ -98,9 +108,7 @@ class LFrameLQRSim(MulticopterSim):
         """Reduced C/L deviation of the design model (11 + n_working entries) at plant states ``X`` (B, 13 + N)."""
         wa = X[:, 13:] + X[:, 12:13]
         f = (self.spin * self.kf * wa * np.abs(wa))[:, self.work]
-        xe = np.concatenate([X[:, :13], np.zeros((X.shape[0], 1))], axis=-1)
-        xcl = to_cl(self.hv, xe, 0.0)[:, :12]
-        return np.concatenate([xcl, f - self.hv.thrusts], axis=-1)[:, self.keep]
+        return np.concatenate([cl_deviation(self.hv, X), f - self.hv.thrusts], axis=-1)[:, self.keep]
 
     def commands(self, t_phase: float, X: np.ndarray) -> np.ndarray:
         """Commanded body speeds ``Omega_cmd`` [rad/s] (B, N) of the L-frame LQR (module docstring)."""
@@ -138,10 +146,13 @@ class LFrameLQGSim(LFrameLQRSim):
         The hover ``result`` was computed at (default: the min-power hover).
     seed : int
         Seed of the noise draws.
+    noisy : bool
+        Draw the sensor and actuator noise of ``result.noise`` (default); False: exact measurements and commands
+        (the filter is still the one designed for that noise).
     """
 
     def __init__(self, mc: Multicopter, x0: np.ndarray, result, hover: MulticopterHover | None = None,
-                 seed: int = 0) -> None:
+                 seed: int = 0, noisy: bool = True) -> None:
         from ..analysis.estimation import measured_states
         from ..analysis.lqr import design_model
 
@@ -153,7 +164,8 @@ class LFrameLQGSim(LFrameLQRSim):
         super().__init__(mc, x0, hover=hover, design=cont, dt=float(result.dt))
         self.res = result
         meas = measured_states(model)
-        self.sig = np.array([result.noise.sigma_of(s) for s in meas])
+        self.sig = np.array([result.noise.sigma_of(s) for s in meas]) * (1.0 if noisy else 0.0)
+        self.sig_act = float(result.noise.sigma_actuator) if noisy else 0.0
         self.rng = np.random.default_rng(seed)
         self.held = np.tile(self.hv.thrusts, (self.B, 1))
 
@@ -197,7 +209,7 @@ class LFrameLQGSim(LFrameLQRSim):
             else:
                 xh = z @ np.linalg.pinv(C).T  # first estimate: the measurement (velocities 0)
             u = -xh @ K.T
-            f = self.hv.thrusts + u + r.noise.sigma_actuator * self.rng.standard_normal(u.shape)
+            f = self.hv.thrusts + u + self.sig_act * self.rng.standard_normal(u.shape)
             sat += np.any((f < lo) | (f > hi), axis=-1)
             sat_lo += f < lo
             sat_hi += f > hi
