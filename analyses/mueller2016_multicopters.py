@@ -34,8 +34,9 @@ from spinlin.report import ReportWriter, fmt_num, parse_study_args, run_study, s
 from spinlin.report.plotting import plot_time_panels
 from spinlin.report.plotting_multicopter import (plot_closed_loop, plot_eccentric, plot_family_power,
                                                  plot_lframe_pipeline, plot_rank_scan, plot_spinner_flights)
-from spinlin.report.multicopter_sections import render_lframe, render_spinners
+from spinlin.report.multicopter_sections import render_delays, render_lframe, render_spinners
 from spinlin.sim.multicopter_sim import MulticopterSim, failsafe_flight, hover_controller, rate_components
+from spinlin.studies.multicopter_failsafe import DELAYS, delay_sweep
 from spinlin.studies.multicopter_pipeline import study_lframe, study_lqg
 from spinlin.studies.multicopter_spinners import spinner_flights
 
@@ -50,13 +51,16 @@ DROP_TOL = 1e-6
 SIZES = {
     "smoke": {"n_starts": 3, "family": 5, "rho_max_over_l": 7.0, "rho_points": 3, "scan": 5, "refine": False,
               "fs_dt": 0.005, "fs_T": 3.0, "sp_tilts": (10.0, 20.0), "sp_T": 1.2,
-              "lf_names": ("quadrotor-fail34", "bispinner"), "lf_T": 0.5, "lqg_n": 4, "lqg_T": 0.3},
+              "lf_names": ("quadrotor-fail34", "bispinner"), "lf_T": 0.5, "lqg_n": 4, "lqg_T": 0.3,
+              "delays": (0.0, 0.1), "delay_T": 2.0},
     "quick": {"n_starts": 8, "family": 21, "rho_max_over_l": 8.0, "rho_points": 33, "scan": 41, "refine": True,
               "fs_dt": 0.005, "fs_T": 10.0, "sp_tilts": (10.0, 15.0, 20.0, 30.0), "sp_T": 6.0,
-              "lf_names": None, "lf_T": 4.0, "lqg_n": 30, "lqg_T": 3.0},
+              "lf_names": None, "lf_T": 4.0, "lqg_n": 30, "lqg_T": 3.0,
+              "delays": DELAYS, "delay_T": 10.0},
     "full": {"n_starts": 16, "family": 41, "rho_max_over_l": 8.0, "rho_points": 65, "scan": 121, "refine": True,
              "fs_dt": 0.002, "fs_T": 10.0, "sp_tilts": (5.0, 10.0, 12.5, 15.0, 20.0, 30.0),
-             "sp_T": 10.0, "lf_names": None, "lf_T": 8.0, "lqg_n": 200, "lqg_T": 5.0},
+             "sp_T": 10.0, "lf_names": None, "lf_T": 8.0, "lqg_n": 200, "lqg_T": 5.0,
+             "delays": (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5), "delay_T": 12.0},
 }
 
 CASES = ("quadrotor", "quadrotor-fail4", "quadrotor-fail24", "quadrotor-fail34", "quadrotor-fail234",
@@ -545,6 +549,7 @@ def render(data: dict, out: Path) -> ReportWriter:
     rw.para(paper_comparison_sentence(fs) + " What this cannot decide: the experiment's lower rate (unmodelled "
             "aerodynamics), sensor noise and estimation, and the single-working-propeller case (where f_Σ is not "
             "held); the detection delay is a free parameter.")
+    render_delays(rw, data["delays"], plot_time_panels)
     render_spinners(rw, data["spinners"], plot_spinner_flights)
     if "lframe" in data:
         render_lframe(rw, data["lframe"], data["lqg"], plot_lframe_pipeline, label=LABEL.get)
@@ -567,7 +572,9 @@ def compute(mode: str, seed: int) -> dict:
             "failsafe": study_failsafe(sz["fs_dt"], sz["fs_T"]),
             "spinners": spinner_flights(sz["sp_tilts"], offset=SP_OFFSET, dt=sz["fs_dt"], T=sz["sp_T"], band=FS_BAND),
             "lframe": study_lframe(sz["lf_names"] or CASES, dt=sz["fs_dt"], T=sz["lf_T"]),
-            "lqg": study_lqg(LQG_CASES, sz["lqg_n"], sz["lqg_T"], seed)}
+            "lqg": study_lqg(LQG_CASES, sz["lqg_n"], sz["lqg_T"], seed),
+            "delays": {LABEL[name]: delay_sweep(failed, sz["delays"], dt=sz["fs_dt"], T=sz["delay_T"], t_fail=FS_T_FAIL,
+                                                band=FS_BAND) for name, failed in FS_CASES}}
 
 
 def parse_args(argv=None):

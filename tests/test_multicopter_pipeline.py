@@ -83,3 +83,20 @@ def test_lqg_sentence_follows_the_data():
     case["interval"] = [4.0e-3, 4.4e-3]  # above the union bound
     s2 = lqg_sentence(d)
     assert "in 0 of 1 cases" in s2 and "(outside)" in s2
+
+
+def test_delay_sentence_follows_the_data():
+    from spinlin.studies.multicopter_failsafe import delay_sentence
+
+    def fl(d, ok, z):
+        return {"delay": d, "recovered": ok, "diverged": False, "t_recover": 3.0, "min_z": z, "time_at_f_max": 0.5,
+                "max_position_error": -z, "final_position_error": 0.05 if ok else 30.0}
+    data = {"failed": [4], "dt": 0.005, "duration": 10.0, "t_fail": 1.0, "band": 0.02, "target_spin": 19.86,
+            "flights": [fl(0.0, True, -0.88), fl(0.2, True, -4.7), fl(0.4, False, -240.0)]}
+    s = delay_sentence(data)
+    assert "2 of 3 flights recover" in s and "longest delay recovered is 200 ms" in s
+    assert "not recovered within 9 s of the loss from 400 ms on" in s and "lowest z -240 m" in s
+    assert "grows from 0.88 m to 4.70 m" in s
+    data["flights"][2]["recovered"] = True
+    s2 = delay_sentence(data)
+    assert "3 of 3" in s2 and "not recovered" not in s2 and "longest delay recovered is 400 ms" in s2

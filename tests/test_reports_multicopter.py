@@ -24,13 +24,17 @@ def test_files(run, mplcleanup):
     _, out, data = run
     md = (out / "report.md").read_text(encoding="utf-8")
     figs = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
-    assert len(figs) == 7
+    assert len(figs) == 8
     for f in figs:
         assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert data["settings"]["mode"] == "smoke"
     assert "## Failsafe flights (Sec. 5.4) in simulation" in md
     assert "## Spinners in closed loop" in md
     assert "## The single-rotor pipeline on multicopters (L-frame models)" in md
+    assert "## How late may the failsafe switch come? (detection delay)" in md
+    from spinlin.studies.multicopter_failsafe import delay_sentence
+    for sw in data["delays"].values():  # smoke: 0 and 100 ms, 2 s
+        assert [f["delay"] for f in sw["flights"]] == [0.0, 0.1] and delay_sentence(sw) in md
 
 
 def test_spinner_section_from_data(run):

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["spinner_sentence", "open_loop_sentence", "tilts_text", "render_spinners", "render_lframe"]
+import numpy as np
+
+__all__ = ["spinner_sentence", "open_loop_sentence", "tilts_text", "render_spinners", "render_lframe", "render_delays"]
 
 
 def tilts_text(fl) -> str:
@@ -177,3 +179,33 @@ def render_lframe(rw, lf: dict, lqg: dict, plot, label=str) -> None:
 def _tail(c: dict, key: str, shifted: bool) -> float:
     """Predicted per-step probability of one limit (``limit_pred`` of the case)."""
     return c["limit_pred"][key][1 if shifted else 0]
+
+
+def render_delays(rw, sweeps: dict, plot) -> None:
+    """Append the detection-delay sweep of the failsafe switch (:mod:`spinlin.studies.multicopter_failsafe`).
+
+    Parameters
+    ----------
+    rw : spinlin.report.ReportWriter
+    sweeps : dict
+        Label -> :func:`~spinlin.studies.multicopter_failsafe.delay_sweep` output.
+    plot : callable
+        :func:`spinlin.report.plotting.plot_time_panels`.
+    """
+    from ..studies.multicopter_failsafe import delay_sentence
+    rw.section("How late may the failsafe switch come? (detection delay)")
+    first = next(iter(sweeps.values()))
+    rw.para(f"The flights of the failsafe section, with the switch to the failed vehicle's hover and LQR after a "
+            f"range of detection delays (the paper publishes none), {first['duration']:g} s, RK4 at "
+            f"{1e3 * first['dt']:g} ms.")
+    panels = [{"series": {f"{1e3 * f['delay']:g} ms": np.asarray(f["z"]) for f in sw["flights"]},
+               "ylabel": "z  [m]", "title": label} for label, sw in sweeps.items()]
+    p = plot(np.asarray(first["t"]), panels, rw.figure_path("failsafe_delays.png"), vlines=[first["t_fail"]],
+             title="Height after the propeller loss, per detection delay of the failsafe switch")
+    rw.figure(p, "Height per detection delay (loss at the dotted line)")
+    for sw in sweeps.values():
+        rw.para(delay_sentence(sw))
+    rw.para("What this cannot decide: the delays are switch delays of an exact-state controller (no detection "
+            "algorithm, no sensor noise); during the delay the nominal controller keeps commanding the lost "
+            "propeller, which gives nothing; the delay grid only brackets the longest tolerable delay; a flight not "
+            "recovered within the run may still settle later.")
