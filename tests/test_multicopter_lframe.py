@@ -259,3 +259,21 @@ def test_lqg_on_the_nonlinear_plant_saturates_as_predicted():
     np.testing.assert_allclose(c["offset_observed"], c["offset_predicted"], rtol=0.2)
     assert len(c["limit_z_shifted"]) == 4 and max(abs(z) for z in c["limit_z_shifted"].values()) <= 4.0
     assert c["predicted_lower"] <= c["interval"][1] and c["interval"][0] <= c["predicted_union"]
+
+
+def test_a_vehicle_spinning_clockwise_about_n():
+    """All propellers reversed: the bispinner's hover spins at -29.81 rad/s about n.  The L-frame then turns the
+    other way (signed omega_bar = n . omega_bar), the hover is still an equilibrium of the C/L field (both motor
+    models) and the reduced model is controllable.  Wrong change guarded: |omega_bar| for the L-frame rate."""
+    import dataclasses
+    from spinlin.model.catalogue import get_vehicle
+    b = get_vehicle("bispinner")
+    mc = b.replace(propellers=tuple(dataclasses.replace(p, spin=-p.spin) for p in b.propellers), name="bispinner-cw")
+    h = solve_hover(mc)
+    hv = lframe_hover(mc, h)
+    assert hv.omega_bar == pytest.approx(-29.8076, abs=1e-3) and h.n[2] > 0.99
+    for motor in (False, True):
+        d = multicopter_cl_vector_field(mc, hv, np.zeros(14 if motor else 12), np.zeros(2), motor=motor)
+        assert np.max(np.abs(d)) <= 1e-9 * 9.81 * abs(hv.omega_bar)
+    red = linearize(mc, h, reduced=True)
+    assert pbh(red.A, red.B).controllable
