@@ -159,6 +159,8 @@ class LFrameLQGSim(LFrameLQRSim):
         model = design_model(mc, lframe_hover(mc, hover))
         if result.matrices["A_d"].shape != (model.n_states, model.n_states):
             raise InputError("result", result.vehicle_name, f"is not a saturation analysis of {mc.name}")
+        # the parent only checks the model and keeps K; the discrete gain K_d of `result` is applied in run()
+        # (commands() is overridden), so this carrier holds no Riccati solution of its own
         cont = LQRDesign(K=result.K, S=np.zeros_like(model.A), closed_loop_eigenvalues=np.zeros(0), Q=model.A * 0,
                          R=np.eye(model.B.shape[1]), model=model)
         super().__init__(mc, x0, hover=hover, design=cont, dt=float(result.dt))
