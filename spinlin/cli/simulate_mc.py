@@ -96,8 +96,8 @@ def run_mc_simulate(args: argparse.Namespace, v: Multicopter, initial: dict, sta
         ``stage(args, files) -> handles`` of :mod:`spinlin.cli.simulate` (checks and opens ``--out`` / ``--figure``).
     """
     from ..analysis.hover import solve_hover
-    from ..model.rotations import quat_to_rotmat
-    from ..sim.multicopter_lframe_sim import cl_deviation, lframe_initial_state
+    from ..model.attitude import spin_axis_tilt
+    from ..sim.multicopter_lframe_sim import at_thrust_limit, cl_deviation, lframe_initial_state
 
     dt = _check(args, v)
     x_cl = _x_cl(initial)
@@ -110,12 +110,9 @@ def run_mc_simulate(args: argparse.Namespace, v: Multicopter, initial: dict, sta
     run, sat = _fly(args, v, h, hv, x0, dt)
     X = run.x[0]
     ok = np.all(np.isfinite(X), axis=-1)
-    nz = np.einsum("kj,j->k", quat_to_rotmat(X[ok, 6:10])[:, 2, :], hv.n_a_B)
-    tilt = np.degrees(np.arccos(np.clip(nz, -1.0, 1.0)))
+    tilt = np.degrees(spin_axis_tilt(hv.n_a_B, X[ok, 6:10]))
     pos = np.linalg.norm(cl_deviation(hv, X[ok])[:, CL.POSITION], axis=-1)
-    a = v.working_arrays()
-    f = run.thrusts[0][ok][:, list(v.working)]
-    at_lim = np.any((f <= a["f_min"] + 1e-3) | (f >= a["f_max"] - 1e-3), axis=-1)
+    at_lim = at_thrust_limit(v, run.thrusts[0][ok])
     out = {"vehicle": v.name, "kind": v.kind, "controller": args.controller, "noise": bool(args.noise),
            "seed": args.seed, "duration": args.duration, "dt": dt, "initial": initial,
            "status": "diverged" if run.diverged[0] else "ok", "final_tilt_deg": float(tilt[-1]),

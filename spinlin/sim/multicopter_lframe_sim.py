@@ -26,11 +26,11 @@ from ..analysis.multicopter_hover import MulticopterHover
 from ..analysis.multicopter_lframe import MulticopterLFrameHover, lframe_hover
 from ..errors import InputError
 from ..model.multicopter import Multicopter
-from ..model.rotations import quat_to_rotmat
+from ..model.attitude import spin_axis_tilt
 from ..model.state import CL
 from .multicopter_sim import Flight, MulticopterSim
 
-__all__ = ["LFrameLQRSim", "LFrameLQGSim", "lframe_initial_state", "cl_deviation"]
+__all__ = ["LFrameLQRSim", "LFrameLQGSim", "lframe_initial_state", "cl_deviation", "at_thrust_limit"]
 
 
 def cl_deviation(hover: MulticopterLFrameHover, X: np.ndarray) -> np.ndarray:
@@ -41,6 +41,26 @@ def cl_deviation(hover: MulticopterLFrameHover, X: np.ndarray) -> np.ndarray:
     X = np.asarray(X, dtype=float)
     xe = np.concatenate([X[..., :13], np.zeros(X.shape[:-1] + (1,))], axis=-1)
     return to_cl(hover, xe, 0.0)[..., :12]
+
+
+def at_thrust_limit(mc: Multicopter, thrusts: np.ndarray, tol: float = 1e-3) -> np.ndarray:
+    """Whether any working propeller's thrust is within ``tol`` [N] of its ``f_min`` or ``f_max``.
+
+    Parameters
+    ----------
+    mc : Multicopter
+    thrusts : ndarray, shape (..., N)
+        Thrusts of all propellers [N] (e.g. ``MulticopterRun.thrusts``).
+    tol : float
+        [N].
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+    """
+    a = mc.working_arrays()
+    f = np.asarray(thrusts)[..., list(mc.working)]
+    return np.any((f <= a["f_min"] + tol) | (f >= a["f_max"] - tol), axis=-1)
 
 
 def lframe_initial_state(mc: Multicopter, hover: MulticopterLFrameHover, x_cl: np.ndarray) -> np.ndarray:
@@ -121,9 +141,7 @@ class LFrameLQRSim(MulticopterSim):
 
     def tilt(self, X: np.ndarray) -> np.ndarray:
         """Angle between the primary axis ``n`` and the vertical [rad], shape (B,) (or (B, K) for records)."""
-        R = quat_to_rotmat(X[..., 6:10])
-        nz = np.einsum("...j,j->...", R[..., 2, :], self.hv.n_a_B)
-        return np.arccos(np.clip(nz, -1.0, 1.0))
+        return spin_axis_tilt(self.hv.n_a_B, X[..., 6:10])
 
 
 class LFrameLQGSim(LFrameLQRSim):

@@ -23,7 +23,7 @@ from ..analysis.lqr import RATE_FIX_WEIGHT, design_lqr, lqr_for_vehicle
 from ..analysis.multicopter_lframe import lframe_hover, lframe_model
 from ..analysis.saturation import NoiseModel, saturation_analysis
 from ..model.catalogue import get_vehicle
-from ..sim.multicopter_lframe_sim import LFrameLQGSim, LFrameLQRSim, lframe_initial_state
+from ..sim.multicopter_lframe_sim import LFrameLQGSim, LFrameLQRSim, at_thrust_limit, lframe_initial_state
 
 __all__ = ["study_lframe", "study_lqg", "lqg_sentence", "lframe_table", "lframe_pbh_sentence", "lframe_lqr_sentence", "lframe_flight_sentence",
            "lframe_validation_sentence", "yaw_thrust_independent", "PBH_TOL", "TILT_DEG", "OFFSET_M"]
@@ -82,9 +82,7 @@ def _flights(mc, h, dt: float, T: float) -> dict:
     dev = np.linalg.norm(devs, axis=-1).T
     pos_end = np.linalg.norm(devs[-1, :, 0:3], axis=-1)
     tilt = np.degrees(sim.tilt(run.x))  # (2, K)
-    a = mc.working_arrays()
-    f = run.thrusts[:, :, list(mc.working)]
-    at_lim = np.any((f <= a["f_min"] + 1e-3) | (f >= a["f_max"] - 1e-3), axis=-1)
+    at_lim = at_thrust_limit(mc, run.thrusts)
     out = []
     for b, what in enumerate(("tilt", "offset")):
         ratio = float(dev[b, -1] / d0[b])
